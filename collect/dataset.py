@@ -1,0 +1,464 @@
+"""The episode dataset: MCAP shards plus a Parquet index, written by ``collect``, read by ``learn``.
+
+On disk a dataset is one folder::
+
+    data/<name>/
+        config.yaml          the resolved pipeline configuration that produced it (written first)
+        shard-0000.mcap      episodes, zstd-compressed chunks; written as *.mcap.tmp, then renamed
+        shard-0001.mcap
+        ...
+        index.parquet        one row per episode (written last, atomically)
+
+Inside a shard every episode owns a disjoint log-time span, opened and closed by a message on the
+``/episode`` channel; ``index.parquet`` stores each episode's file and span, so a reader seeks
+straight to one episode through the MCAP chunk index and streams it alone. The channels are
+declared once, in :data:`CHANNELS`, and both :class:`ShardWriter` and :class:`Dataset` use them:
+
+============== ====================== =========================================================
+topic          schema                 content
+============== ====================== =========================================================
+/episode       mindseye.Episode       begin / end marker with the episode id (JSON)
+/camera/image  foxglove.CompressedImage (PNG) or foxglove.RawImage (rgb8), per the dataset
+/poses/<name>  foxglove.FrameTransform world -> <name> (toy, tool_tip, ...)
+/joint_states  mindseye.JointState    arm joint positions, velocities, targets (JSON)
+/action        mindseye.Action        the command being executed (JSON)
+/outcome       mindseye.Outcome       what the episode caused (JSON)
+============== ====================== =========================================================
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, NamedTuple
+
+import cv2
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
+from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+from mcap_protobuf.schema import register_schema
+
+__all__ = [
+    "CHANNELS",
+    "INDEX_COLUMNS",
+    "Channel",
+    "Dataset",
+    "DatasetError",
+    "Episode",
+    "EpisodeRecorder",
+    "PoseTrack",
+    "ShardWriter",
+    "write_config",
+    "write_index",
+]
+
+ImageFormat = Literal["png", "raw"]
+EPISODE_SLOT_NS = 10**12  # each episode id owns 1000 s of log time: episode k starts at (k + 1) slots
+WORLD_FRAME = "world"
+
+
+class DatasetError(RuntimeError):
+    """A dataset folder or file is missing, truncated or corrupt."""
+
+
+def _object_schema(title: str, properties: dict[str, Any]) -> dict[str, Any]:
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": title, "type": "object", "properties": properties}
+
+
+_NUMBERS = {"type": "array", "items": {"type": "number"}}
+
+
+@dataclass(frozen=True)
+class Channel:
+    """One channel kind: its topic (``{name}`` is filled in for poses) and its schema."""
+
+    topic: str
+    schema_name: str
+    encoding: Literal["protobuf", "json"]
+    json_schema: Mapping[str, Any] | None = None
+
+
+CHANNELS: dict[str, Channel] = {
+    "episode": Channel(
+        "/episode",
+        "mindseye.Episode",
+        "json",
+        _object_schema("mindseye.Episode", {"episode_id": {"type": "integer"}, "marker": {"enum": ["begin", "end"]}}),
+    ),
+    "image_png": Channel("/camera/image", "foxglove.CompressedImage", "protobuf"),
+    "image_raw": Channel("/camera/image", "foxglove.RawImage", "protobuf"),
+    "pose": Channel("/poses/{name}", "foxglove.FrameTransform", "protobuf"),
+    "joint_states": Channel(
+        "/joint_states",
+        "mindseye.JointState",
+        "json",
+        _object_schema(
+            "mindseye.JointState",
+            {
+                "name": {"type": "array", "items": {"type": "string"}},
+                "position": _NUMBERS,
+                "velocity": _NUMBERS,
+                "target": _NUMBERS,
+            },
+        ),
+    ),
+    "action": Channel("/action", "mindseye.Action", "json", _object_schema("mindseye.Action", {"kind": {"type": "string"}})),
+    "outcome": Channel("/outcome", "mindseye.Outcome", "json", _object_schema("mindseye.Outcome", {"label": {"type": "string"}})),
+}
+_PROTO = {"foxglove.CompressedImage": CompressedImage, "foxglove.RawImage": RawImage, "foxglove.FrameTransform": FrameTransform}
+
+# Columns every index has, in order; scenes add their own after these.
+INDEX_COLUMNS: dict[str, pa.DataType] = {
+    "episode_id": pa.int64(),
+    "file": pa.string(),
+    "start_ns": pa.int64(),
+    "end_ns": pa.int64(),
+    "scene": pa.string(),
+    "individual": pa.int64(),
+    "phase": pa.string(),
+    "skill": pa.string(),
+    "outcome": pa.string(),
+    "failed": pa.bool_(),
+    "error": pa.string(),
+    "n_images": pa.int64(),
+    "n_joint_states": pa.int64(),
+}
+
+
+def _json_bytes(payload: Mapping[str, Any]) -> bytes:
+    def default(x: Any) -> Any:
+        if isinstance(x, np.ndarray):
+            return x.tolist()
+        if isinstance(x, np.generic):
+            return x.item()
+        raise TypeError(f"cannot write {type(x).__name__} to a JSON channel")
+
+    return json.dumps(payload, default=default, separators=(",", ":")).encode()
+
+
+class ShardWriter:
+    """Writes episodes to one MCAP shard under a temporary name; :meth:`close` renames it."""
+
+    def __init__(self, path: Path, image_format: ImageFormat = "png", chunk_size: int = 4 * 1024 * 1024) -> None:
+        self.path = Path(path)
+        self.image_format = image_format
+        self._tmp = self.path.with_name(self.path.name + ".tmp")
+        self._file = open(self._tmp, "wb")
+        self._mcap = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._mcap.start(profile="", library="mindseye")
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._rows: list[dict[str, Any]] = []
+        self._open: EpisodeRecorder | None = None
+
+    def _channel(self, kind: str, name: str = "") -> int:
+        spec = CHANNELS[kind]
+        topic = spec.topic.format(name=name)
+        if topic not in self._channels:
+            if spec.schema_name not in self._schemas:
+                if spec.encoding == "protobuf":
+                    self._schemas[spec.schema_name] = register_schema(self._mcap, _PROTO[spec.schema_name])
+                else:
+                    self._schemas[spec.schema_name] = self._mcap.register_schema(
+                        spec.schema_name, "jsonschema", json.dumps(spec.json_schema).encode()
+                    )
+            self._channels[topic] = self._mcap.register_channel(topic, spec.encoding, self._schemas[spec.schema_name])
+        return self._channels[topic]
+
+    def _write(self, kind: str, log_time: int, data: bytes, name: str = "") -> None:
+        self._mcap.add_message(self._channel(kind, name), log_time=log_time, data=data, publish_time=log_time)
+
+    def begin_episode(self, episode_id: int, **meta: Any) -> EpisodeRecorder:
+        """Start episode ``episode_id``; ``meta`` becomes index columns (scalars only)."""
+        if self._open is not None:
+            raise RuntimeError(f"episode {self._open.episode_id} is still open")
+        self._open = EpisodeRecorder(self, episode_id, dict(meta))
+        return self._open
+
+    def _finish(self, row: dict[str, Any]) -> None:
+        self._rows.append(row)
+        self._open = None
+
+    def close(self) -> list[dict[str, Any]]:
+        """Finish the file, rename it to its final name and return the index rows of its episodes."""
+        if self._open is not None:  # an exception escaped a rollout: keep what it logged, marked failed
+            self._open.end("failed", failed=True, error=self._open.meta.get("error") or "episode not ended")
+        self._mcap.finish()
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self._file.close()
+        os.replace(self._tmp, self.path)
+        return self._rows
+
+
+@dataclass
+class EpisodeRecorder:
+    """Logs one episode's messages; times are seconds from the episode's start."""
+
+    shard: ShardWriter
+    episode_id: int
+    meta: dict[str, Any]
+    n_images: int = 0
+    n_joint_states: int = 0
+    last_ns: int = 0
+
+    def __post_init__(self) -> None:
+        self.base_ns = (self.episode_id + 1) * EPISODE_SLOT_NS
+        self.last_ns = self.base_ns
+        self.shard._write("episode", self.base_ns, _json_bytes({"episode_id": self.episode_id, "marker": "begin"}))
+
+    def _ns(self, t: float) -> int:
+        ns = self.base_ns + int(round(t * 1e9))
+        if not 0 <= ns - self.base_ns < EPISODE_SLOT_NS - 1:
+            raise ValueError(f"episode {self.episode_id}: time {t} s is outside its log-time slot")
+        self.last_ns = max(self.last_ns, ns)
+        return ns
+
+    def image(self, t: float, rgb: np.ndarray) -> None:
+        ns = self._ns(t)
+        if self.shard.image_format == "png":
+            ok, png = cv2.imencode(".png", np.ascontiguousarray(rgb[:, :, ::-1]))
+            if not ok:
+                raise RuntimeError("PNG encoding failed")
+            msg = CompressedImage(frame_id="camera", data=png.tobytes(), format="png")
+            kind = "image_png"
+        else:
+            h, w, _ = rgb.shape
+            msg = RawImage(
+                frame_id="camera",
+                width=w,
+                height=h,
+                encoding="rgb8",
+                step=3 * w,
+                data=np.ascontiguousarray(rgb, dtype=np.uint8).tobytes(),
+            )
+            kind = "image_raw"
+        msg.timestamp.FromNanoseconds(ns)
+        self.shard._write(kind, ns, msg.SerializeToString())
+        self.n_images += 1
+
+    def pose(self, name: str, t: float, position: np.ndarray, quaternion_wxyz: np.ndarray) -> None:
+        ns = self._ns(t)
+        msg = FrameTransform(parent_frame_id=WORLD_FRAME, child_frame_id=name)
+        msg.timestamp.FromNanoseconds(ns)
+        msg.translation.x, msg.translation.y, msg.translation.z = (float(v) for v in position)
+        w, x, y, z = (float(v) for v in quaternion_wxyz)
+        msg.rotation.x, msg.rotation.y, msg.rotation.z, msg.rotation.w = x, y, z, w
+        self.shard._write("pose", ns, msg.SerializeToString(), name=name)
+
+    def joint_state(
+        self, t: float, names: tuple[str, ...], position: np.ndarray, velocity: np.ndarray, target: np.ndarray
+    ) -> None:
+        self.shard._write(
+            "joint_states",
+            self._ns(t),
+            _json_bytes({"name": list(names), "position": position, "velocity": velocity, "target": target}),
+        )
+        self.n_joint_states += 1
+
+    def record(self, kind: Literal["action", "outcome"], t: float, payload: Mapping[str, Any]) -> None:
+        self.shard._write(kind, self._ns(t), _json_bytes(payload))
+
+    def end(self, outcome: str, *, failed: bool = False, error: str = "", **meta: Any) -> dict[str, Any]:
+        """Close the episode with its outcome label; returns its index row."""
+        end_ns = self.last_ns + 1
+        self.shard._write("episode", end_ns, _json_bytes({"episode_id": self.episode_id, "marker": "end"}))
+        row = {
+            "episode_id": self.episode_id,
+            "file": self.shard.path.name,
+            "start_ns": self.base_ns,
+            "end_ns": end_ns,
+            "outcome": outcome,
+            "failed": failed,
+            "error": error,
+            "n_images": self.n_images,
+            "n_joint_states": self.n_joint_states,
+        }
+        row.update({k: v for k, v in self.meta.items() if k != "error"})
+        row.update(meta)
+        self.shard._finish(row)
+        return row
+
+
+def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    write(tmp)
+    with open(tmp, "rb+") as f:
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def write_index(root: Path, rows: list[dict[str, Any]]) -> Path:
+    """Write ``index.parquet`` (rows sorted by episode id) atomically; returns its path."""
+    rows = sorted(rows, key=lambda r: r["episode_id"])
+    names = list(INDEX_COLUMNS) + sorted({k for r in rows for k in r} - set(INDEX_COLUMNS))
+    columns = {}
+    for name in names:
+        values = [r.get(name) for r in rows]
+        columns[name] = pa.array(values, type=INDEX_COLUMNS.get(name))
+    table = pa.table(columns)
+    path = Path(root) / "index.parquet"
+    _atomic_write(path, lambda p: pq.write_table(table, p))
+    return path
+
+
+def write_config(root: Path, text: str) -> Path:
+    """Write the resolved configuration beside the data (``config.yaml``)."""
+    path = Path(root) / "config.yaml"
+    _atomic_write(path, lambda p: p.write_text(text))
+    return path
+
+
+class PoseTrack(NamedTuple):
+    time: np.ndarray  # (N,) s from the episode start
+    position: np.ndarray  # (N, 3) m
+    quaternion: np.ndarray  # (N, 4) w, x, y, z
+
+
+@dataclass
+class Episode:
+    """One episode read back as numpy arrays."""
+
+    meta: dict[str, Any]  # its index row
+    image_time: np.ndarray  # (N,) s
+    images: np.ndarray  # (N, H, W, 3) uint8 RGB
+    joints: dict[str, np.ndarray]  # time (T,), position / velocity / target (T, n_joints)
+    poses: dict[str, PoseTrack]
+    records: dict[str, list[dict[str, Any]]] = field(default_factory=dict)  # action, outcome: JSON payloads with "time"
+
+
+def _decode_image(schema_name: str, data: bytes) -> np.ndarray:
+    if schema_name == "foxglove.CompressedImage":
+        msg = CompressedImage.FromString(data)
+        bgr = cv2.imdecode(np.frombuffer(msg.data, np.uint8), cv2.IMREAD_COLOR)
+        if bgr is None:
+            raise DatasetError(f"undecodable {msg.format} image")
+        return bgr[:, :, ::-1].copy()
+    msg = RawImage.FromString(data)
+    return np.frombuffer(msg.data, np.uint8).reshape(msg.height, msg.width, 3).copy()
+
+
+class Dataset:
+    """Lazy reader of a dataset folder: the index is loaded, episodes are streamed one at a time."""
+
+    def __init__(self, root: str | os.PathLike[str]) -> None:
+        self.root = Path(root)
+        index = self.root / "index.parquet"
+        if not self.root.is_dir():
+            raise DatasetError(f"{self.root}: no such dataset folder")
+        if not index.is_file():
+            raise DatasetError(f"{self.root}: no index.parquet (not a dataset, or its collection did not finish)")
+        try:
+            self.index: pa.Table = pq.read_table(index)
+        except Exception as exc:  # pyarrow raises several types for a damaged file
+            raise DatasetError(f"{index}: unreadable Parquet index ({exc})") from None
+        self.rows: list[dict[str, Any]] = self.index.to_pylist()
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    @property
+    def files(self) -> list[str]:
+        return sorted({r["file"] for r in self.rows})
+
+    def _reader(self, name: str):
+        path = self.root / name
+        if not path.is_file():
+            raise DatasetError(f"{path}: MCAP file listed in the index is missing")
+        f = open(path, "rb")
+        try:
+            reader = make_reader(f, validate_crcs=True)  # damaged chunks fail here, not as bad pixels
+            if reader.get_summary() is None:
+                raise DatasetError(f"{path}: truncated MCAP file (no summary section)")
+        except DatasetError:
+            f.close()
+            raise
+        except Exception as exc:
+            f.close()
+            raise DatasetError(f"{path}: corrupt or truncated MCAP file ({type(exc).__name__}: {exc})") from None
+        return f, reader
+
+    def summary(self, name: str) -> dict[str, Any]:
+        """Channels, message counts and log-time span of one shard, from its MCAP summary."""
+        f, reader = self._reader(name)
+        with f:
+            s = reader.get_summary()
+            stats = s.statistics
+            channels = {
+                c.topic: (
+                    s.schemas[c.schema_id].name if c.schema_id else "",
+                    stats.channel_message_counts.get(cid, 0) if stats else 0,
+                )
+                for cid, c in s.channels.items()
+            }
+            return {
+                "channels": channels,
+                "messages": stats.message_count if stats else 0,
+                "start_ns": stats.message_start_time if stats else 0,
+                "end_ns": stats.message_end_time if stats else 0,
+            }
+
+    def episodes(self, where: Callable[[dict[str, Any]], bool] | None = None) -> Iterator[Episode]:
+        """Stream the episodes (optionally those whose index row passes ``where``), in index order."""
+        for name in self.files:
+            rows = [r for r in self.rows if r["file"] == name and (where is None or where(r))]
+            if not rows:
+                continue
+            f, reader = self._reader(name)
+            with f:
+                for row in rows:
+                    yield self._read(reader, row)
+
+    def episode(self, episode_id: int) -> Episode:
+        row = next((r for r in self.rows if r["episode_id"] == episode_id), None)
+        if row is None:
+            raise KeyError(f"{self.root}: no episode {episode_id}")
+        f, reader = self._reader(row["file"])
+        with f:
+            return self._read(reader, row)
+
+    def _read(self, reader: Any, row: dict[str, Any]) -> Episode:
+        start = row["start_ns"]
+        image_t: list[float] = []
+        images: list[np.ndarray] = []
+        joints: list[dict[str, Any]] = []
+        poses: dict[str, list[tuple[float, list[float]]]] = {}
+        records: dict[str, list[dict[str, Any]]] = {}
+        try:
+            for schema, channel, message in reader.iter_messages(starting_at=start, ending_at=row["end_ns"]):
+                t = (message.log_time - start) / 1e9
+                name = schema.name if schema else ""
+                if channel.topic == CHANNELS["image_png"].topic:
+                    image_t.append(t)
+                    images.append(_decode_image(name, message.data))
+                elif name == "foxglove.FrameTransform":
+                    m = FrameTransform.FromString(message.data)
+                    tr, q = m.translation, m.rotation
+                    poses.setdefault(m.child_frame_id, []).append((t, [tr.x, tr.y, tr.z, q.w, q.x, q.y, q.z]))
+                elif channel.topic == CHANNELS["joint_states"].topic:
+                    joints.append({"time": t, **json.loads(message.data)})
+                elif channel.topic != CHANNELS["episode"].topic:
+                    records.setdefault(channel.topic.lstrip("/"), []).append({"time": t, **json.loads(message.data)})
+        except Exception as exc:
+            raise DatasetError(
+                f"{self.root / row['file']}: corrupt MCAP data in episode {row['episode_id']} ({type(exc).__name__}: {exc})"
+            ) from None
+        joint_arrays = (
+            {k: np.asarray([j[k] for j in joints], dtype=float) for k in ("time", "position", "velocity", "target")}
+            if joints
+            else {}
+        )
+        tracks = {}
+        for frame, samples in poses.items():
+            arr = np.asarray([s[1] for s in samples], dtype=float)
+            tracks[frame] = PoseTrack(np.asarray([s[0] for s in samples]), arr[:, :3], arr[:, 3:])
+        stacked = np.stack(images) if images else np.zeros((0, 0, 0, 3), np.uint8)
+        return Episode(dict(row), np.asarray(image_t), stacked, joint_arrays, tracks, records)

@@ -1,0 +1,371 @@
+"""The iCub tool-use scene of experiment 1 (paper sections 4.1-4.2).
+
+The scene is assembled with :class:`mujoco.MjSpec` from the official ``iCubGazeboV2_5`` URDF in
+the ``icub-models`` package:
+
+* every joint except the seven of the right arm (:data:`ARM_JOINTS`) is deleted, so the body is
+  fixed in place and the static bodies fuse into the world (this is what makes it fast and stable:
+  the raw 32-joint URDF runs at about 1.4k steps/s and diverges);
+* the right arm gets position actuators and gravity compensation;
+* a table stands in front of the robot, a red cylinder toy lies on it out of the hand's reach, and
+  a green rake (stick handle, flat rectangular tip) is a rigid child of the right hand, i.e. it is
+  welded to the palm permanently, as in section 4.1;
+* a camera sits at the right eye of the head and looks at the table; the neck joints are held, so
+  the head is static and the camera is placed in world coordinates;
+* only the contacts that matter are simulated: tool-toy, toy-table and tool-table, plus toy-floor
+  so that a toy knocked off the table comes to rest (explicit pairs; every geom has
+  ``contype = conaffinity = 0``).
+
+World frame: x forward (away from the robot), y to the robot's left, z up; the origin is on the
+floor under the robot's waist. "North" is +x, "west" is +y.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import NamedTuple
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco
+import numpy as np
+
+from collect.params import param
+
+__all__ = [
+    "ARM_JOINTS",
+    "POSTURES",
+    "ICubToolScene",
+    "ICubToolSceneConfig",
+    "Pose",
+    "SimulationError",
+    "build_icub_tool_spec",
+]
+
+ARM_JOINTS: tuple[str, ...] = (
+    "r_shoulder_pitch",
+    "r_shoulder_roll",
+    "r_shoulder_yaw",
+    "r_elbow",
+    "r_wrist_prosup",
+    "r_wrist_pitch",
+    "r_wrist_yaw",
+)
+
+# The four initial postures of section 4.2 (radians, in ARM_JOINTS order). They were found once by
+# solving IK (mink + daqp) for tool-tip targets around the default toy position and are checked by
+# tests/collect/test_icub_scene.py: the tip-to-toy distance grows in this order.
+# Tip targets (x, y) were: behind (0.535, -0.10), small gap (0.455, -0.19), large gap (0.43, -0.255),
+# larger gap (0.40, -0.32), each 2.5 cm above the table, with the toy at (0.47, -0.10).
+POSTURES: dict[str, tuple[float, ...]] = {
+    "tool_behind_toy": (0.0, 0.019, -0.079, 1.424, -0.005, 0.079, -0.349),
+    "small_gap": (0.174, 0.0, -0.646, 1.85, -0.597, 0.436, 0.319),
+    "large_gap": (0.174, 0.442, 0.768, 1.822, -0.447, -1.396, -0.349),
+    "larger_gap": (0.174, 0.306, 0.591, 1.719, -0.37, -1.396, -0.349),
+}
+
+_WAIST_HEIGHT = 0.63  # m, root_link above the floor: the feet of iCubGazeboV2_5 then touch it
+_WHITE = (0.92, 0.92, 0.90, 1.0)  # the real iCub's covers
+_GREY = (0.42, 0.43, 0.46, 1.0)  # its joints and metal parts
+
+
+_BAD_STATE = [int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQVEL), int(mujoco.mjtWarning.mjWARN_BADQACC)]
+
+
+class SimulationError(RuntimeError):
+    """The physics produced a NaN/Inf or a diverging state."""
+
+
+class Pose(NamedTuple):
+    """A rigid pose in the world frame."""
+
+    position: np.ndarray  # (3,) m
+    quaternion: np.ndarray  # (4,) w, x, y, z (MuJoCo order)
+
+
+@dataclass(frozen=True)
+class ICubToolSceneConfig:
+    """Geometry and physics of the tool-use scene (lengths in metres, angles in degrees)."""
+
+    image_width: int = param(320, ge=16, le=4096)
+    image_height: int = param(240, ge=16, le=4096)
+    camera_fovy: float = param(60.0, gt=1.0, lt=179.0)
+    timestep: float = param(0.002, gt=0.0, le=0.01)  # s, physics step
+    kp: float = param(30.0, gt=0.0)  # N m / rad, arm position gain
+    kv: float = param(3.0, ge=0.0)  # N m s / rad, arm velocity damping of the actuators
+    table_top: float = param(0.58, gt=0.3, lt=0.8)  # height of the table surface
+    table_center: tuple[float, float] = (0.42, -0.08)
+    table_size: tuple[float, float] = param((0.30, 0.40), gt=0.0)  # half extents along x, y
+    toy_position: tuple[float, float] = (0.47, -0.10)  # x, y on the table
+    toy_radius: float = param(0.025, gt=0.0)
+    toy_half_height: float = param(0.03, gt=0.0)
+    toy_mass: float = param(0.05, gt=0.0)  # kg
+    tool_handle_length: float = param(0.30, gt=0.05, le=0.6)
+    tool_tip_size: tuple[float, float, float] = param((0.012, 0.06, 0.02), gt=0.0)  # half extents
+    reach_x: float = param(0.30, gt=0.0)  # the reachable area is x < reach_x on the table ...
+    reach_half_width: float = param(0.20, gt=0.0)  # ... and |y - shoulder y| < reach_half_width
+    friction: float = param(0.8, gt=0.0)
+
+    def __post_init__(self) -> None:
+        (tx, ty), (sx, sy), (x, y) = self.table_center, self.table_size, self.toy_position
+        if not (abs(x - tx) < sx and abs(y - ty) < sy):
+            raise ValueError(f"toy_position: {list(self.toy_position)} is not on the table")
+
+
+def _icub_urdf() -> Path:
+    """Path of the iCubGazeboV2_5 URDF shipped by the ``icub-models`` package."""
+    import icub_models
+
+    return Path(icub_models.get_model_file("iCubGazeboV2_5"))
+
+
+def _load_icub() -> mujoco.MjSpec:
+    urdf = _icub_urdf()
+    # The URDF names meshes as package://iCub/meshes/simmechanics/NAME.stl; MuJoCo knows no ROS
+    # packages, so every mesh is pointed at the simmechanics folder beside the robots folder.
+    meshdir = urdf.parents[2] / "meshes" / "simmechanics"
+    # A new root link mounts the robot: MuJoCo fuses a URDF's root link into the world, so this
+    # turns the robot half a turn about z (its root frame has x backward; ours has x forward) and
+    # lifts the waist so the feet stand on the floor.
+    text = urdf.read_text()
+    mount = (
+        '<link name="mount"/><joint name="mount_fixed_joint" type="fixed">'
+        f'<origin xyz="0 0 {_WAIST_HEIGHT}" rpy="0 0 {np.pi}"/>'
+        '<parent link="mount"/><child link="root_link"/></joint>'
+    )
+    head, sep, tail = text.partition("</robot>")
+    spec = mujoco.MjSpec.from_string(head + mount + sep + tail)
+    spec.compiler.discardvisual = False  # URDF default is to drop visuals; the camera needs them
+    for mesh in spec.meshes:
+        mesh.file = str(meshdir / os.path.basename(mesh.file))
+    for joint in list(spec.joints):
+        if joint.name not in ARM_JOINTS:
+            spec.delete(joint)
+    for geom in spec.geoms:
+        # Recolour to the real iCub's white and grey: the model's default reds would otherwise be
+        # seen as the toy by the colour filter of the PC map.
+        lum = 0.3 * geom.rgba[0] + 0.59 * geom.rgba[1] + 0.11 * geom.rgba[2]
+        geom.rgba = _WHITE if lum > 0.6 and abs(geom.rgba[0] - geom.rgba[2]) < 0.1 else _GREY
+        geom.contype = 0
+        geom.conaffinity = 0
+    return spec
+
+
+def build_icub_tool_spec(cfg: ICubToolSceneConfig) -> mujoco.MjSpec:
+    """Assemble the scene as an uncompiled :class:`mujoco.MjSpec`."""
+    scene = _load_icub()
+    scene.modelname = "icub_tool"
+    scene.option.timestep = cfg.timestep
+    scene.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    scene.visual.global_.offwidth = max(640, cfg.image_width)
+    scene.visual.global_.offheight = max(480, cfg.image_height)
+    scene.visual.quality.shadowsize = 0
+    world = scene.worldbody
+
+    world.add_light(name="sun", pos=[0.3, 0.0, 2.0], dir=[0, 0, -1], castshadow=False, diffuse=[0.7, 0.7, 0.7])
+    world.add_geom(
+        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[2, 2, 0.1], rgba=[0.35, 0.33, 0.30, 1], contype=0, conaffinity=0
+    )
+
+    tx, ty = cfg.table_center
+    sx, sy = cfg.table_size
+    table = world.add_body(name="table", pos=[tx, ty, cfg.table_top / 2])
+    table.add_geom(
+        name="table_top",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[sx, sy, cfg.table_top / 2],
+        rgba=[0.55, 0.40, 0.25, 1],
+        contype=0,
+        conaffinity=0,
+    )
+
+    toy = world.add_body(name="toy", pos=[*cfg.toy_position, cfg.table_top + cfg.toy_half_height])
+    toy.add_freejoint(name="toy")
+    toy.add_geom(
+        name="toy",
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[cfg.toy_radius, cfg.toy_half_height, 0],
+        rgba=[0.85, 0.05, 0.05, 1],
+        mass=cfg.toy_mass,
+        contype=0,
+        conaffinity=0,
+    )
+
+    # The rake: the handle leaves the palm along the fingers' direction (-x of the r_hand frame),
+    # the flat tip is across the handle (along the hand's y axis).
+    hand = scene.body("r_hand")
+    palm = np.array([-0.058, -0.006, 0.014])  # palm centre in the r_hand frame (the URDF's r_hand_dh_frame)
+    along = np.array([-1.0, 0.0, 0.0])
+    length = cfg.tool_handle_length
+    tool = hand.add_body(name="tool", pos=palm.tolist())
+    tool.add_geom(
+        name="tool_handle",
+        type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+        size=[0.008, 0, 0],
+        fromto=[0, 0, 0, *(along * length)],
+        rgba=[0.1, 0.75, 0.15, 1],
+        mass=0.05,
+        contype=0,
+        conaffinity=0,
+    )
+    tip_pos = along * (length + cfg.tool_tip_size[0])
+    tool.add_geom(
+        name="tool_tip",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        pos=tip_pos.tolist(),
+        size=list(cfg.tool_tip_size),
+        rgba=[0.1, 0.75, 0.15, 1],
+        mass=0.02,
+        contype=0,
+        conaffinity=0,
+    )
+    tool.add_site(name="tool_tip", pos=tip_pos.tolist(), size=[0.005, 0, 0])
+
+    for a, b in (
+        ("tool_tip", "toy"),
+        ("tool_handle", "toy"),
+        ("toy", "table_top"),
+        ("tool_tip", "table_top"),
+        ("tool_handle", "table_top"),
+    ):
+        scene.add_pair(
+            name=f"{a}-{b}", geomname1=a, geomname2=b, condim=3, friction=[cfg.friction, cfg.friction, 0.005, 0.0001, 0.0001]
+        )
+    # Rolling friction on the floor: a toppled cylinder would otherwise roll away for ever.
+    scene.add_pair(
+        name="toy-floor", geomname1="toy", geomname2="floor", condim=6, friction=[cfg.friction, cfg.friction, 0.01, 0.01, 0.01]
+    )
+
+    for name in ARM_JOINTS:
+        joint = scene.joint(name)
+        joint.armature = 0.01  # rotor inertia: keeps the small wrist links stable at this timestep
+        joint.damping = [0.5, 0.0, 0.0]
+        act = scene.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.set_to_position(kp=cfg.kp, kv=cfg.kv)
+        act.ctrlrange = joint.range
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    for body in ("r_shoulder_1", "r_shoulder_2", "r_shoulder_3", "r_elbow_1", "r_forearm", "r_wrist_1", "r_hand", "tool"):
+        scene.body(body).gravcomp = 1.0
+
+    # Right eye: 34 mm to the robot's right of the head's mid-plane, at the front of the head mesh,
+    # looking down at the toy's side of the table.
+    eye = np.array([0.085, -0.034, 0.96])
+    look_at = np.array([cfg.toy_position[0] - 0.10, cfg.toy_position[1], cfg.table_top])
+    world.add_camera(name="right_eye", pos=eye.tolist(), quat=_look_at_quat(eye, look_at).tolist(), fovy=cfg.camera_fovy)
+    return scene
+
+
+def _look_at_quat(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Quaternion (w, x, y, z) of a MuJoCo camera at ``eye`` looking at ``target``, world z up."""
+    back = eye - target
+    back /= np.linalg.norm(back)  # the camera looks along its -z axis
+    right = np.cross([0.0, 0.0, 1.0], back)
+    right /= np.linalg.norm(right)
+    up = np.cross(back, right)
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.column_stack([right, up, back]).ravel())
+    return quat
+
+
+@dataclass
+class ICubToolScene:
+    """Compiled scene with the derived quantities the pipeline needs (dm_control's Physics role)."""
+
+    cfg: ICubToolSceneConfig = field(default_factory=ICubToolSceneConfig)
+
+    def __post_init__(self) -> None:
+        spec = build_icub_tool_spec(self.cfg)
+        spec.fuse_static()
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self.arm_qpos_adr = np.array([self.model.joint(j).qposadr[0] for j in ARM_JOINTS])
+        self.arm_dof_adr = np.array([self.model.joint(j).dofadr[0] for j in ARM_JOINTS])
+        self.arm_range = self.model.jnt_range[[self.model.joint(j).id for j in ARM_JOINTS]].copy()  # (7, 2)
+        self.toy_qpos_adr = self.model.joint("toy").qposadr[0]
+        self._toy_body = self.model.body("toy").id
+        self._tip_site = self.model.site("tool_tip").id
+        self._camera = self.model.camera("right_eye").id
+        self._renderer: mujoco.Renderer | None = None
+        self._warnings = self.data.warning.number  # (mjNWARNING,) view, updated in place by mj_step
+
+    # -- state -------------------------------------------------------------------------------
+    def reset(self, posture: str | np.ndarray, toy_xy: tuple[float, float] | None = None) -> None:
+        """Put the arm in a named posture (or joint vector) at rest and the toy on the table."""
+        q = np.asarray(POSTURES[posture] if isinstance(posture, str) else posture, dtype=float)
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[self.arm_qpos_adr] = q
+        self.data.ctrl[:] = q
+        x, y = self.cfg.toy_position if toy_xy is None else toy_xy
+        self.data.qpos[self.toy_qpos_adr : self.toy_qpos_adr + 7] = [
+            x,
+            y,
+            self.cfg.table_top + self.cfg.toy_half_height,
+            1,
+            0,
+            0,
+            0,
+        ]
+        mujoco.mj_forward(self.model, self.data)
+
+    def set_arm_target(self, q: np.ndarray) -> None:
+        """Position-actuator targets (7,), clipped to the joint limits of the iCub model."""
+        np.clip(q, self.arm_range[:, 0], self.arm_range[:, 1], out=self.data.ctrl)
+
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` physics steps; raise :class:`SimulationError` on a non-finite state."""
+        # MuJoCo checks qpos, qvel and qacc every step; on a NaN/Inf or a huge value it resets the
+        # state itself and only counts a warning, so the counters tell a diverged rollout.
+        before = int(self._warnings[_BAD_STATE].sum())
+        t0 = self.data.time
+        mujoco.mj_step(self.model, self.data, nstep=n)
+        if int(self._warnings[_BAD_STATE].sum()) != before:
+            raise SimulationError(f"icub_tool: non-finite state at t={t0:.3f} s (the simulation diverged)")
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def arm_qpos(self) -> np.ndarray:
+        return self.data.qpos[self.arm_qpos_adr].copy()
+
+    def arm_qvel(self) -> np.ndarray:
+        return self.data.qvel[self.arm_dof_adr].copy()
+
+    def toy_pose(self) -> Pose:
+        adr = self.toy_qpos_adr
+        return Pose(self.data.qpos[adr : adr + 3].copy(), self.data.qpos[adr + 3 : adr + 7].copy())
+
+    def tool_tip_pose(self) -> Pose:
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, self.data.site_xmat[self._tip_site])
+        return Pose(self.data.site_xpos[self._tip_site].copy(), quat)
+
+    def tip_to_toy_distance(self) -> float:
+        """Horizontal distance between the tool tip's centre and the toy's axis (m)."""
+        return float(np.linalg.norm(self.tool_tip_pose().position[:2] - self.toy_pose().position[:2]))
+
+    def toy_in_reach(self) -> bool:
+        """Whether the toy is in the reachable area near the robot (retrieval success, section 4.2)."""
+        x, y, z = self.toy_pose().position
+        shoulder_y = self.data.xpos[self.model.body("r_shoulder_1").id][1]
+        on_table = z > self.cfg.table_top
+        return bool(on_table and x < self.cfg.reach_x and abs(y - shoulder_y) < self.cfg.reach_half_width)
+
+    # -- camera ------------------------------------------------------------------------------
+    def render(self) -> np.ndarray:
+        """RGB image (H, W, 3) uint8 from the right eye; shadows and reflections are off."""
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model, self.cfg.image_height, self.cfg.image_width)
+            flags = self._renderer.scene.flags
+            flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+            flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+            flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = False
+        self._renderer.update_scene(self.data, camera=self._camera)
+        return self._renderer.render()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

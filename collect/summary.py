@@ -1,0 +1,67 @@
+"""``mindseye inspect``: a human-readable summary of a dataset folder."""
+
+from __future__ import annotations
+
+from collections import Counter, defaultdict
+from pathlib import Path
+
+from collect.dataset import Dataset
+
+__all__ = ["summarize"]
+
+
+def _span(start_ns: int, end_ns: int) -> str:
+    return f"{start_ns / 1e9:.3f}-{end_ns / 1e9:.3f} s ({(end_ns - start_ns) / 1e9:.2f} s)"
+
+
+def summarize(root: str | Path) -> str:
+    """Files, episodes, channels with message counts, time span and outcome counts per group.
+
+    Reads every shard's MCAP summary, so a truncated or corrupt shard raises ``DatasetError``.
+    """
+    ds = Dataset(root)
+    lines = [f"dataset {ds.root}: {len(ds)} episodes in {len(ds.files)} files"]
+    channels: dict[str, list] = defaultdict(lambda: ["", 0])
+    start, end, messages = None, None, 0
+    for name in ds.files:
+        s = ds.summary(name)
+        n_eps = sum(r["file"] == name for r in ds.rows)
+        size = (ds.root / name).stat().st_size
+        lines.append(
+            f"  {name}: {n_eps} episodes, {s['messages']} messages, {size / 1e6:.2f} MB, "
+            f"log time {_span(s['start_ns'], s['end_ns'])}"
+        )
+        for topic, (schema, count) in s["channels"].items():
+            channels[topic][0] = schema
+            channels[topic][1] += count
+        messages += s["messages"]
+        start = s["start_ns"] if start is None else min(start, s["start_ns"])
+        end = s["end_ns"] if end is None else max(end, s["end_ns"])
+    lines.append(f"channels ({messages} messages):")
+    for topic in sorted(channels):
+        schema, count = channels[topic]
+        lines.append(f"  {topic:<20} {schema:<28} {count:>8}")
+    if start is not None:
+        lines.append(f"time span: {_span(start, end)}")
+    durations = [(r["end_ns"] - r["start_ns"]) / 1e9 for r in ds.rows]
+    if durations:
+        lines.append(f"episode length: {min(durations):.2f}-{max(durations):.2f} s")
+    lines.append(f"outcomes: {_counts(r['outcome'] for r in ds.rows)}")
+    group_key = "posture" if ds.rows and "posture" in ds.rows[0] else "phase"
+    by_group: dict[str, Counter] = defaultdict(Counter)
+    for r in ds.rows:
+        by_group[f"{r['scene']} individual {r['individual']} {group_key} {r.get(group_key)}"][r["outcome"]] += 1
+    lines.append(f"outcomes per episode group ({group_key}):")
+    for group in sorted(by_group):
+        lines.append(f"  {group}: {_counts(by_group[group].elements())}")
+    failed = [r for r in ds.rows if r["failed"]]
+    if failed:
+        lines.append(f"failed episodes: {len(failed)}")
+        for r in failed[:10]:
+            lines.append(f"  episode {r['episode_id']}: {r['error']}")
+    return "\n".join(lines)
+
+
+def _counts(items) -> str:
+    c = Counter(items)
+    return ", ".join(f"{k} {v}" for k, v in sorted(c.items())) or "none"

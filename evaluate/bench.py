@@ -1,0 +1,160 @@
+"""``mindseye bench``: our code next to the bare baseline it wraps, measured side by side.
+
+These machines are shared and noisy, so every figure is a ratio of two measurements taken
+alternately in the same run (A, B, A, B, ...), and the reported ratio is the median over repeats.
+
+* physics: :meth:`ICubToolScene.step` driven at the control rate (targets set every substep block,
+  NaN check included) versus a bare ``mujoco.mj_step`` loop on the same compiled model;
+* render: :meth:`ICubToolScene.render` versus a bare ``mujoco.Renderer`` on the same model and camera;
+* MCAP write: the same serialized image messages through :class:`ShardWriter` (zstd chunks, index,
+  rename) versus ``write()`` of the same bytes to a plain file, both fsynced.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
+
+from collect.dataset import ShardWriter
+from collect.icub_scene import POSTURES, ICubToolScene
+from evaluate.config import BenchConfig, PipelineConfig
+
+__all__ = ["BenchRow", "format_rows", "run_bench"]
+
+
+@dataclass(frozen=True)
+class BenchRow:
+    name: str
+    unit: str
+    ours: float  # rate of our code path (median)
+    bare: float  # rate of the bare baseline (median)
+
+    @property
+    def ratio(self) -> float:
+        return self.ours / self.bare
+
+
+def _rate(fn: Callable[[], int]) -> float:
+    t = time.perf_counter()
+    n = fn()
+    return n / (time.perf_counter() - t)
+
+
+def _side_by_side(name: str, unit: str, ours: Callable[[], int], bare: Callable[[], int], repeats: int) -> BenchRow:
+    ours(), bare()  # warm-up: caches, lazy renderer contexts
+    a, b = [], []
+    for _ in range(repeats):
+        a.append(_rate(ours))
+        b.append(_rate(bare))
+    return BenchRow(name, unit, statistics.median(a), statistics.median(b))
+
+
+def bench_icub(cfg: PipelineConfig, b: BenchConfig) -> list[BenchRow]:
+    scene = ICubToolScene(cfg.collect.icub_tool)
+    posture = next(iter(POSTURES))
+    substeps = max(1, int(round(cfg.collect.babbling.control_dt / scene.model.opt.timestep)))
+    q0 = np.asarray(POSTURES[posture])
+    blocks = max(1, b.physics_steps // substeps)
+    rng = np.random.default_rng(0)
+    targets = q0 + rng.uniform(-0.1, 0.1, (blocks, q0.size))
+
+    def ours_physics() -> int:
+        scene.reset(posture)
+        for k in range(blocks):
+            scene.set_arm_target(targets[k])
+            scene.step(substeps)
+        return blocks * substeps
+
+    bare_data = mujoco.MjData(scene.model)
+
+    def bare_physics() -> int:
+        mujoco.mj_resetData(scene.model, bare_data)
+        bare_data.qpos[scene.arm_qpos_adr] = q0
+        for k in range(blocks):
+            bare_data.ctrl[:] = targets[k]
+            for _ in range(substeps):
+                mujoco.mj_step(scene.model, bare_data)
+        return blocks * substeps
+
+    renderer = mujoco.Renderer(scene.model, cfg.collect.icub_tool.image_height, cfg.collect.icub_tool.image_width)
+    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = False
+    cam = scene.model.camera("right_eye").id
+
+    def ours_render() -> int:
+        for _ in range(b.renders):
+            scene.render()
+        return b.renders
+
+    def bare_render() -> int:
+        for _ in range(b.renders):
+            renderer.update_scene(scene.data, camera=cam)
+            renderer.render()
+        return b.renders
+
+    scene.reset(posture)
+    rows = [
+        _side_by_side("icub_tool physics", "steps/s", ours_physics, bare_physics, b.repeats),
+        _side_by_side(
+            "icub_tool render 320x240" if cfg.collect.icub_tool.image_width == 320 else "icub_tool render",
+            "frames/s",
+            ours_render,
+            bare_render,
+            b.repeats,
+        ),
+    ]
+    renderer.close()
+
+    # MCAP: serialized PNG image messages of the real scene, written both ways.
+    scene.reset(posture)
+    image = scene.render()
+    scene.close()
+    import cv2
+
+    ok, png = cv2.imencode(".png", image[:, :, ::-1])
+    payload = CompressedImage(frame_id="camera", data=png.tobytes(), format="png").SerializeToString()
+    nbytes = len(payload) * b.messages
+    with tempfile.TemporaryDirectory() as tmp:
+        target = Path(tmp)
+
+        def ours_mcap() -> int:
+            shard = ShardWriter(target / "bench.mcap")
+            for i in range(b.messages):
+                shard._write("image_png", i * 1000 + 1, payload)
+            shard.close()
+            return nbytes
+
+        def bare_file() -> int:
+            with open(target / "bench.bin", "wb") as f:
+                for _ in range(b.messages):
+                    f.write(payload)
+                f.flush()
+                os.fsync(f.fileno())
+            return nbytes
+
+        rows.append(_side_by_side("MCAP write (PNG images)", "bytes/s", ours_mcap, bare_file, b.repeats))
+    return rows
+
+
+def run_bench(cfg: PipelineConfig) -> list[BenchRow]:
+    return bench_icub(cfg, cfg.bench)
+
+
+def format_rows(rows: list[BenchRow]) -> str:
+    def fmt(v: float, unit: str) -> str:
+        return f"{v / 1e6:,.1f} MB/s" if unit == "bytes/s" else f"{v:,.0f} {unit}"
+
+    out = [f"{'benchmark':<28} {'ours':>16} {'bare':>16} {'ours/bare':>10}"]
+    for r in rows:
+        out.append(f"{r.name:<28} {fmt(r.ours, r.unit):>16} {fmt(r.bare, r.unit):>16} {r.ratio:>10.3f}")
+    return "\n".join(out)

@@ -1,0 +1,123 @@
+"""The iCub tool-use scene: built from the official model, stable, and shaped as section 4.2 says."""
+
+from __future__ import annotations
+
+import colorsys
+
+import numpy as np
+import pytest
+
+from collect.babbling import random_smooth_targets
+from collect.icub_scene import ARM_JOINTS, POSTURES, SimulationError
+from collect.perception import PCMapConfig
+
+
+def test_only_the_right_arm_moves(small_scene):
+    m = small_scene.model
+    names = [m.joint(i).name for i in range(m.njnt)]
+    assert names == [*ARM_JOINTS, "toy"]
+    assert m.nu == 7 and [m.actuator(i).name for i in range(m.nu)] == list(ARM_JOINTS)
+    assert m.nbody <= 12  # the static bodies of the 32-joint URDF are fused into the world
+    assert m.opt.timestep == pytest.approx(0.002)
+
+
+def test_only_tool_toy_table_contacts(small_scene):
+    m = small_scene.model
+    assert (m.geom_contype == 0).all() and (m.geom_conaffinity == 0).all()
+    pairs = {frozenset((m.geom(m.pair_geom1[i]).name, m.geom(m.pair_geom2[i]).name)) for i in range(m.npair)}
+    assert pairs == {
+        frozenset(p)
+        for p in [
+            ("tool_tip", "toy"),
+            ("tool_handle", "toy"),
+            ("toy", "table_top"),
+            ("tool_tip", "table_top"),
+            ("tool_handle", "table_top"),
+            ("toy", "floor"),
+        ]
+    }
+
+
+def test_robot_colours_are_neither_red_nor_green(small_scene):
+    """The robot's materials must not pass the PC map's colour filter (section 3.1)."""
+    m, cfg = small_scene.model, PCMapConfig()
+    scene_geoms = {"toy", "tool_handle", "tool_tip", "table_top", "floor"}
+    for g in range(m.ngeom):
+        if m.geom(g).name in scene_geoms:
+            continue
+        h, s, v = colorsys.rgb_to_hsv(*m.geom_rgba[g][:3])
+        assert s * 255 < cfg.min_saturation, (m.geom(g).name, m.geom_rgba[g])
+
+
+@pytest.mark.parametrize("posture", list(POSTURES))
+def test_holding_a_posture_neither_drifts_nor_moves_the_toy(small_scene, posture):
+    s = small_scene
+    s.reset(posture)
+    s.step(1000)  # 2 s to settle onto the targets
+    arm, toy = s.arm_qpos(), s.toy_pose().position
+    np.testing.assert_allclose(arm, POSTURES[posture], atol=0.03)
+    s.step(2500)  # 5 s more of holding
+    assert np.abs(s.arm_qpos() - arm).max() < 2e-3
+    assert np.abs(s.toy_pose().position - toy).max() < 1e-4
+    # The tool tip rests on (not in, not far above) the table.
+    tip_z = s.tool_tip_pose().position[2] - s.cfg.table_top
+    assert 0.0 < tip_z < 0.05
+
+
+def test_postures_order_the_tip_to_toy_gap(small_scene):
+    """Section 4.2: the tip behind the toy, then a small gap, then two larger gaps."""
+    gaps = []
+    for posture in POSTURES:
+        small_scene.reset(posture)
+        small_scene.step(500)
+        gaps.append(small_scene.tip_to_toy_distance())
+    assert list(POSTURES) == ["tool_behind_toy", "small_gap", "large_gap", "larger_gap"]
+    assert gaps == sorted(gaps) and gaps[1] - gaps[0] > 0.01 and gaps[3] - gaps[2] > 0.03
+    small_scene.reset("tool_behind_toy")
+    tip, toy = small_scene.tool_tip_pose().position, small_scene.toy_pose().position
+    assert tip[0] > toy[0] + small_scene.cfg.toy_radius  # the tip is beyond the toy, as seen from the robot
+
+
+def test_toy_starts_out_of_reach_and_counts_as_retrieved_near_the_robot(small_scene):
+    s = small_scene
+    s.reset("tool_behind_toy")
+    assert not s.toy_in_reach()
+    s.reset("tool_behind_toy", toy_xy=(0.22, -0.10))
+    assert s.toy_in_reach()
+
+
+def test_long_random_rollouts_stay_finite(small_scene):
+    s = small_scene
+    for seed, posture in enumerate(POSTURES):
+        s.reset(posture)
+        targets = random_smooth_targets(np.random.default_rng(seed), s.arm_qpos(), s.arm_range, 500, 0.02, 0.5, 0.5)
+        for q in targets:  # 10 s of vigorous random motion per posture
+            s.set_arm_target(q)
+            s.step(10)
+        assert np.isfinite(s.data.qpos).all()
+        lo, hi = s.arm_range[:, 0] - 0.05, s.arm_range[:, 1] + 0.05
+        assert ((s.arm_qpos() >= lo) & (s.arm_qpos() <= hi)).all()
+
+
+def test_nan_raises_simulation_error(small_scene):
+    s = small_scene
+    s.reset("small_gap")
+    s.data.qvel[0] = np.nan
+    with pytest.raises(SimulationError, match=r"^icub_tool: non-finite state at t=0\.000 s \(the simulation diverged\)$"):
+        s.step(1)
+    s.reset("small_gap")
+
+
+def test_targets_are_clipped_to_the_joint_limits(small_scene):
+    s = small_scene
+    s.set_arm_target(np.full(7, 10.0))
+    np.testing.assert_array_equal(s.data.ctrl, s.arm_range[:, 1])
+
+
+def test_camera_sees_tool_toy_and_table(small_scene):
+    s = small_scene
+    s.reset("small_gap")
+    img = s.render()
+    assert img.shape == (60, 80, 3) and img.dtype == np.uint8
+    assert img.std() > 10  # not a blank frame
+    assert (img == s.render()).all()  # rendering is deterministic

@@ -1,0 +1,104 @@
+"""Config validation: every bad value stops with one message naming its dotted key."""
+
+from __future__ import annotations
+
+import pytest
+
+from collect.params import ConfigError
+from evaluate.config import load_pipeline
+
+
+def test_repository_config_loads_both_profiles():
+    from tests.conftest import REPO
+
+    quick = load_pipeline(REPO / "pipeline.yaml")
+    paper = load_pipeline(REPO / "pipeline.yaml", "paper")
+    assert quick.profile == "quick" and paper.profile == "paper"
+    assert quick.config.collect.icub_tool.image_width == 320
+    assert paper.config.collect.babbling.rollouts_per_posture > quick.config.collect.babbling.rollouts_per_posture
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (
+            {"collect.workerz": 2},
+            "collect.workerz: unknown key (expected one of: babbling, dataset, icub_tool, image_format, "
+            "moved_threshold, pc_map, postures, scene, shard_episodes, workers)",
+        ),
+        ({"collect.workers": "two"}, "collect.workers: expected an integer >= 1 and <= 64, got 'two'"),
+        ({"collect.workers": 0}, "collect.workers: expected an integer >= 1 and <= 64, got 0"),
+        ({"collect.workers": 2.5}, "collect.workers: expected an integer >= 1 and <= 64, got 2.5"),
+        ({"collect.icub_tool.image_width": 3}, "collect.icub_tool.image_width: expected an integer >= 16 and <= 4096, got 3"),
+        ({"collect.icub_tool.timestep": -0.1}, "collect.icub_tool.timestep: expected a number > 0 and <= 0.01, got -0.1"),
+        ({"collect.icub_tool.table_size": [0.3]}, "collect.icub_tool.table_size: expected a list of 2 numbers > 0, got [0.3]"),
+        ({"collect.icub_tool.table_size": [0.3, -1]}, "collect.icub_tool.table_size[1]: expected a number > 0, got -1.0"),
+        ({"collect.image_format": "jpeg"}, "collect.image_format: expected one of 'png', 'raw', got 'jpeg'"),
+        ({"collect.scene": "icub_toys"}, "collect.scene: expected one of 'icub_tool', got 'icub_toys'"),
+        (
+            {"collect.postures": ["tool_behind_toy", "huge_gap"]},
+            "collect.postures: unknown posture 'huge_gap' (expected some of: tool_behind_toy, small_gap, large_gap, larger_gap)",
+        ),
+        ({"collect.icub_tool.toy_position": [2.0, 0.0]}, "collect.icub_tool.toy_position: [2.0, 0.0] is not on the table"),
+        ({"collect.babbling": 5}, "collect.babbling: expected a mapping, got 5"),
+        ({"seed": True}, "seed: expected an integer >= 0, got True"),
+    ],
+)
+def test_bad_values_name_their_dotted_key(write_config, overrides, message):
+    path = write_config(overrides)
+    with pytest.raises(ConfigError) as err:
+        load_pipeline(path)
+    assert str(err.value) == f"{path}: {message}"
+
+
+def test_profile_overrides_merge_and_unknown_profile(write_config):
+    path = write_config({"profiles": {"tiny": {"collect": {"babbling": {"duration": 0.5}}}}})
+    cfg = load_pipeline(path, "tiny").config
+    assert cfg.collect.babbling.duration == 0.5
+    assert cfg.collect.babbling.control_dt == 0.02  # untouched siblings keep the base value
+    with pytest.raises(ConfigError, match=r"profile: unknown profile 'huge' \(expected one of: tiny\)$"):
+        load_pipeline(path, "huge")
+
+
+def test_profile_keys_are_validated_too(write_config):
+    path = write_config({"profiles": {"quick": {"collect": {"babbling": {"durtion": 1.0}}}}})
+    with pytest.raises(ConfigError, match=r": collect\.babbling\.durtion: unknown key"):
+        load_pipeline(path)
+
+
+def test_set_overrides_are_yaml_typed(write_config):
+    path = write_config()
+    cfg = load_pipeline(path, overrides=["collect.workers=1", "collect.icub_tool.toy_position=[0.45, -0.12]"]).config
+    assert cfg.collect.workers == 1
+    assert cfg.collect.icub_tool.toy_position == (0.45, -0.12)
+    with pytest.raises(ConfigError, match=r"--set: expected dotted.key=value, got 'collect.workers'$"):
+        load_pipeline(path, overrides=["collect.workers"])
+    with pytest.raises(ConfigError, match=r"collect\.wrkers: unknown key"):
+        load_pipeline(path, overrides=["collect.wrkers=1"])
+
+
+def test_unreadable_files(tmp_path, write_config):
+    with pytest.raises(ConfigError, match=r"nope\.yaml: cannot read config file \(No such file or directory\)$"):
+        load_pipeline(tmp_path / "nope.yaml")
+    path = write_config(text="collect: [1, 2\n")
+    with pytest.raises(ConfigError, match=r"pipeline\.yaml: invalid YAML at line 2$"):
+        load_pipeline(path)
+
+
+def test_configs_are_frozen(write_config):
+    import dataclasses
+
+    cfg = load_pipeline(write_config()).config
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.collect.workers = 3  # type: ignore[misc]
+
+
+def test_resolved_yaml_round_trips(write_config):
+    import yaml
+
+    from collect.params import from_mapping
+    from evaluate.config import PipelineConfig
+
+    loaded = load_pipeline(write_config(), overrides=["seed=7"])
+    again = from_mapping(PipelineConfig, yaml.safe_load(loaded.to_yaml()))
+    assert again == loaded.config
