@@ -8,11 +8,9 @@ data_dir: data               # relative to this file
 collect:
   scene: icub_tool           # experiment 1 (paper section 4)
   dataset: icub_tool         # written to data_dir/<dataset>
-  workers: 2                 # worker processes; one shard of episodes is one task
-  shard_episodes: 4          # episodes per MCAP shard
+  workers: 2                 # worker processes; one simulated infant is one task
+  shard_episodes: 200        # episodes per MCAP shard
   image_format: png          # png (foxglove.CompressedImage, lossless) | raw (foxglove.RawImage rgb8)
-  postures: [tool_behind_toy, small_gap, large_gap, larger_gap]   # section 4.2
-  moved_threshold: 0.01      # m; the toy moved when displaced at least this far
   icub_tool:
     image_width: 320         # V1 is 320x240 in the paper (section 3.1)
     image_height: 240
@@ -23,29 +21,63 @@ collect:
     table_top: 0.58          # m above the floor
     table_center: [0.42, -0.08]
     table_size: [0.30, 0.40] # half extents
-    toy_position: [0.47, -0.10]
-    toy_radius: 0.025
-    toy_half_height: 0.03
-    toy_mass: 0.05           # kg
-    tool_handle_length: 0.30
+    toy_position: [0.42, -0.10]
+    toy_radius: 0.03
+    toy_half_height: 0.025
+    toy_mass: 0.1            # kg
+    tool_handle_length: 0.22
     tool_tip_size: [0.012, 0.06, 0.02]   # half extents: along the handle, across, up
-    reach_x: 0.30            # reachable area: x < reach_x ...
+    reach_x: 0.33            # reachable area: x < reach_x ...
     reach_half_width: 0.20   # ... and within this of the shoulder's y
     friction: 0.8
-  babbling:                  # random smooth arm motions (replaced by DMP/PI^BB exploration later)
-    rollouts_per_posture: 2
-    duration: 3.0            # s
-    control_dt: 0.02         # s between position targets
-    image_rate: 10.0         # Hz
-    segment: 0.75            # s between random waypoints
-    amplitude: 0.3           # rad around the initial posture
+  infants:
+    n_events: [2, 6]         # one infant per entry: how many events it can detect (hypothesis 1)
+  dmp:                       # equations 4-6
+    n_basis: 4               # 4 shape parameters per joint: 7 goals + 28 shapes
+    alpha_y: 25.0
+    beta_y: 6.25             # alpha_y / 4: critically damped
+    alpha_x: 4.0
+    duration: 1.5            # s (tau)
+    settle: 0.5              # s of holding the final target after tau
+    width_overlap: 0.5
+  pibb:                      # section 3.4
+    n_samples: 10            # K
+    eliteness: 10.0          # h
+    decay: 0.9               # exploration shrinks by this per update
+    max_updates: 6
+  exploration:
+    n_neurons: 10            # PMC
+    babbling_rollouts: 1000  # budget per infant
+    goal_std: 0.5            # rad, babbling goals around the start posture
+    weight_std: 300.0
+    pibb_goal_std: 0.1
+    pibb_weight_std: 30.0
+    success_margin: 1.2      # reward the refined mean must reach (1 = the event's threshold)
+    experience_repeats: 1
+    experience_depth: 2      # 2: also every skill from where each skill left the scene
+    settle_time: 2.0         # s at most, waiting for the toy to come to rest between skills
+    motor_noise_goal: 0.02   # rad, execution noise in the experience phase
+    motor_noise_weight: 5.0
+    control_dt: 0.02         # s
+    search_image_rate: 0.0   # Hz during babbling/PI^BB; 0: first and last frame only
+    experience_image_rate: 10.0
+  events:                    # HIP units (section 3.3)
+    move_threshold: 0.03     # m
+    nudge_threshold: 0.006   # m: a toy seen displaced this far was touched
+    contact_gap_px: 1
+    min_toy_pixels: 6
+    occlusion_fraction: 0.8  # a red blob below this part of the toy's silhouette is partly hidden
+    min_visible: 0.3         # a toy less visible than this is not located in that frame
+    contact_visible: 0.5     # tool/toy masks touching count as contact if the toy is this visible
+    felt_contact_margin: 0.001  # m: the tool (from the arm's joints) this close to the seen toy
+    touch_reward_scale: 0.05 # m
   pc_map:                    # the PC map: colour filtering of the camera image (section 3.1)
     map_width: 32
     map_height: 24
     red_hue_max: 8           # OpenCV hue, 0-179
     green_hue: [40, 85]
     min_saturation: 120
-    min_value: 50
+    min_value: 25
 
 learn:
   dataset: icub_tool
@@ -57,11 +89,17 @@ bench:
   physics_steps: 2000
   renders: 30
   messages: 200
+  rollouts: 10               # DMP babbling rollouts per measurement
+  scaling_rollouts: 30       # babbling budget per infant in the collect-scaling runs (0: skip)
 
 profiles:
   quick: {}
   paper:
     collect:
-      babbling:
-        rollouts_per_posture: 10
-        duration: 5.0
+      infants:
+        n_events: [2, 3, 4, 5, 6, 2, 3, 4, 5, 6]
+      pibb:
+        max_updates: 10
+      exploration:
+        babbling_rollouts: 2000
+        experience_repeats: 3

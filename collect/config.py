@@ -5,12 +5,26 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from collect.babbling import BabblingConfig
-from collect.icub_scene import POSTURES, ICubToolSceneConfig
+from collect.dmp import DMPConfig
+from collect.events import EventConfig
+from collect.icub_scene import ICubToolSceneConfig
 from collect.params import param
 from collect.perception import PCMapConfig
+from collect.pibb import PIBBConfig
+from collect.skills import ExplorationConfig
 
-__all__ = ["CollectConfig"]
+__all__ = ["CollectConfig", "InfantsConfig"]
+
+
+@dataclass(frozen=True)
+class InfantsConfig:
+    """The simulated infants: one per entry of ``n_events``, the number of events it can detect."""
+
+    n_events: tuple[int, ...] = param((2, 6), ge=2, le=6)
+
+    def __post_init__(self) -> None:
+        if not self.n_events:
+            raise ValueError("n_events: at least one infant is needed")
 
 
 @dataclass(frozen=True)
@@ -19,20 +33,17 @@ class CollectConfig:
 
     scene: Literal["icub_tool"] = "icub_tool"
     dataset: str = "icub_tool"  # folder name under data_dir
-    workers: int = param(2, ge=1, le=64)
-    shard_episodes: int = param(4, ge=1)  # episodes per MCAP shard (one shard is one worker task)
+    workers: int = param(2, ge=1, le=64)  # worker processes; one infant is one task
+    shard_episodes: int = param(200, ge=1)  # episodes per MCAP shard
     image_format: Literal["png", "raw"] = "png"
-    postures: tuple[str, ...] = tuple(POSTURES)
-    moved_threshold: float = param(0.01, gt=0.0)  # m: a toy displaced less than this did not move
     icub_tool: ICubToolSceneConfig = field(default_factory=ICubToolSceneConfig)
-    babbling: BabblingConfig = field(default_factory=BabblingConfig)
+    infants: InfantsConfig = field(default_factory=InfantsConfig)
+    dmp: DMPConfig = field(default_factory=DMPConfig)
+    pibb: PIBBConfig = field(default_factory=PIBBConfig)
+    exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
+    events: EventConfig = field(default_factory=EventConfig)
     pc_map: PCMapConfig = field(default_factory=PCMapConfig)
 
     def __post_init__(self) -> None:
-        unknown = [p for p in self.postures if p not in POSTURES]
-        if unknown:
-            raise ValueError(f"postures: unknown posture {unknown[0]!r} (expected some of: {', '.join(POSTURES)})")
-        if not self.postures:
-            raise ValueError("postures: at least one posture is needed")
         if "/" in self.dataset or self.dataset in ("", ".", ".."):
             raise ValueError(f"dataset: expected a plain folder name, got {self.dataset!r}")

@@ -19,7 +19,7 @@ topic          schema                 content
 ============== ====================== =========================================================
 /episode       mindseye.Episode       begin / end marker with the episode id (JSON)
 /camera/image  foxglove.CompressedImage (PNG) or foxglove.RawImage (rgb8), per the dataset
-/poses/<name>  foxglove.FrameTransform world -> <name> (toy, tool_tip, ...)
+/tf            foxglove.FrameTransforms world -> each tracked frame (toy, tool_tip, ...)
 /joint_states  mindseye.JointState    arm joint positions, velocities, targets (JSON)
 /action        mindseye.Action        the command being executed (JSON)
 /outcome       mindseye.Outcome       what the episode caused (JSON)
@@ -37,11 +37,16 @@ from typing import Any, Literal, NamedTuple
 
 import cv2
 import numpy as np
+import orjson
 import pyarrow as pa
 import pyarrow.parquet as pq
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
 from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
+from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
+from google.protobuf.timestamp_pb2 import Timestamp
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import register_schema
@@ -55,13 +60,16 @@ __all__ = [
     "Episode",
     "EpisodeRecorder",
     "PoseTrack",
+    "RotatingShardWriter",
     "ShardWriter",
     "write_config",
     "write_index",
+    "write_table",
 ]
 
 ImageFormat = Literal["png", "raw"]
-EPISODE_SLOT_NS = 10**12  # each episode id owns 1000 s of log time: episode k starts at (k + 1) slots
+_PNG_FAST = [cv2.IMWRITE_PNG_COMPRESSION, 1]  # lossless either way; level 1 is twice as fast as 3
+EPISODE_SLOT_NS = 10**11  # each episode id owns 100 s of log time: episode k starts at (k + 1) slots
 WORLD_FRAME = "world"
 
 
@@ -95,7 +103,7 @@ CHANNELS: dict[str, Channel] = {
     ),
     "image_png": Channel("/camera/image", "foxglove.CompressedImage", "protobuf"),
     "image_raw": Channel("/camera/image", "foxglove.RawImage", "protobuf"),
-    "pose": Channel("/poses/{name}", "foxglove.FrameTransform", "protobuf"),
+    "tf": Channel("/tf", "foxglove.FrameTransforms", "protobuf"),
     "joint_states": Channel(
         "/joint_states",
         "mindseye.JointState",
@@ -113,7 +121,7 @@ CHANNELS: dict[str, Channel] = {
     "action": Channel("/action", "mindseye.Action", "json", _object_schema("mindseye.Action", {"kind": {"type": "string"}})),
     "outcome": Channel("/outcome", "mindseye.Outcome", "json", _object_schema("mindseye.Outcome", {"label": {"type": "string"}})),
 }
-_PROTO = {"foxglove.CompressedImage": CompressedImage, "foxglove.RawImage": RawImage, "foxglove.FrameTransform": FrameTransform}
+_PROTO = {"foxglove.CompressedImage": CompressedImage, "foxglove.RawImage": RawImage, "foxglove.FrameTransforms": FrameTransforms}
 
 # Columns every index has, in order; scenes add their own after these.
 INDEX_COLUMNS: dict[str, pa.DataType] = {
@@ -134,14 +142,11 @@ INDEX_COLUMNS: dict[str, pa.DataType] = {
 
 
 def _json_bytes(payload: Mapping[str, Any]) -> bytes:
-    def default(x: Any) -> Any:
-        if isinstance(x, np.ndarray):
-            return x.tolist()
-        if isinstance(x, np.generic):
-            return x.item()
-        raise TypeError(f"cannot write {type(x).__name__} to a JSON channel")
-
-    return json.dumps(payload, default=default, separators=(",", ":")).encode()
+    # orjson writes numpy arrays directly and floats in their shortest exact form (bit-exact reads).
+    try:
+        return orjson.dumps(payload, option=orjson.OPT_SERIALIZE_NUMPY)
+    except TypeError as exc:
+        raise TypeError(f"cannot write to a JSON channel: {exc}") from None
 
 
 class ShardWriter:
@@ -156,24 +161,30 @@ class ShardWriter:
         self._mcap.start(profile="", library="mindseye")
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
+        self._channel_ids: dict[tuple[str, str], int] = {}
         self._rows: list[dict[str, Any]] = []
         self._open: EpisodeRecorder | None = None
 
     def _channel(self, kind: str, name: str = "") -> int:
-        spec = CHANNELS[kind]
-        topic = spec.topic.format(name=name)
-        if topic not in self._channels:
-            if spec.schema_name not in self._schemas:
-                if spec.encoding == "protobuf":
-                    self._schemas[spec.schema_name] = register_schema(self._mcap, _PROTO[spec.schema_name])
-                else:
-                    self._schemas[spec.schema_name] = self._mcap.register_schema(
-                        spec.schema_name, "jsonschema", json.dumps(spec.json_schema).encode()
-                    )
-            self._channels[topic] = self._mcap.register_channel(topic, spec.encoding, self._schemas[spec.schema_name])
-        return self._channels[topic]
+        key = (kind, name)
+        if key not in self._channel_ids:
+            spec = CHANNELS[kind]
+            topic = spec.topic.format(name=name)
+            if topic not in self._channels:
+                if spec.schema_name not in self._schemas:
+                    if spec.encoding == "protobuf":
+                        self._schemas[spec.schema_name] = register_schema(self._mcap, _PROTO[spec.schema_name])
+                    else:
+                        self._schemas[spec.schema_name] = self._mcap.register_schema(
+                            spec.schema_name, "jsonschema", json.dumps(spec.json_schema).encode()
+                        )
+                self._channels[topic] = self._mcap.register_channel(topic, spec.encoding, self._schemas[spec.schema_name])
+            self._channel_ids[key] = self._channels[topic]
+        return self._channel_ids[key]
 
-    def _write(self, kind: str, log_time: int, data: bytes, name: str = "") -> None:
+    def write_message(self, kind: str, log_time: int, data: bytes, name: str = "") -> None:
+        """Write one serialized message on the channel of ``kind`` (:data:`CHANNELS`), e.g. for tools
+        that bring their own encoding; episodes use :class:`EpisodeRecorder`."""
         self._mcap.add_message(self._channel(kind, name), log_time=log_time, data=data, publish_time=log_time)
 
     def begin_episode(self, episode_id: int, **meta: Any) -> EpisodeRecorder:
@@ -213,7 +224,7 @@ class EpisodeRecorder:
     def __post_init__(self) -> None:
         self.base_ns = (self.episode_id + 1) * EPISODE_SLOT_NS
         self.last_ns = self.base_ns
-        self.shard._write("episode", self.base_ns, _json_bytes({"episode_id": self.episode_id, "marker": "begin"}))
+        self.shard.write_message("episode", self.base_ns, _json_bytes({"episode_id": self.episode_id, "marker": "begin"}))
 
     def _ns(self, t: float) -> int:
         ns = self.base_ns + int(round(t * 1e9))
@@ -225,7 +236,7 @@ class EpisodeRecorder:
     def image(self, t: float, rgb: np.ndarray) -> None:
         ns = self._ns(t)
         if self.shard.image_format == "png":
-            ok, png = cv2.imencode(".png", np.ascontiguousarray(rgb[:, :, ::-1]))
+            ok, png = cv2.imencode(".png", np.ascontiguousarray(rgb[:, :, ::-1]), _PNG_FAST)
             if not ok:
                 raise RuntimeError("PNG encoding failed")
             msg = CompressedImage(frame_id="camera", data=png.tobytes(), format="png")
@@ -242,22 +253,33 @@ class EpisodeRecorder:
             )
             kind = "image_raw"
         msg.timestamp.FromNanoseconds(ns)
-        self.shard._write(kind, ns, msg.SerializeToString())
+        self.shard.write_message(kind, ns, msg.SerializeToString())
         self.n_images += 1
 
-    def pose(self, name: str, t: float, position: np.ndarray, quaternion_wxyz: np.ndarray) -> None:
+    def poses(self, t: float, frames: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> None:
+        """World poses of named frames at ``t``: {name: (position (3,), quaternion w, x, y, z (4,))},
+        as one ``foxglove.FrameTransforms`` message."""
         ns = self._ns(t)
-        msg = FrameTransform(parent_frame_id=WORLD_FRAME, child_frame_id=name)
-        msg.timestamp.FromNanoseconds(ns)
-        msg.translation.x, msg.translation.y, msg.translation.z = (float(v) for v in position)
-        w, x, y, z = (float(v) for v in quaternion_wxyz)
-        msg.rotation.x, msg.rotation.y, msg.rotation.z, msg.rotation.w = x, y, z, w
-        self.shard._write("pose", ns, msg.SerializeToString(), name=name)
+        stamp = Timestamp(seconds=ns // 10**9, nanos=ns % 10**9)
+        transforms = []
+        for name, (position, quaternion_wxyz) in frames.items():
+            px, py, pz = position.tolist()
+            w, x, y, z = quaternion_wxyz.tolist()
+            transforms.append(
+                FrameTransform(
+                    timestamp=stamp,
+                    parent_frame_id=WORLD_FRAME,
+                    child_frame_id=name,
+                    translation=Vector3(x=px, y=py, z=pz),
+                    rotation=Quaternion(x=x, y=y, z=z, w=w),
+                )
+            )
+        self.shard.write_message("tf", ns, FrameTransforms(transforms=transforms).SerializeToString())
 
     def joint_state(
         self, t: float, names: tuple[str, ...], position: np.ndarray, velocity: np.ndarray, target: np.ndarray
     ) -> None:
-        self.shard._write(
+        self.shard.write_message(
             "joint_states",
             self._ns(t),
             _json_bytes({"name": list(names), "position": position, "velocity": velocity, "target": target}),
@@ -265,12 +287,12 @@ class EpisodeRecorder:
         self.n_joint_states += 1
 
     def record(self, kind: Literal["action", "outcome"], t: float, payload: Mapping[str, Any]) -> None:
-        self.shard._write(kind, self._ns(t), _json_bytes(payload))
+        self.shard.write_message(kind, self._ns(t), _json_bytes(payload))
 
     def end(self, outcome: str, *, failed: bool = False, error: str = "", **meta: Any) -> dict[str, Any]:
         """Close the episode with its outcome label; returns its index row."""
         end_ns = self.last_ns + 1
-        self.shard._write("episode", end_ns, _json_bytes({"episode_id": self.episode_id, "marker": "end"}))
+        self.shard.write_message("episode", end_ns, _json_bytes({"episode_id": self.episode_id, "marker": "end"}))
         row = {
             "episode_id": self.episode_id,
             "file": self.shard.path.name,
@@ -286,6 +308,42 @@ class EpisodeRecorder:
         row.update(meta)
         self.shard._finish(row)
         return row
+
+
+class RotatingShardWriter:
+    """Episodes of one producer (e.g. one infant) over numbered shards of at most ``shard_episodes``.
+
+    Shards are named ``{prefix}-0000.mcap``, ``{prefix}-0001.mcap``, ...; episode ids count up from
+    ``first_id``; ``common`` metadata goes into every episode's index row.
+    """
+
+    def __init__(
+        self, folder: Path, prefix: str, image_format: ImageFormat, shard_episodes: int, first_id: int, **common: Any
+    ) -> None:
+        self.folder, self.prefix, self.image_format = Path(folder), prefix, image_format
+        self.shard_episodes, self.next_id, self.common = shard_episodes, first_id, common
+        self._shard: ShardWriter | None = None
+        self._in_shard = 0
+        self._n_shards = 0
+        self.rows: list[dict[str, Any]] = []
+
+    def begin_episode(self, **meta: Any) -> EpisodeRecorder:
+        if self._shard is not None and self._in_shard >= self.shard_episodes:
+            self.rows += self._shard.close()
+            self._shard = None
+        if self._shard is None:
+            self._shard = ShardWriter(self.folder / f"{self.prefix}-{self._n_shards:04d}.mcap", self.image_format)
+            self._n_shards += 1
+            self._in_shard = 0
+        self._in_shard += 1
+        self.next_id += 1
+        return self._shard.begin_episode(self.next_id - 1, **self.common, **meta)
+
+    def close(self) -> list[dict[str, Any]]:
+        if self._shard is not None:
+            self.rows += self._shard.close()
+            self._shard = None
+        return self.rows
 
 
 def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
@@ -307,6 +365,13 @@ def write_index(root: Path, rows: list[dict[str, Any]]) -> Path:
     table = pa.table(columns)
     path = Path(root) / "index.parquet"
     _atomic_write(path, lambda p: pq.write_table(table, p))
+    return path
+
+
+def write_table(root: Path, name: str, rows: list[dict[str, Any]]) -> Path:
+    """Write a side table (e.g. ``skills.parquet``) atomically; returns its path."""
+    path = Path(root) / name
+    _atomic_write(path, lambda p: pq.write_table(pa.Table.from_pylist(rows), p))
     return path
 
 
@@ -439,10 +504,10 @@ class Dataset:
                 if channel.topic == CHANNELS["image_png"].topic:
                     image_t.append(t)
                     images.append(_decode_image(name, message.data))
-                elif name == "foxglove.FrameTransform":
-                    m = FrameTransform.FromString(message.data)
-                    tr, q = m.translation, m.rotation
-                    poses.setdefault(m.child_frame_id, []).append((t, [tr.x, tr.y, tr.z, q.w, q.x, q.y, q.z]))
+                elif name == "foxglove.FrameTransforms":
+                    for m in FrameTransforms.FromString(message.data).transforms:
+                        tr, q = m.translation, m.rotation
+                        poses.setdefault(m.child_frame_id, []).append((t, [tr.x, tr.y, tr.z, q.w, q.x, q.y, q.z]))
                 elif channel.topic == CHANNELS["joint_states"].topic:
                     joints.append({"time": t, **json.loads(message.data)})
                 elif channel.topic != CHANNELS["episode"].topic:

@@ -32,7 +32,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco
 import numpy as np
 
+from collect.events import TableArea
 from collect.params import param
+from collect.perception import CameraModel
 
 __all__ = [
     "ARM_JOINTS",
@@ -57,13 +59,14 @@ ARM_JOINTS: tuple[str, ...] = (
 # The four initial postures of section 4.2 (radians, in ARM_JOINTS order). They were found once by
 # solving IK (mink + daqp) for tool-tip targets around the default toy position and are checked by
 # tests/collect/test_icub_scene.py: the tip-to-toy distance grows in this order.
-# Tip targets (x, y) were: behind (0.535, -0.10), small gap (0.455, -0.19), large gap (0.43, -0.255),
-# larger gap (0.40, -0.32), each 2.5 cm above the table, with the toy at (0.47, -0.10).
+# Tip targets (x, y) were: behind (0.49, -0.15) (the handle passes beside the toy, the blade covers
+# it), small gap (0.40, -0.195), large gap (0.39, -0.25), larger gap (0.36, -0.315), each 2.5 cm
+# above the table, with the toy at (0.42, -0.10).
 POSTURES: dict[str, tuple[float, ...]] = {
-    "tool_behind_toy": (0.0, 0.019, -0.079, 1.424, -0.005, 0.079, -0.349),
-    "small_gap": (0.174, 0.0, -0.646, 1.85, -0.597, 0.436, 0.319),
-    "large_gap": (0.174, 0.442, 0.768, 1.822, -0.447, -1.396, -0.349),
-    "larger_gap": (0.174, 0.306, 0.591, 1.719, -0.37, -1.396, -0.349),
+    "tool_behind_toy": (-0.233, 0.192, -0.237, 1.101, -0.009, 0.259, -0.349),
+    "small_gap": (0.174, 0.0, -0.518, 1.546, -0.07, 0.436, -0.349),
+    "large_gap": (0.174, 0.0, -0.645, 1.534, -0.074, 0.436, -0.349),
+    "larger_gap": (0.174, 0.0, -0.646, 1.511, -0.168, 0.212, -0.349),
 }
 
 _WAIST_HEIGHT = 0.63  # m, root_link above the floor: the feet of iCubGazeboV2_5 then touch it
@@ -71,6 +74,7 @@ _WHITE = (0.92, 0.92, 0.90, 1.0)  # the real iCub's covers
 _GREY = (0.42, 0.43, 0.46, 1.0)  # its joints and metal parts
 
 
+_FULL_STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # physics, controls and solver warm start
 _BAD_STATE = [int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQVEL), int(mujoco.mjtWarning.mjWARN_BADQACC)]
 
 
@@ -98,13 +102,13 @@ class ICubToolSceneConfig:
     table_top: float = param(0.58, gt=0.3, lt=0.8)  # height of the table surface
     table_center: tuple[float, float] = (0.42, -0.08)
     table_size: tuple[float, float] = param((0.30, 0.40), gt=0.0)  # half extents along x, y
-    toy_position: tuple[float, float] = (0.47, -0.10)  # x, y on the table
-    toy_radius: float = param(0.025, gt=0.0)
-    toy_half_height: float = param(0.03, gt=0.0)
-    toy_mass: float = param(0.05, gt=0.0)  # kg
-    tool_handle_length: float = param(0.30, gt=0.05, le=0.6)
+    toy_position: tuple[float, float] = (0.42, -0.10)  # x, y on the table
+    toy_radius: float = param(0.03, gt=0.0)
+    toy_half_height: float = param(0.025, gt=0.0)
+    toy_mass: float = param(0.1, gt=0.0)  # kg
+    tool_handle_length: float = param(0.22, gt=0.05, le=0.6)
     tool_tip_size: tuple[float, float, float] = param((0.012, 0.06, 0.02), gt=0.0)  # half extents
-    reach_x: float = param(0.30, gt=0.0)  # the reachable area is x < reach_x on the table ...
+    reach_x: float = param(0.33, gt=0.0)  # the reachable area is x < reach_x on the table ...
     reach_half_width: float = param(0.20, gt=0.0)  # ... and |y - shoulder y| < reach_half_width
     friction: float = param(0.8, gt=0.0)
 
@@ -191,6 +195,20 @@ def build_icub_tool_spec(cfg: ICubToolSceneConfig) -> mujoco.MjSpec:
         mass=cfg.toy_mass,
         contype=0,
         conaffinity=0,
+    )
+
+    # Where the robot believes the toy is (placed from its camera, section 3.3's touch detector): a
+    # mocap copy of the toy with no contacts and in a geom group the camera does not render.
+    seen = world.add_body(name="toy_seen", mocap=True, pos=[*cfg.toy_position, cfg.table_top + cfg.toy_half_height])
+    seen.add_geom(
+        name="toy_seen",
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[cfg.toy_radius, cfg.toy_half_height, 0],
+        rgba=[0, 0, 0, 0],
+        group=5,
+        contype=0,
+        conaffinity=0,
+        mass=0.0,
     )
 
     # The rake: the handle leaves the palm along the fingers' direction (-x of the r_hand frame),
@@ -288,6 +306,10 @@ class ICubToolScene:
         self._tip_site = self.model.site("tool_tip").id
         self._camera = self.model.camera("right_eye").id
         self._renderer: mujoco.Renderer | None = None
+        self._toy_geom = self.model.geom("toy").id
+        self._seen_geom = self.model.geom("toy_seen").id
+        self._seen_mocap = self.model.body("toy_seen").mocapid[0]
+        self._tool_geoms = (self.model.geom("tool_tip").id, self.model.geom("tool_handle").id)
         self._warnings = self.data.warning.number  # (mjNWARNING,) view, updated in place by mj_step
 
     # -- state -------------------------------------------------------------------------------
@@ -346,12 +368,50 @@ class ICubToolScene:
         """Horizontal distance between the tool tip's centre and the toy's axis (m)."""
         return float(np.linalg.norm(self.tool_tip_pose().position[:2] - self.toy_pose().position[:2]))
 
+    def settle(self, max_time: float = 2.0, speed: float = 1e-3) -> float:
+        """Hold the arm's targets until the toy is at rest (or ``max_time``); returns the time taken (s)."""
+        t0 = self.time
+        adr = self.model.jnt_dofadr[self.model.joint("toy").id]
+        while self.time - t0 < max_time and np.linalg.norm(self.data.qvel[adr : adr + 6]) > speed:
+            self.step(10)
+        return self.time - t0
+
+    def tool_toy_distance(self, distmax: float = 0.2) -> float:
+        """Smallest signed distance between the tool (tip or handle) and the toy, capped at ``distmax`` (m)."""
+        return min(mujoco.mj_geomDistance(self.model, self.data, g, self._toy_geom, distmax, None) for g in self._tool_geoms)
+
+    def place_seen_toy(self, xy: np.ndarray) -> None:
+        """Put the robot's belief of the toy (upright, on the table) at ``xy``."""
+        self.data.mocap_pos[self._seen_mocap] = [xy[0], xy[1], self.cfg.table_top + self.cfg.toy_half_height]
+        self.data.mocap_quat[self._seen_mocap] = [1, 0, 0, 0]
+        mujoco.mj_kinematics(self.model, self.data)
+
+    def tool_seen_toy_distance(self, distmax: float = 0.2) -> float:
+        """Distance between the tool (where the arm's joints say it is) and the believed toy (m)."""
+        return min(mujoco.mj_geomDistance(self.model, self.data, g, self._seen_geom, distmax, None) for g in self._tool_geoms)
+
+    def get_state(self) -> np.ndarray:
+        """The full physics state (to branch several rollouts from one situation)."""
+        state = np.empty(mujoco.mj_stateSize(self.model, _FULL_STATE))
+        mujoco.mj_getState(self.model, self.data, state, _FULL_STATE)
+        return state
+
+    def set_state(self, state: np.ndarray) -> None:
+        mujoco.mj_setState(self.model, self.data, state, _FULL_STATE)
+        mujoco.mj_forward(self.model, self.data)
+
+    def table_area(self) -> TableArea:
+        """The table top and the reachable area in world x, y: the frame of the event detectors."""
+        (tx, ty), (sx, sy) = self.cfg.table_center, self.cfg.table_size
+        shoulder_y = float(self.data.xpos[self.model.body("r_shoulder_1").id][1])
+        w = self.cfg.reach_half_width
+        return TableArea((tx - sx, tx + sx), (ty - sy, ty + sy), self.cfg.reach_x, (shoulder_y - w, shoulder_y + w))
+
     def toy_in_reach(self) -> bool:
-        """Whether the toy is in the reachable area near the robot (retrieval success, section 4.2)."""
-        x, y, z = self.toy_pose().position
-        shoulder_y = self.data.xpos[self.model.body("r_shoulder_1").id][1]
-        on_table = z > self.cfg.table_top
-        return bool(on_table and x < self.cfg.reach_x and abs(y - shoulder_y) < self.cfg.reach_half_width)
+        """Whether the toy is on the table in the reachable area (retrieval success, section 4.2)."""
+        position = self.toy_pose().position
+        area = self.table_area()
+        return position[2] > self.cfg.table_top and area.on_table(position[:2]) and area.in_reach(position[:2])
 
     # -- camera ------------------------------------------------------------------------------
     def render(self) -> np.ndarray:
@@ -364,6 +424,16 @@ class ICubToolScene:
             flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = False
         self._renderer.update_scene(self.data, camera=self._camera)
         return self._renderer.render()
+
+    def camera_model(self) -> CameraModel:
+        """The right-eye camera's intrinsics and pose, for projecting between image and table."""
+        return CameraModel(
+            self.cfg.image_width,
+            self.cfg.image_height,
+            float(self.model.cam_fovy[self._camera]),
+            self.data.cam_xpos[self._camera].copy(),
+            self.data.cam_xmat[self._camera].reshape(3, 3).copy(),
+        )
 
     def close(self) -> None:
         if self._renderer is not None:

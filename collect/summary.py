@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections import Counter, defaultdict
 from pathlib import Path
 
+import pyarrow.parquet as pq
+
 from collect.dataset import Dataset
 
 __all__ = ["summarize"]
@@ -47,13 +49,14 @@ def summarize(root: str | Path) -> str:
     if durations:
         lines.append(f"episode length: {min(durations):.2f}-{max(durations):.2f} s")
     lines.append(f"outcomes: {_counts(r['outcome'] for r in ds.rows)}")
-    group_key = "posture" if ds.rows and "posture" in ds.rows[0] else "phase"
     by_group: dict[str, Counter] = defaultdict(Counter)
     for r in ds.rows:
-        by_group[f"{r['scene']} individual {r['individual']} {group_key} {r.get(group_key)}"][r["outcome"]] += 1
-    lines.append(f"outcomes per episode group ({group_key}):")
+        by_group[f"{r['scene']} individual {r['individual']} {r['phase']}"][r["outcome"]] += 1
+    lines.append("outcomes per individual and phase:")
     for group in sorted(by_group):
         lines.append(f"  {group}: {_counts(by_group[group].elements())}")
+    lines += _skills(ds)
+    lines += _agreement(ds.rows)
     failed = [r for r in ds.rows if r["failed"]]
     if failed:
         lines.append(f"failed episodes: {len(failed)}")
@@ -65,3 +68,41 @@ def summarize(root: str | Path) -> str:
 def _counts(items) -> str:
     c = Counter(items)
     return ", ".join(f"{k} {v}" for k, v in sorted(c.items())) or "none"
+
+
+def _skills(ds: Dataset) -> list[str]:
+    path = ds.root / "skills.parquet"
+    if not path.is_file():
+        return []
+    skills = pq.read_table(path).to_pylist()
+    lines = ["discovered skills (PMC neuron: event):"]
+    infants = sorted(
+        {(s["individual"], s["infant_events"]) for s in skills} | {(r["individual"], r.get("infant_events", "")) for r in ds.rows}
+    )
+    for individual, events in infants:
+        mine = [s for s in skills if s["individual"] == individual]
+        owned = sorted({s["event"] for s in mine})
+        text = ", ".join(f"{s['neuron']}: {s['event']}" + ("" if s["converged"] else " (not converged)") for s in mine)
+        lines.append(
+            f"  individual {individual} detects [{events}]: {len(owned)} of {len(events.split(','))} events "
+            f"discovered; {text or 'none'}"
+        )
+    return lines
+
+
+def _agreement(rows: list[dict]) -> list[str]:
+    """How often the visual HIP detectors agree with the physics ground truth, per phase."""
+    if not rows or "detected_event" not in rows[0]:
+        return []
+    lines = ["visual event detection vs ground truth (agreement):"]
+    for phase in sorted({r["phase"] for r in rows}):
+        mine = [r for r in rows if r["phase"] == phase and not r["failed"]]
+        if not mine:
+            continue
+        agree = sum(r["detected_event"] == r["true_event"] for r in mine)
+        confusions = Counter((r["true_event"], r["detected_event"]) for r in mine if r["detected_event"] != r["true_event"])
+        worst = ", ".join(f"{t}->{d} {n}" for (t, d), n in confusions.most_common(3))
+        lines.append(
+            f"  {phase}: {agree}/{len(mine)} = {100 * agree / len(mine):.1f}%" + (f" (true->seen: {worst})" if worst else "")
+        )
+    return lines

@@ -61,7 +61,7 @@ def _side_by_side(name: str, unit: str, ours: Callable[[], int], bare: Callable[
 def bench_icub(cfg: PipelineConfig, b: BenchConfig) -> list[BenchRow]:
     scene = ICubToolScene(cfg.collect.icub_tool)
     posture = next(iter(POSTURES))
-    substeps = max(1, int(round(cfg.collect.babbling.control_dt / scene.model.opt.timestep)))
+    substeps = max(1, int(round(cfg.collect.exploration.control_dt / scene.model.opt.timestep)))
     q0 = np.asarray(POSTURES[posture])
     blocks = max(1, b.physics_steps // substeps)
     rng = np.random.default_rng(0)
@@ -130,7 +130,7 @@ def bench_icub(cfg: PipelineConfig, b: BenchConfig) -> list[BenchRow]:
         def ours_mcap() -> int:
             shard = ShardWriter(target / "bench.mcap")
             for i in range(b.messages):
-                shard._write("image_png", i * 1000 + 1, payload)
+                shard.write_message("image_png", i * 1000 + 1, payload)
             shard.close()
             return nbytes
 
@@ -146,8 +146,110 @@ def bench_icub(cfg: PipelineConfig, b: BenchConfig) -> list[BenchRow]:
     return rows
 
 
-def run_bench(cfg: PipelineConfig) -> list[BenchRow]:
-    return bench_icub(cfg, cfg.bench)
+def bench_dmp_rollouts(cfg: PipelineConfig, b: BenchConfig) -> BenchRow:
+    """Babbling rollouts as collect runs them (DMP, physics, renders, logging, event detection)
+    versus a bare loop of the same physics steps and renders."""
+    from collect.dataset import RotatingShardWriter
+    from collect.dmp import integrate
+    from collect.skills import Infant, _Context, rollout
+
+    c = cfg.collect
+    scene = ICubToolScene(c.icub_tool)
+    rng = np.random.default_rng(0)
+    posture = "tool_behind_toy"
+    scene.reset(posture)
+    y0 = scene.arm_qpos()
+    thetas = [
+        np.r_[
+            np.clip(y0 + rng.normal(0, c.exploration.goal_std, 7), scene.arm_range[:, 0], scene.arm_range[:, 1]),
+            rng.normal(0, c.exploration.weight_std, 28),
+        ]
+        for _ in range(b.rollouts)
+    ]
+    substeps = max(1, int(round(c.exploration.control_dt / scene.model.opt.timestep)))
+    frames = 2  # babbling logs the first and the last frame
+    renderer = mujoco.Renderer(scene.model, c.icub_tool.image_height, c.icub_tool.image_width)
+    for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION, mujoco.mjtRndFlag.mjRND_SKYBOX):
+        renderer.scene.flags[flag] = False
+    cam = scene.model.camera("right_eye").id
+    data = mujoco.MjData(scene.model)
+    targets = [integrate(t, y0, c.exploration.control_dt, c.dmp, scene.arm_range).position for t in thetas]
+    with tempfile.TemporaryDirectory() as tmp:
+        writer = RotatingShardWriter(Path(tmp), "bench", c.image_format, 10**6, 0, scene="icub_tool", individual=0, skill="dmp")
+        ctx = _Context(
+            scene,
+            c.dmp,
+            c.exploration,
+            c.events,
+            c.pc_map,
+            writer.begin_episode,
+            Infant(0, ("pull", "touch"), np.random.SeedSequence(0)),
+        )
+
+        def ours() -> int:
+            for theta in thetas:
+                scene.reset(posture)
+                rollout(ctx, theta, c.exploration.search_image_rate, None, {"phase": "babbling", "posture": posture})
+            return len(thetas)
+
+        def bare() -> int:
+            for q in targets:
+                mujoco.mj_resetData(scene.model, data)
+                data.qpos[scene.arm_qpos_adr] = y0
+                data.ctrl[:] = y0
+                mujoco.mj_forward(scene.model, data)
+                renderer.update_scene(data, camera=cam)
+                renderer.render()
+                for k in range(1, len(q)):
+                    data.ctrl[:] = q[k]
+                    mujoco.mj_step(scene.model, data, nstep=substeps)
+                renderer.update_scene(data, camera=cam)
+                renderer.render()
+            return len(targets)
+
+        row = _side_by_side(f"DMP babbling rollouts ({frames} frames)", "rollouts/s", ours, bare, b.repeats)
+        writer.close()
+    renderer.close()
+    scene.close()
+    return row
+
+
+def bench_scaling(cfg: PipelineConfig, b: BenchConfig) -> list[tuple[int, int, float]]:
+    """Wall time of a small collection for (infants, workers) pairs: how collect scales."""
+    from dataclasses import replace
+
+    from collect.run import collect
+
+    out = []
+    for infants, workers in ((1, 1), (2, 1), (2, 2), (4, 2)):
+        c = cfg.collect
+        small = replace(
+            c,
+            workers=workers,
+            infants=replace(c.infants, n_events=(6,) * infants),
+            exploration=replace(c.exploration, babbling_rollouts=b.scaling_rollouts, experience_depth=1),
+        )
+        with tempfile.TemporaryDirectory() as tmp:
+            t = time.perf_counter()
+            collect(small, seed=0, data_dir=Path(tmp), resolved_config="")
+            out.append((infants, workers, time.perf_counter() - t))
+    return out
+
+
+def run_bench(cfg: PipelineConfig) -> tuple[list[BenchRow], list[tuple[int, int, float]]]:
+    rows = bench_icub(cfg, cfg.bench)
+    rows.append(bench_dmp_rollouts(cfg, cfg.bench))
+    return rows, bench_scaling(cfg, cfg.bench) if cfg.bench.scaling_rollouts else []
+
+
+def format_scaling(runs: list[tuple[int, int, float]]) -> str:
+    if not runs:
+        return ""
+    base = runs[0][2]
+    out = ["", f"{'collect scaling':<28} {'infants':>8} {'workers':>8} {'seconds':>9} {'s/infant':>9} {'vs 1x1':>7}"]
+    for infants, workers, secs in runs:
+        out.append(f"{'':<28} {infants:>8} {workers:>8} {secs:>9.1f} {secs / infants:>9.1f} {secs / base:>7.2f}")
+    return "\n".join(out)
 
 
 def format_rows(rows: list[BenchRow]) -> str:

@@ -91,14 +91,19 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(summarize(Path(args.path)))
             return 0
         if args.command == "bench":
-            from evaluate.bench import format_rows, run_bench
+            from evaluate.bench import format_rows, format_scaling, run_bench
 
-            rows = run_bench(loaded.config)
-            print(format_rows(rows))
+            rows, scaling = run_bench(loaded.config)
+            print(format_rows(rows) + format_scaling(scaling))
             if args.json:
                 Path(args.json).write_text(
                     json.dumps(
-                        [{"name": r.name, "unit": r.unit, "ours": r.ours, "bare": r.bare, "ratio": r.ratio} for r in rows],
+                        {
+                            "rows": [
+                                {"name": r.name, "unit": r.unit, "ours": r.ours, "bare": r.bare, "ratio": r.ratio} for r in rows
+                            ],
+                            "scaling": [{"infants": i, "workers": w, "seconds": t} for i, w, t in scaling],
+                        },
                         indent=2,
                     )
                 )

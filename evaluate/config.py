@@ -47,6 +47,8 @@ class BenchConfig:
     physics_steps: int = param(2000, ge=10)
     renders: int = param(30, ge=1)
     messages: int = param(200, ge=1)
+    rollouts: int = param(10, ge=1)  # DMP babbling rollouts per measurement
+    scaling_rollouts: int = param(30, ge=0)  # babbling budget per infant in the scaling runs (0: skip them)
 
 
 @dataclass(frozen=True)

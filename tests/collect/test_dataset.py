@@ -38,7 +38,7 @@ def _write(root, image_format, episodes: list[dict], per_shard: int = 2) -> list
             for k in range(len(e["images"])):
                 t = 0.1 * k
                 rec.joint_state(t, JOINTS, e["position"][k], e["velocity"][k], e["target"][k])
-                rec.pose("toy", t, e["toy"][k], e["quat"][k])
+                rec.poses(t, {"toy": (e["toy"][k], e["quat"][k]), "hand": (-e["toy"][k], e["quat"][k])})
                 rec.image(t, e["images"][k])
             rec.record("outcome", 0.5, {"label": "moved"})
             rec.end("moved", toy_displacement=float(i))
@@ -64,6 +64,7 @@ def test_round_trip_is_exact(tmp_path, image_format):
             np.testing.assert_array_equal(ep.joints[key], e[key])
         np.testing.assert_array_equal(ep.poses["toy"].position, e["toy"])
         np.testing.assert_array_equal(ep.poses["toy"].quaternion, e["quat"])
+        np.testing.assert_array_equal(ep.poses["hand"].position, -e["toy"])
         assert ep.records["outcome"] == [{"time": 0.5, "label": "moved"}]
         np.testing.assert_array_equal(ep.records["action"][0]["waypoints"], e["target"][:2])
     # Random access returns the same as streaming, and only that episode's messages.
@@ -103,11 +104,12 @@ def test_plain_mcap_reader_decodes_with_protobuf(tmp_path):
     with open(tmp_path / "shard-0000.mcap", "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         seen = {}
-        for _, channel, _message, decoded in reader.iter_decoded_messages(topics=["/camera/image", "/poses/toy"]):
+        for _, channel, _message, decoded in reader.iter_decoded_messages(topics=["/camera/image", "/tf"]):
             seen.setdefault(channel.topic, []).append(decoded)
         summary = reader.get_summary()
     assert seen["/camera/image"][0].format == "png" and len(seen["/camera/image"]) == 3
-    assert seen["/poses/toy"][0].child_frame_id == "toy" and seen["/poses/toy"][0].parent_frame_id == "world"
+    first = seen["/tf"][0].transforms
+    assert [f.child_frame_id for f in first] == ["toy", "hand"] and first[0].parent_frame_id == "world"
     schemas = {s.name: s.encoding for s in summary.schemas.values()}
     assert schemas["foxglove.CompressedImage"] == "protobuf"
     assert schemas["mindseye.JointState"] == "jsonschema"

@@ -7,7 +7,7 @@ import colorsys
 import numpy as np
 import pytest
 
-from collect.babbling import random_smooth_targets
+from collect.dmp import DMPConfig, integrate
 from collect.icub_scene import ARM_JOINTS, POSTURES, SimulationError
 from collect.perception import PCMapConfig
 
@@ -87,16 +87,41 @@ def test_toy_starts_out_of_reach_and_counts_as_retrieved_near_the_robot(small_sc
 
 
 def test_long_random_rollouts_stay_finite(small_scene):
-    s = small_scene
-    for seed, posture in enumerate(POSTURES):
+    """Twenty vigorous random DMPs in a row from each posture (40 s of motion): finite and in limits."""
+    s, cfg = small_scene, DMPConfig()
+    rng = np.random.default_rng(0)
+    for posture in POSTURES:
         s.reset(posture)
-        targets = random_smooth_targets(np.random.default_rng(seed), s.arm_qpos(), s.arm_range, 500, 0.02, 0.5, 0.5)
-        for q in targets:  # 10 s of vigorous random motion per posture
-            s.set_arm_target(q)
-            s.step(10)
-        assert np.isfinite(s.data.qpos).all()
+        for _ in range(20):
+            theta = np.r_[rng.uniform(s.arm_range[:, 0], s.arm_range[:, 1]), rng.normal(0.0, 300.0, 28)]
+            for q in integrate(theta, s.arm_qpos(), 0.02, cfg, s.arm_range).position[1:]:
+                s.set_arm_target(q)
+                s.step(10)
+        assert np.isfinite(s.data.qpos).all() and np.isfinite(s.data.qvel).all()
         lo, hi = s.arm_range[:, 0] - 0.05, s.arm_range[:, 1] + 0.05
         assert ((s.arm_qpos() >= lo) & (s.arm_qpos() <= hi)).all()
+
+
+def test_branching_restores_the_full_state(small_scene):
+    s = small_scene
+    s.reset("small_gap")
+    s.set_arm_target(np.array(POSTURES["large_gap"]))
+    s.step(50)
+    state = s.get_state()
+    s.step(200)
+    after = s.data.qpos.copy()
+    s.set_state(state)
+    s.step(200)
+    np.testing.assert_array_equal(s.data.qpos, after)  # same state, same future
+
+
+def test_settle_waits_for_the_toy(small_scene):
+    s = small_scene
+    s.reset("larger_gap")
+    adr = s.model.jnt_dofadr[s.model.joint("toy").id]
+    s.data.qvel[adr : adr + 2] = [0.3, 0.0]  # the toy slides away
+    waited = s.settle(max_time=2.0)
+    assert 0.0 < waited < 2.0 and np.linalg.norm(s.data.qvel[adr : adr + 6]) <= 1e-3
 
 
 def test_nan_raises_simulation_error(small_scene):

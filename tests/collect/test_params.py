@@ -15,7 +15,8 @@ def test_repository_config_loads_both_profiles():
     paper = load_pipeline(REPO / "pipeline.yaml", "paper")
     assert quick.profile == "quick" and paper.profile == "paper"
     assert quick.config.collect.icub_tool.image_width == 320
-    assert paper.config.collect.babbling.rollouts_per_posture > quick.config.collect.babbling.rollouts_per_posture
+    assert len(paper.config.collect.infants.n_events) > len(quick.config.collect.infants.n_events)
+    assert paper.config.collect.pibb.n_samples == 10  # K of the paper
 
 
 @pytest.mark.parametrize(
@@ -23,8 +24,8 @@ def test_repository_config_loads_both_profiles():
     [
         (
             {"collect.workerz": 2},
-            "collect.workerz: unknown key (expected one of: babbling, dataset, icub_tool, image_format, "
-            "moved_threshold, pc_map, postures, scene, shard_episodes, workers)",
+            "collect.workerz: unknown key (expected one of: dataset, dmp, events, exploration, icub_tool, "
+            "image_format, infants, pc_map, pibb, scene, shard_episodes, workers)",
         ),
         ({"collect.workers": "two"}, "collect.workers: expected an integer >= 1 and <= 64, got 'two'"),
         ({"collect.workers": 0}, "collect.workers: expected an integer >= 1 and <= 64, got 0"),
@@ -35,12 +36,11 @@ def test_repository_config_loads_both_profiles():
         ({"collect.icub_tool.table_size": [0.3, -1]}, "collect.icub_tool.table_size[1]: expected a number > 0, got -1.0"),
         ({"collect.image_format": "jpeg"}, "collect.image_format: expected one of 'png', 'raw', got 'jpeg'"),
         ({"collect.scene": "icub_toys"}, "collect.scene: expected one of 'icub_tool', got 'icub_toys'"),
-        (
-            {"collect.postures": ["tool_behind_toy", "huge_gap"]},
-            "collect.postures: unknown posture 'huge_gap' (expected some of: tool_behind_toy, small_gap, large_gap, larger_gap)",
-        ),
+        ({"collect.infants.n_events": [2, 7]}, "collect.infants.n_events[1]: expected an integer >= 2 and <= 6, got 7"),
+        ({"collect.infants.n_events": []}, "collect.infants.n_events: at least one infant is needed"),
+        ({"collect.pibb.decay": 1.5}, "collect.pibb.decay: expected a number > 0 and <= 1, got 1.5"),
         ({"collect.icub_tool.toy_position": [2.0, 0.0]}, "collect.icub_tool.toy_position: [2.0, 0.0] is not on the table"),
-        ({"collect.babbling": 5}, "collect.babbling: expected a mapping, got 5"),
+        ({"collect.dmp": 5}, "collect.dmp: expected a mapping, got 5"),
         ({"seed": True}, "seed: expected an integer >= 0, got True"),
     ],
 )
@@ -52,17 +52,17 @@ def test_bad_values_name_their_dotted_key(write_config, overrides, message):
 
 
 def test_profile_overrides_merge_and_unknown_profile(write_config):
-    path = write_config({"profiles": {"tiny": {"collect": {"babbling": {"duration": 0.5}}}}})
+    path = write_config({"profiles": {"tiny": {"collect": {"dmp": {"duration": 0.5}}}}})
     cfg = load_pipeline(path, "tiny").config
-    assert cfg.collect.babbling.duration == 0.5
-    assert cfg.collect.babbling.control_dt == 0.02  # untouched siblings keep the base value
+    assert cfg.collect.dmp.duration == 0.5
+    assert cfg.collect.dmp.alpha_y == 25.0  # untouched siblings keep the base value
     with pytest.raises(ConfigError, match=r"profile: unknown profile 'huge' \(expected one of: tiny\)$"):
         load_pipeline(path, "huge")
 
 
 def test_profile_keys_are_validated_too(write_config):
-    path = write_config({"profiles": {"quick": {"collect": {"babbling": {"durtion": 1.0}}}}})
-    with pytest.raises(ConfigError, match=r": collect\.babbling\.durtion: unknown key"):
+    path = write_config({"profiles": {"quick": {"collect": {"dmp": {"durtion": 1.0}}}}})
+    with pytest.raises(ConfigError, match=r": collect\.dmp\.durtion: unknown key"):
         load_pipeline(path)
 
 

@@ -12,13 +12,13 @@ from evaluate.cli import main
 COMMANDS = ["collect", "learn", "evaluate", "run", "inspect", "bench"]
 TINY = [
     "--set",
-    "collect.icub_tool.image_width=32",
+    "collect.icub_tool.image_width=48",
     "--set",
-    "collect.icub_tool.image_height=24",
+    "collect.icub_tool.image_height=36",
     "--set",
-    "collect.babbling.rollouts_per_posture=1",
+    "collect.infants.n_events=[2]",
     "--set",
-    "collect.babbling.duration=0.1",
+    "collect.exploration.babbling_rollouts=3",
     "--set",
     "collect.workers=1",
 ]
@@ -61,25 +61,27 @@ def test_collect_then_inspect(write_config, tmp_path, capsys):
     capsys.readouterr()
     assert main(["inspect", str(tmp_path / "data" / "icub_tool"), "--config", path]) == 0
     out = capsys.readouterr().out
-    assert "4 episodes in 1 files" in out
+    assert "3 episodes in 1 files" in out
     for topic, schema in [
         ("/camera/image", "foxglove.CompressedImage"),
-        ("/poses/toy", "foxglove.FrameTransform"),
-        ("/poses/tool_tip", "foxglove.FrameTransform"),
+        ("/tf", "foxglove.FrameTransforms"),
         ("/joint_states", "mindseye.JointState"),
         ("/episode", "mindseye.Episode"),
         ("/outcome", "mindseye.Outcome"),
+        ("/action", "mindseye.Action"),
     ]:
         assert any(line.split()[:2] == [topic, schema] for line in out.splitlines()), topic
-    assert "/joint_states        mindseye.JointState                24" in out  # 4 episodes x 6 steps
-    assert "time span:" in out and "episode length: 0.10-0.10 s" in out
-    assert "posture tool_behind_toy:" in out and "posture larger_gap:" in out
+    assert "/joint_states        mindseye.JointState               303" in out  # 3 episodes x 101 control steps
+    assert "time span:" in out and "episode length: 2.00-2.00 s" in out
+    assert "icub_tool individual 0 babbling:" in out
+    assert "individual 0 detects [pull,touch]:" in out
+    assert "visual event detection vs ground truth (agreement):" in out and "  babbling: " in out
 
 
 def test_inspect_a_corrupt_dataset_is_one_line_exit_1(write_config, tmp_path, capsys):
     path = str(write_config({"data_dir": str(tmp_path / "data")}))
     assert main(["collect", "--config", path, *TINY]) == 0
-    shard = tmp_path / "data" / "icub_tool" / "shard-0000.mcap"
+    shard = tmp_path / "data" / "icub_tool" / "infant-000-0000.mcap"
     shard.write_bytes(shard.read_bytes()[:1000])
     capsys.readouterr()
     assert main(["inspect", str(shard.parent), "--config", path]) == 1

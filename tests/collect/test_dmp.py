@@ -1,0 +1,77 @@
+"""DMPs (equations 4-6): closed forms, convergence, joint limits."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from collect.dmp import DMPConfig, basis_centres, canonical, discretize, integrate, n_params, split_params
+
+CFG = DMPConfig()
+
+
+def _theta(goal, weights=None, n=7):
+    w = np.zeros((n, CFG.n_basis)) if weights is None else weights
+    return np.r_[np.broadcast_to(goal, (n,)), np.ravel(w)]
+
+
+def test_paper_parameter_count():
+    assert n_params(7, CFG) == 35  # 7 goals + 4 shapes per joint (section 4.4)
+    g, w = split_params(np.arange(35.0), 7, CFG)
+    assert g.tolist() == list(range(7)) and w.shape == (7, 4) and w[0].tolist() == [7, 8, 9, 10]
+    with pytest.raises(ValueError, match=r"expected 35 DMP parameters, got shape \(34,\)"):
+        split_params(np.zeros(34), 7, CFG)
+
+
+def test_canonical_system_closed_form():
+    t = np.linspace(0, 2, 11)
+    np.testing.assert_allclose(canonical(t, CFG), np.exp(-CFG.alpha_x * t / CFG.duration))
+    traj = integrate(_theta(0.5), np.zeros(7), 0.02, CFG)
+    np.testing.assert_allclose(traj.phase, np.exp(-CFG.alpha_x * traj.time / CFG.duration))
+
+
+def test_zero_weights_match_the_critically_damped_solution():
+    y0, g = np.linspace(-0.5, 0.5, 7), np.full(7, 0.8)
+    traj = integrate(_theta(g), y0, 0.02, CFG)
+    omega = CFG.alpha_y / (2 * CFG.duration)  # alpha_y = 4 beta_y: a double pole at -omega
+    t = traj.time[:, None]
+    expected = g + (y0 - g) * (1 + omega * t) * np.exp(-omega * t)
+    np.testing.assert_allclose(traj.position, expected, atol=1e-12)
+    # No overshoot: every joint approaches its goal monotonically and ends there.
+    gap = (g - traj.position) * np.sign(g - y0)
+    assert (gap >= -1e-12).all() and (np.diff(gap, axis=0) <= 1e-12).all()
+    np.testing.assert_allclose(traj.position[-1], g, atol=1e-3)
+
+
+def test_shaped_trajectories_still_end_at_the_goal():
+    rng = np.random.default_rng(0)
+    g = rng.uniform(-1, 1, 7)
+    traj = integrate(_theta(g, rng.normal(0, 100, (7, 4))), np.zeros(7), 0.02, CFG)
+    assert np.abs(traj.position - g).max() > 0.2  # the shape term really bends the path
+    np.testing.assert_allclose(traj.position[-1], g, atol=0.02)
+
+
+def test_discretization_is_the_matrix_exponential():
+    ad, bd = discretize(0.02, CFG)
+    tau, a, b = CFG.duration, CFG.alpha_y, CFG.beta_y
+    m = np.array([[0, 1 / tau], [-a * b / tau, -a / tau]])
+    evals, evecs = np.linalg.eig(m * 0.02 + 1e-9 * np.diag([1, -1]))  # split the double pole
+    expm = (evecs @ np.diag(np.exp(evals)) @ np.linalg.inv(evecs)).real
+    np.testing.assert_allclose(ad, expm, atol=1e-6)
+    np.testing.assert_allclose(bd, np.linalg.solve(m, (ad - np.eye(2)) @ [0, 1 / tau]), atol=1e-9)
+
+
+def test_trajectories_are_clipped_to_the_joint_limits():
+    limits = np.tile([-0.3, 0.3], (7, 1))
+    traj = integrate(_theta(0.29, np.full((7, 4), 400.0)), np.zeros(7), 0.02, CFG, limits)
+    assert traj.clipped > 0  # the large shape weights overshoot the limit ...
+    assert (traj.position <= 0.3).all() and (traj.position >= -0.3).all()  # ... and are clipped
+    free = integrate(_theta(0.29), np.zeros(7), 0.02, CFG, limits)
+    assert free.clipped == 0
+
+
+def test_basis_functions_cover_the_movement():
+    c, h = basis_centres(CFG)
+    assert c[0] == 1.0 and c[-1] == pytest.approx(np.exp(-CFG.alpha_x))
+    psi = np.exp(-h[:-1] * (c[:-1] - c[1:]) ** 2 / 4)  # neighbours meet half-way at width_overlap
+    np.testing.assert_allclose(psi, CFG.width_overlap)
