@@ -6,9 +6,8 @@ seed: 0                      # root of every numpy.random.Generator of the run
 data_dir: data               # relative to this file
 
 collect:
-  scene: icub_tool           # experiment 1 (paper section 4)
-  dataset: icub_tool         # written to data_dir/<dataset>
-  workers: 2                 # worker processes; one simulated infant is one task
+  scenes: [icub_tool, fetch_sort]   # experiment 1 (section 4) and 2 (section 5), each to data_dir/<scene>
+  workers: 2                 # worker processes; one simulated infant or robot is one task
   shard_episodes: 200        # episodes per MCAP shard
   image_format: png          # png (foxglove.CompressedImage, lossless) | raw (foxglove.RawImage rgb8)
   icub_tool:
@@ -28,7 +27,7 @@ collect:
     tool_handle_length: 0.22
     tool_tip_size: [0.012, 0.06, 0.02]   # half extents: along the handle, across, up
     reach_x: 0.33            # reachable area: x < reach_x ...
-    reach_half_width: 0.20   # ... and within this of the shoulder's y
+    reach_half_width: 0.30   # ... and |y| below this: in front of the robot, where either hand reaches
     friction: 0.8
   infants:
     n_events: [2, 6]         # one infant per entry: how many events it can detect (hypothesis 1)
@@ -78,6 +77,51 @@ collect:
     green_hue: [40, 85]
     min_saturation: 120
     min_value: 25
+  fetch_sort:                # experiment 2: object classification on the Fetch (section 5)
+    scene:
+      image_width: 320
+      image_height: 240
+      camera_fovy: 60.0      # degrees (the model's 50 loses an object pushed 0.4 m aside)
+      head_tilt: 45.0        # degrees, the head looks down at the table
+      torso_lift: 0.0        # m
+      timestep: 0.002        # s
+      arm_kp: 3000.0         # N m / rad
+      arm_damping: 100.0     # N m s / rad
+      finger_kp: 30000.0     # N / m
+      table_top: 0.4         # m
+      table_center: [0.9, 0.0]
+      table_size: [0.4, 0.75]          # half extents
+      placement_center: [0.8, 0.0]     # the paper trains here ...
+      placement_half_extents: [0.06, 0.1]   # ... and tests at random positions in this area
+      object_shape: box      # box | cylinder
+      object_half_size: 0.0225
+      object_mass: 0.1       # kg
+      friction: 0.6
+      finger_friction: 1.0
+    actions:                 # Table 1 through IK (mink + daqp)
+      point: wrist           # wrist (MoveIt's default end-effector frame) | grip
+      pitch: 30.0            # degrees below the horizontal, fixed gripper orientation
+      position_tolerance: 0.01   # m: reached within this, or the action reports failure
+      orientation_tolerance: 3.0 # degrees
+      max_iterations: 300
+      waypoint_iterations: 10
+      step_limit: 0.2        # rad per IK iteration
+      damping: 0.001
+      posture_cost: 0.01
+      path: cartesian        # cartesian (straight gripper path) | joint
+      duration: 2.0          # s per action
+      turn: 0.5
+      clearance: 0.1         # m: moves out of Init pass this high over their target
+      settle: 0.5            # s
+      control_dt: 0.02       # s
+      gripper_opening: 0.1   # m
+    robots: 1                # simulated robots (seeds)
+    random_positions: 2      # test positions per colour, besides the centre
+    exhaustive_depth: 2      # every action sequence up to this length from Init
+    random_sequences: 4      # per colour and position
+    random_length: 3
+    moved_threshold: 0.05    # m sideways; less is "not moved"
+    goals: {red: left, blue: right}   # the users' goals: colour -> side
 
 learn:
   dataset: icub_tool
@@ -103,3 +147,8 @@ profiles:
       exploration:
         babbling_rollouts: 2000
         experience_repeats: 3
+      fetch_sort:
+        robots: 4
+        random_positions: 4
+        exhaustive_depth: 3
+        random_sequences: 10

@@ -12,6 +12,7 @@ from collect.params import param
 from collect.perception import PCMapConfig
 from collect.pibb import PIBBConfig
 from collect.skills import ExplorationConfig
+from collect.sorting import SortingConfig
 
 __all__ = ["CollectConfig", "InfantsConfig"]
 
@@ -29,11 +30,11 @@ class InfantsConfig:
 
 @dataclass(frozen=True)
 class CollectConfig:
-    """Which scene to explore, how, and where the episodes go."""
+    """Which scenes to explore and how. The iCub's settings are at the top level of the section
+    (experiment 1), the Fetch's under ``fetch_sort`` (experiment 2)."""
 
-    scene: Literal["icub_tool"] = "icub_tool"
-    dataset: str = "icub_tool"  # folder name under data_dir
-    workers: int = param(2, ge=1, le=64)  # worker processes; one infant is one task
+    scenes: tuple[Literal["icub_tool", "fetch_sort"], ...] = ("icub_tool", "fetch_sort")  # each to data_dir/<scene>
+    workers: int = param(2, ge=1, le=64)  # worker processes; one infant or robot is one task
     shard_episodes: int = param(200, ge=1)  # episodes per MCAP shard
     image_format: Literal["png", "raw"] = "png"
     icub_tool: ICubToolSceneConfig = field(default_factory=ICubToolSceneConfig)
@@ -43,7 +44,8 @@ class CollectConfig:
     exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
     events: EventConfig = field(default_factory=EventConfig)
     pc_map: PCMapConfig = field(default_factory=PCMapConfig)
+    fetch_sort: SortingConfig = field(default_factory=SortingConfig)
 
     def __post_init__(self) -> None:
-        if "/" in self.dataset or self.dataset in ("", ".", ".."):
-            raise ValueError(f"dataset: expected a plain folder name, got {self.dataset!r}")
+        if not self.scenes or len(set(self.scenes)) != len(self.scenes):
+            raise ValueError(f"scenes: expected distinct scene names, got {list(self.scenes)}")

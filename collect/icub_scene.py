@@ -25,7 +25,6 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NamedTuple
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -35,6 +34,7 @@ import numpy as np
 from collect.events import TableArea
 from collect.params import param
 from collect.perception import CameraModel
+from collect.sim import Pose, SimulationError, get_state, make_renderer, set_state, step_checked
 
 __all__ = [
     "ARM_JOINTS",
@@ -74,21 +74,6 @@ _WHITE = (0.92, 0.92, 0.90, 1.0)  # the real iCub's covers
 _GREY = (0.42, 0.43, 0.46, 1.0)  # its joints and metal parts
 
 
-_FULL_STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # physics, controls and solver warm start
-_BAD_STATE = [int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQVEL), int(mujoco.mjtWarning.mjWARN_BADQACC)]
-
-
-class SimulationError(RuntimeError):
-    """The physics produced a NaN/Inf or a diverging state."""
-
-
-class Pose(NamedTuple):
-    """A rigid pose in the world frame."""
-
-    position: np.ndarray  # (3,) m
-    quaternion: np.ndarray  # (4,) w, x, y, z (MuJoCo order)
-
-
 @dataclass(frozen=True)
 class ICubToolSceneConfig:
     """Geometry and physics of the tool-use scene (lengths in metres, angles in degrees)."""
@@ -109,7 +94,7 @@ class ICubToolSceneConfig:
     tool_handle_length: float = param(0.22, gt=0.05, le=0.6)
     tool_tip_size: tuple[float, float, float] = param((0.012, 0.06, 0.02), gt=0.0)  # half extents
     reach_x: float = param(0.33, gt=0.0)  # the reachable area is x < reach_x on the table ...
-    reach_half_width: float = param(0.20, gt=0.0)  # ... and |y - shoulder y| < reach_half_width
+    reach_half_width: float = param(0.30, gt=0.0)  # ... and |y| < reach_half_width (either hand)
     friction: float = param(0.8, gt=0.0)
 
     def __post_init__(self) -> None:
@@ -310,7 +295,6 @@ class ICubToolScene:
         self._seen_geom = self.model.geom("toy_seen").id
         self._seen_mocap = self.model.body("toy_seen").mocapid[0]
         self._tool_geoms = (self.model.geom("tool_tip").id, self.model.geom("tool_handle").id)
-        self._warnings = self.data.warning.number  # (mjNWARNING,) view, updated in place by mj_step
 
     # -- state -------------------------------------------------------------------------------
     def reset(self, posture: str | np.ndarray, toy_xy: tuple[float, float] | None = None) -> None:
@@ -336,14 +320,8 @@ class ICubToolScene:
         np.clip(q, self.arm_range[:, 0], self.arm_range[:, 1], out=self.data.ctrl)
 
     def step(self, n: int = 1) -> None:
-        """Advance ``n`` physics steps; raise :class:`SimulationError` on a non-finite state."""
-        # MuJoCo checks qpos, qvel and qacc every step; on a NaN/Inf or a huge value it resets the
-        # state itself and only counts a warning, so the counters tell a diverged rollout.
-        before = int(self._warnings[_BAD_STATE].sum())
-        t0 = self.data.time
-        mujoco.mj_step(self.model, self.data, nstep=n)
-        if int(self._warnings[_BAD_STATE].sum()) != before:
-            raise SimulationError(f"icub_tool: non-finite state at t={t0:.3f} s (the simulation diverged)")
+        """Advance ``n`` physics steps; raise :class:`SimulationError` on a diverged state."""
+        step_checked(self.model, self.data, n, "icub_tool")
 
     @property
     def time(self) -> float:
@@ -392,20 +370,16 @@ class ICubToolScene:
 
     def get_state(self) -> np.ndarray:
         """The full physics state (to branch several rollouts from one situation)."""
-        state = np.empty(mujoco.mj_stateSize(self.model, _FULL_STATE))
-        mujoco.mj_getState(self.model, self.data, state, _FULL_STATE)
-        return state
+        return get_state(self.model, self.data)
 
     def set_state(self, state: np.ndarray) -> None:
-        mujoco.mj_setState(self.model, self.data, state, _FULL_STATE)
-        mujoco.mj_forward(self.model, self.data)
+        set_state(self.model, self.data, state)
 
     def table_area(self) -> TableArea:
         """The table top and the reachable area in world x, y: the frame of the event detectors."""
         (tx, ty), (sx, sy) = self.cfg.table_center, self.cfg.table_size
-        shoulder_y = float(self.data.xpos[self.model.body("r_shoulder_1").id][1])
         w = self.cfg.reach_half_width
-        return TableArea((tx - sx, tx + sx), (ty - sy, ty + sy), self.cfg.reach_x, (shoulder_y - w, shoulder_y + w))
+        return TableArea((tx - sx, tx + sx), (ty - sy, ty + sy), self.cfg.reach_x, (-w, w))
 
     def toy_in_reach(self) -> bool:
         """Whether the toy is on the table in the reachable area (retrieval success, section 4.2)."""
@@ -417,11 +391,7 @@ class ICubToolScene:
     def render(self) -> np.ndarray:
         """RGB image (H, W, 3) uint8 from the right eye; shadows and reflections are off."""
         if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.model, self.cfg.image_height, self.cfg.image_width)
-            flags = self._renderer.scene.flags
-            flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
-            flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
-            flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = False
+            self._renderer = make_renderer(self.model, self.cfg.image_height, self.cfg.image_width)
         self._renderer.update_scene(self.data, camera=self._camera)
         return self._renderer.render()
 

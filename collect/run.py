@@ -1,10 +1,12 @@
 """The collect stage: explore in MuJoCo and log every rollout as an episode under ``data/``.
 
-Each simulated infant is one task for a worker process, which builds its own scene and writes its
-own shards (``infant-003-0000.mcap``, ...). Every infant's :class:`numpy.random.Generator` is
-spawned from the configured seed, so the data do not depend on the number of workers.
+Each scene of ``collect.scenes`` is written to ``data/<scene>``. The work is cut into tasks, one per
+simulated infant (``icub_tool``) or robot (``fetch_sort``); each task is run by a worker process,
+which builds its own scene and writes its own shards (``infant-003-0000.mcap``, ...). Every task's
+:class:`numpy.random.Generator` is spawned from the configured seed, so the data do not depend on
+the number of workers.
 
-The dataset is written to ``data/<name>.partial`` and moved to ``data/<name>`` when complete, so an
+A dataset is written to ``data/<scene>.partial`` and moved to ``data/<scene>`` when complete, so an
 existing dataset is replaced only by a finished one. If the run is interrupted, the shards already
 closed stay in the partial folder with an index of their episodes.
 """
@@ -14,7 +16,8 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import shutil
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -22,15 +25,16 @@ import numpy as np
 
 from collect.config import CollectConfig
 from collect.dataset import RotatingShardWriter, write_config, write_index, write_table
-from collect.icub_scene import ICubToolScene
 from collect.progress import progress
-from collect.skills import Infant, explore_infant, infant_events
+from collect.skills import Infant, infant_events
 
-__all__ = ["EPISODES_PER_INFANT", "collect", "plan_infants"]
+__all__ = ["EPISODES_PER_TASK", "collect", "plan_infants", "plan_robots"]
 
 log = logging.getLogger("mindseye")
 
-EPISODES_PER_INFANT = 100_000  # infant i's episode ids start at i * EPISODES_PER_INFANT
+EPISODES_PER_TASK = 100_000  # task i's episode ids start at i * EPISODES_PER_TASK
+
+Rows = list[dict[str, Any]]
 
 
 def plan_infants(cfg: CollectConfig, seed: int) -> list[Infant]:
@@ -43,16 +47,26 @@ def plan_infants(cfg: CollectConfig, seed: int) -> list[Infant]:
     return infants
 
 
-def _collect_infant(cfg: CollectConfig, infant: Infant, folder: Path) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
-    """Worker task: one scene, one infant's shards; returns its index rows and skill rows."""
+def plan_robots(cfg: CollectConfig, seed: int):
+    from collect.sorting import Robot
+
+    # A different stream from the infants' (entropy (seed, 1)), so adding infants changes no robot.
+    return [Robot(i, s) for i, s in enumerate(np.random.SeedSequence([seed, 1]).spawn(cfg.fetch_sort.robots))]
+
+
+def _icub_task(cfg: CollectConfig, infant: Infant, folder: Path) -> tuple[Rows, Rows]:
+    """Worker task: one iCub scene, one infant's shards; returns its index rows and skill rows."""
+    from collect.icub_scene import ICubToolScene
+    from collect.skills import explore_infant
+
     scene = ICubToolScene(cfg.icub_tool)
     writer = RotatingShardWriter(
         folder,
         f"infant-{infant.index:03d}",
         cfg.image_format,
         cfg.shard_episodes,
-        infant.index * EPISODES_PER_INFANT,
-        scene=cfg.scene,
+        infant.index * EPISODES_PER_TASK,
+        scene="icub_tool",
         individual=infant.index,
         skill="dmp",
         infant_events=",".join(infant.events),
@@ -89,40 +103,86 @@ def _collect_infant(cfg: CollectConfig, infant: Infant, folder: Path) -> tuple[l
     return rows, skill_rows
 
 
-def collect(cfg: CollectConfig, *, seed: int, data_dir: Path, resolved_config: str) -> Path:
-    """Run the collect stage; returns the dataset folder."""
-    final = Path(data_dir) / cfg.dataset
+def _fetch_task(cfg: CollectConfig, robot, folder: Path) -> tuple[Rows, Rows]:
+    """Worker task: one Fetch scene, one robot's shards; returns its index rows."""
+    from collect.fetch_scene import FetchScene
+    from collect.sorting import explore_robot
+
+    scene = FetchScene(cfg.fetch_sort.scene)
+    writer = RotatingShardWriter(
+        folder,
+        f"robot-{robot.index:03d}",
+        cfg.image_format,
+        cfg.shard_episodes,
+        robot.index * EPISODES_PER_TASK,
+        scene="fetch_sort",
+        individual=robot.index,
+        skill="ik",
+    )
+    try:
+        explore_robot(scene, cfg.fetch_sort, robot, writer.begin_episode)
+    finally:
+        rows = writer.close()
+        scene.close()
+    return rows, []
+
+
+def _run_tasks(cfg: CollectConfig, task: Callable, items: Sequence, folder: Path, desc: str) -> tuple[Rows, Rows]:
+    rows: Rows = []
+    extra: Rows = []
+    if cfg.workers == 1 or len(items) == 1:
+        results = (task(cfg, item, folder) for item in items)
+        for r, e in progress(results, len(items), desc):
+            rows += r
+            extra += e
+        return rows, extra
+    # spawn, not fork: each worker makes its own EGL context, which must not be inherited.
+    ctx = multiprocessing.get_context("spawn")
+    error: BaseException | None = None
+    with ProcessPoolExecutor(max_workers=cfg.workers, mp_context=ctx) as pool:
+        futures = [pool.submit(task, cfg, item, folder) for item in items]
+        for f in progress(as_completed(futures), len(futures), desc):
+            try:
+                r, e = f.result()
+            except Exception as exc:  # keep collecting the other tasks' results, raise afterwards
+                error = error or exc
+                continue
+            rows += r
+            extra += e
+    if error is not None:
+        raise error
+    return rows, extra
+
+
+def _collect_scene(cfg: CollectConfig, scene: str, seed: int, data_dir: Path, resolved_config: str) -> Path:
+    final = Path(data_dir) / scene
     partial = final.with_name(final.name + ".partial")
     if partial.exists():
         shutil.rmtree(partial)
     partial.mkdir(parents=True)
     write_config(partial, resolved_config)
-
-    infants = plan_infants(cfg, seed)
-    log.info("collect: %d infants on %d workers -> %s", len(infants), cfg.workers, final)
-    rows: list[dict[str, Any]] = []
-    skills: list[dict[str, Any]] = []
+    if scene == "icub_tool":
+        items, task, what, side = plan_infants(cfg, seed), _icub_task, "infants", "skills.parquet"
+    else:
+        items, task, what, side = plan_robots(cfg, seed), _fetch_task, "robots", None
+    log.info("collect %s: %d %s on %d workers -> %s", scene, len(items), what, cfg.workers, final)
+    rows: Rows = []
+    extra: Rows = []
     try:
-        if cfg.workers == 1 or len(infants) == 1:
-            results = (_collect_infant(cfg, infant, partial) for infant in infants)
-            for r, s in progress(results, len(infants), "collect infants"):
-                rows += r
-                skills += s
-        else:
-            # spawn, not fork: each worker makes its own EGL context, which must not be inherited.
-            ctx = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=cfg.workers, mp_context=ctx) as pool:
-                futures = [pool.submit(_collect_infant, cfg, infant, partial) for infant in infants]
-                for r, s in progress((f.result() for f in futures), len(futures), "collect infants"):
-                    rows += r
-                    skills += s
+        rows, extra = _run_tasks(cfg, task, items, partial, f"collect {scene} {what}")
     finally:
         # Whatever happened, the shards that were closed get an index (written last).
-        write_table(partial, "skills.parquet", skills)
+        if side:
+            write_table(partial, side, extra)
         write_index(partial, rows)
     if final.exists():
         shutil.rmtree(final)
     partial.rename(final)
     failed = sum(r["failed"] for r in rows)
-    log.info("collect: wrote %d episodes (%d failed) and %d skills to %s", len(rows), failed, len(skills), final)
+    log.info("collect %s: wrote %d episodes (%d failed) to %s", scene, len(rows), failed, final)
     return final
+
+
+def collect(cfg: CollectConfig, *, seed: int, data_dir: Path, resolved_config: str) -> list[Path]:
+    """Run the collect stage for every configured scene; returns the dataset folders."""
+    return [_collect_scene(cfg, scene, seed, data_dir, resolved_config) for scene in cfg.scenes]

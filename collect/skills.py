@@ -30,10 +30,11 @@ import numpy as np
 from collect.dataset import EpisodeRecorder
 from collect.dmp import DMPConfig, integrate, n_params
 from collect.events import EVENTS, EventConfig, Situation, ToyShape, classify, locate_toy, observe, progress
-from collect.icub_scene import ARM_JOINTS, POSTURES, ICubToolScene, SimulationError
+from collect.icub_scene import ARM_JOINTS, POSTURES, ICubToolScene
 from collect.params import param
 from collect.perception import PCMapConfig
 from collect.pibb import PIBBConfig, SearchDistribution, optimize
+from collect.sim import SimulationError
 
 __all__ = [
     "ExplorationConfig",

@@ -57,6 +57,7 @@ def summarize(root: str | Path) -> str:
         lines.append(f"  {group}: {_counts(by_group[group].elements())}")
     lines += _skills(ds)
     lines += _agreement(ds.rows)
+    lines += _sequences(ds.rows)
     failed = [r for r in ds.rows if r["failed"]]
     if failed:
         lines.append(f"failed episodes: {len(failed)}")
@@ -105,4 +106,22 @@ def _agreement(rows: list[dict]) -> list[str]:
         lines.append(
             f"  {phase}: {agree}/{len(mine)} = {100 * agree / len(mine):.1f}%" + (f" (true->seen: {worst})" if worst else "")
         )
+    return lines
+
+
+def _sequences(rows: list[dict]) -> list[str]:
+    """Fetch datasets: which action sequences moved the object to each side, per colour and position."""
+    if not rows or "sequence" not in rows[0]:
+        return []
+    lines = ["sequences that moved the object (colour at position: side <- sequences; * = the user's goal):"]
+    places = sorted({(r["color"], round(r["object_x"], 3), round(r["object_y"], 3)) for r in rows})
+    for color, x, y in places:
+        here = [r for r in rows if (r["color"], round(r["object_x"], 3), round(r["object_y"], 3)) == (color, x, y)]
+        parts = []
+        for side in ("left", "right"):
+            seqs = sorted({r["sequence"] for r in here if r["outcome"] == f"moved_{side}"}, key=lambda q: (len(q), q))
+            star = "*" if here[0]["goal"] == side else ""
+            shown = ", ".join(seqs[:4]) + (f" (+{len(seqs) - 4})" if len(seqs) > 4 else "")
+            parts.append(f"{side}{star} <- {shown or 'none'}")
+        lines.append(f"  {color} at ({x:.3f}, {y:.3f}), {len(here)} steps: " + "; ".join(parts))
     return lines

@@ -26,6 +26,7 @@ from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 
 from collect.dataset import ShardWriter
 from collect.icub_scene import POSTURES, ICubToolScene
+from collect.sim import make_renderer
 from evaluate.config import BenchConfig, PipelineConfig
 
 __all__ = ["BenchRow", "format_rows", "run_bench"]
@@ -85,10 +86,7 @@ def bench_icub(cfg: PipelineConfig, b: BenchConfig) -> list[BenchRow]:
                 mujoco.mj_step(scene.model, bare_data)
         return blocks * substeps
 
-    renderer = mujoco.Renderer(scene.model, cfg.collect.icub_tool.image_height, cfg.collect.icub_tool.image_width)
-    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
-    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
-    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = False
+    renderer = make_renderer(scene.model, cfg.collect.icub_tool.image_height, cfg.collect.icub_tool.image_width)
     cam = scene.model.camera("right_eye").id
 
     def ours_render() -> int:
@@ -168,9 +166,7 @@ def bench_dmp_rollouts(cfg: PipelineConfig, b: BenchConfig) -> BenchRow:
     ]
     substeps = max(1, int(round(c.exploration.control_dt / scene.model.opt.timestep)))
     frames = 2  # babbling logs the first and the last frame
-    renderer = mujoco.Renderer(scene.model, c.icub_tool.image_height, c.icub_tool.image_width)
-    for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION, mujoco.mjtRndFlag.mjRND_SKYBOX):
-        renderer.scene.flags[flag] = False
+    renderer = make_renderer(scene.model, c.icub_tool.image_height, c.icub_tool.image_width)
     cam = scene.model.camera("right_eye").id
     data = mujoco.MjData(scene.model)
     targets = [integrate(t, y0, c.exploration.control_dt, c.dmp, scene.arm_range).position for t in thetas]
@@ -225,6 +221,7 @@ def bench_scaling(cfg: PipelineConfig, b: BenchConfig) -> list[tuple[int, int, f
         c = cfg.collect
         small = replace(
             c,
+            scenes=("icub_tool",),
             workers=workers,
             infants=replace(c.infants, n_events=(6,) * infants),
             exploration=replace(c.exploration, babbling_rollouts=b.scaling_rollouts, experience_depth=1),
@@ -236,10 +233,58 @@ def bench_scaling(cfg: PipelineConfig, b: BenchConfig) -> list[tuple[int, int, f
     return out
 
 
-def run_bench(cfg: PipelineConfig) -> tuple[list[BenchRow], list[tuple[int, int, float]]]:
+def bench_fetch(cfg: PipelineConfig, b: BenchConfig) -> tuple[BenchRow, dict[str, float]]:
+    """Fetch physics next to a bare loop, and the IK solve time of each action (ms, median)."""
+    from collect.fetch_scene import INIT_POSTURE, FetchScene
+    from collect.ik import ACTIONS, action_target, solve_ik
+
+    f = cfg.collect.fetch_sort
+    scene = FetchScene(f.scene)
+    scene.reset("red")
+    q0 = np.asarray(INIT_POSTURE)
+    data = mujoco.MjData(scene.model)
+
+    def ours() -> int:
+        scene.reset("red")
+        scene.step(b.physics_steps)
+        return b.physics_steps
+
+    def bare() -> int:
+        mujoco.mj_resetData(scene.model, data)
+        data.qpos[scene.arm_qpos_adr] = q0
+        data.ctrl[:] = scene.data.ctrl
+        mujoco.mj_step(scene.model, data, nstep=b.physics_steps)
+        return b.physics_steps
+
+    row = _side_by_side("fetch_sort physics", "steps/s", ours, bare, b.repeats)
+    scene.reset("red")
+    obj = scene.object_pose().position
+    qpos = scene.data.qpos.copy()
+    times: dict[str, float] = {}
+    for action in ACTIONS:
+        # ML and MR keep x and z of the approach they follow (AR -> ML, AL -> MR), as the pushes do.
+        previous = action_target({"ML": "AR", "MR": "AL"}.get(action, action), obj) if action in ("ML", "MR") else None
+        target = action_target(action, obj, previous)
+        runs = []
+        for _ in range(b.repeats):
+            t = time.perf_counter()
+            solve_ik(scene.model, qpos, target, f.actions)
+            runs.append(time.perf_counter() - t)
+        times[action] = 1e3 * statistics.median(runs)
+    scene.close()
+    return row, times
+
+
+def run_bench(cfg: PipelineConfig) -> tuple[list[BenchRow], list[tuple[int, int, float]], dict[str, float]]:
     rows = bench_icub(cfg, cfg.bench)
     rows.append(bench_dmp_rollouts(cfg, cfg.bench))
-    return rows, bench_scaling(cfg, cfg.bench) if cfg.bench.scaling_rollouts else []
+    fetch_row, ik_ms = bench_fetch(cfg, cfg.bench)
+    rows.append(fetch_row)
+    return rows, bench_scaling(cfg, cfg.bench) if cfg.bench.scaling_rollouts else [], ik_ms
+
+
+def format_ik(ik_ms: dict[str, float]) -> str:
+    return "\n\nIK solve from Init (ms, median; ML/MR from AR/AL): " + ", ".join(f"{a} {t:.1f}" for a, t in ik_ms.items())
 
 
 def format_scaling(runs: list[tuple[int, int, float]]) -> str:

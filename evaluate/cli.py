@@ -69,8 +69,8 @@ def _stage(name: str, loaded) -> int:
         from collect.run import collect
 
         cfg = loaded.config
-        path = collect(cfg.collect, seed=cfg.seed, data_dir=loaded.data_dir, resolved_config=loaded.to_yaml())
-        print(f"collect: dataset written to {path}")
+        for path in collect(cfg.collect, seed=cfg.seed, data_dir=loaded.data_dir, resolved_config=loaded.to_yaml()):
+            print(f"collect: dataset written to {path}")
         return 0
     print(f"mindseye {name}: {NOT_BUILT[name]}.")
     return 3
@@ -80,7 +80,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", datefmt="%H:%M:%S", stream=sys.stderr)
     from collect.dataset import DatasetError
-    from collect.icub_scene import SimulationError
+    from collect.sim import SimulationError
     from evaluate.config import load_pipeline
 
     try:
@@ -91,10 +91,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(summarize(Path(args.path)))
             return 0
         if args.command == "bench":
-            from evaluate.bench import format_rows, format_scaling, run_bench
+            from evaluate.bench import format_ik, format_rows, format_scaling, run_bench
 
-            rows, scaling = run_bench(loaded.config)
-            print(format_rows(rows) + format_scaling(scaling))
+            rows, scaling, ik_ms = run_bench(loaded.config)
+            print(format_rows(rows) + format_scaling(scaling) + format_ik(ik_ms))
             if args.json:
                 Path(args.json).write_text(
                     json.dumps(
@@ -103,6 +103,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                 {"name": r.name, "unit": r.unit, "ours": r.ours, "bare": r.bare, "ratio": r.ratio} for r in rows
                             ],
                             "scaling": [{"infants": i, "workers": w, "seconds": t} for i, w, t in scaling],
+                            "ik_ms": ik_ms,
                         },
                         indent=2,
                     )

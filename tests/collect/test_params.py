@@ -24,8 +24,8 @@ def test_repository_config_loads_both_profiles():
     [
         (
             {"collect.workerz": 2},
-            "collect.workerz: unknown key (expected one of: dataset, dmp, events, exploration, icub_tool, "
-            "image_format, infants, pc_map, pibb, scene, shard_episodes, workers)",
+            "collect.workerz: unknown key (expected one of: dmp, events, exploration, fetch_sort, icub_tool, "
+            "image_format, infants, pc_map, pibb, scenes, shard_episodes, workers)",
         ),
         ({"collect.workers": "two"}, "collect.workers: expected an integer >= 1 and <= 64, got 'two'"),
         ({"collect.workers": 0}, "collect.workers: expected an integer >= 1 and <= 64, got 0"),
@@ -35,7 +35,16 @@ def test_repository_config_loads_both_profiles():
         ({"collect.icub_tool.table_size": [0.3]}, "collect.icub_tool.table_size: expected a list of 2 numbers > 0, got [0.3]"),
         ({"collect.icub_tool.table_size": [0.3, -1]}, "collect.icub_tool.table_size[1]: expected a number > 0, got -1.0"),
         ({"collect.image_format": "jpeg"}, "collect.image_format: expected one of 'png', 'raw', got 'jpeg'"),
-        ({"collect.scene": "icub_toys"}, "collect.scene: expected one of 'icub_tool', got 'icub_toys'"),
+        ({"collect.scenes": ["icub_toys"]}, "collect.scenes[0]: expected one of 'icub_tool', 'fetch_sort', got 'icub_toys'"),
+        (
+            {"collect.scenes": ["icub_tool", "icub_tool"]},
+            "collect.scenes: expected distinct scene names, got ['icub_tool', 'icub_tool']",
+        ),
+        (
+            {"collect.fetch_sort.goals": {"green": "left"}},
+            "collect.fetch_sort.goals: unknown colour 'green' (expected some of: red, blue)",
+        ),
+        ({"collect.fetch_sort.goals": {"red": "up"}}, "collect.fetch_sort.goals.red: expected one of 'left', 'right', got 'up'"),
         ({"collect.infants.n_events": [2, 7]}, "collect.infants.n_events[1]: expected an integer >= 2 and <= 6, got 7"),
         ({"collect.infants.n_events": []}, "collect.infants.n_events: at least one infant is needed"),
         ({"collect.pibb.decay": 1.5}, "collect.pibb.decay: expected a number > 0 and <= 1, got 1.5"),

@@ -8,10 +8,11 @@ import pytest
 
 from collect.dataset import Dataset
 from collect.events import EVENTS, LABELS
-from collect.run import EPISODES_PER_INFANT, collect, plan_infants
+from collect.run import EPISODES_PER_TASK, collect, plan_infants
 from evaluate.config import load_pipeline
 
 SMALL = [
+    "collect.scenes=[icub_tool]",
     "collect.icub_tool.image_width=96",
     "collect.icub_tool.image_height=72",
     "collect.infants.n_events=[2]",
@@ -26,7 +27,8 @@ SMALL = [
 def _run(write_config, tmp_path, *extra):
     loaded = load_pipeline(write_config({"data_dir": str(tmp_path / "data")}), overrides=[*SMALL, *extra])
     cfg = loaded.config
-    return collect(cfg.collect, seed=cfg.seed, data_dir=loaded.data_dir, resolved_config=loaded.to_yaml()), loaded
+    (root,) = collect(cfg.collect, seed=cfg.seed, data_dir=loaded.data_dir, resolved_config=loaded.to_yaml())
+    return root, loaded
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +41,7 @@ def small_run(tmp_path_factory):
     path.write_text((REPO / "pipeline.yaml").read_text())
     loaded = load_pipeline(path, overrides=[*SMALL, "collect.workers=1", f"data_dir={tmp / 'data'}"])
     cfg = loaded.config
-    root = collect(cfg.collect, seed=cfg.seed, data_dir=loaded.data_dir, resolved_config=loaded.to_yaml())
+    (root,) = collect(cfg.collect, seed=cfg.seed, data_dir=loaded.data_dir, resolved_config=loaded.to_yaml())
     return root, loaded
 
 
@@ -96,7 +98,7 @@ def test_data_do_not_depend_on_the_number_of_workers(write_config, tmp_path):
     a, b = Dataset(one), Dataset(two)
     assert a.rows == b.rows
     assert {r["individual"] for r in a.rows} == {0, 1}
-    assert min(r["episode_id"] for r in a.rows if r["individual"] == 1) == EPISODES_PER_INFANT
+    assert min(r["episode_id"] for r in a.rows if r["individual"] == 1) == EPISODES_PER_TASK
     for ea, eb in zip(a.episodes(), b.episodes()):
         np.testing.assert_array_equal(ea.joints["position"], eb.joints["position"])
         np.testing.assert_array_equal(ea.images, eb.images)

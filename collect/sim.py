@@ -1,0 +1,62 @@
+"""What every MuJoCo scene of the pipeline shares: divergence checks, state branching, the camera."""
+
+from __future__ import annotations
+
+import os
+from typing import NamedTuple
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco
+import numpy as np
+
+__all__ = ["FULL_STATE", "Pose", "SimulationError", "get_state", "make_renderer", "set_state", "step_checked"]
+
+FULL_STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # physics, controls and solver warm start
+_BAD_STATE = [int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQVEL), int(mujoco.mjtWarning.mjWARN_BADQACC)]
+
+
+class Pose(NamedTuple):
+    """A rigid pose in the world frame."""
+
+    position: np.ndarray  # (3,) m
+    quaternion: np.ndarray  # (4,) w, x, y, z (MuJoCo order)
+
+
+class SimulationError(RuntimeError):
+    """The physics produced a NaN/Inf or a diverging state."""
+
+
+def step_checked(model: mujoco.MjModel, data: mujoco.MjData, n: int, scene: str) -> None:
+    """Advance ``n`` steps; raise :class:`SimulationError` naming ``scene`` if the state diverged.
+
+    MuJoCo checks qpos, qvel and qacc every step; on a NaN/Inf or a huge value it resets the state
+    itself and only counts a warning, so the counters are what tells a diverged rollout.
+    """
+    warnings = data.warning.number  # (mjNWARNING,) view, updated in place
+    before = int(warnings[_BAD_STATE].sum())
+    t0 = data.time
+    mujoco.mj_step(model, data, nstep=n)
+    if int(warnings[_BAD_STATE].sum()) != before:
+        raise SimulationError(f"{scene}: non-finite state at t={t0:.3f} s (the simulation diverged)")
+
+
+def get_state(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    """The full integration state, to branch several rollouts from one situation."""
+    state = np.empty(mujoco.mj_stateSize(model, FULL_STATE))
+    mujoco.mj_getState(model, data, state, FULL_STATE)
+    return state
+
+
+def set_state(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarray) -> None:
+    mujoco.mj_setState(model, data, state, FULL_STATE)
+    mujoco.mj_forward(model, data)
+
+
+def make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
+    """An offscreen renderer for a robot camera: shadows, reflections and skybox off."""
+    renderer = mujoco.Renderer(model, height, width)
+    flags = renderer.scene.flags
+    for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION, mujoco.mjtRndFlag.mjRND_SKYBOX):
+        flags[flag] = False
+    return renderer

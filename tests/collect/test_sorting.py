@@ -1,0 +1,88 @@
+"""Fetch sensorimotor experience: action sequences from Init, one logged episode per action."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from collect.dataset import Dataset
+from collect.ik import ACTIONS, BELIEFS
+from collect.sorting import OUTCOMES, outcome_label
+from evaluate.config import load_pipeline
+
+
+@pytest.mark.parametrize(
+    ("after", "on_table", "label"),
+    [
+        ((0.8, 0.10), True, "moved_left"),
+        ((0.8, -0.06), True, "moved_right"),
+        ((0.9, 0.04), True, "not_moved"),
+        ((0.8, 0.3), False, "knocked_off"),
+    ],
+)
+def test_outcome_labels(after, on_table, label):
+    assert outcome_label(np.array([0.8, 0.0, 0.42]), np.array([*after, 0.42]), on_table, 0.05) == label
+
+
+@pytest.fixture(scope="module")
+def fetch_run(tmp_path_factory):
+    from collect.run import collect
+    from tests.conftest import REPO
+
+    tmp = tmp_path_factory.mktemp("fetch")
+    path = tmp / "pipeline.yaml"
+    path.write_text((REPO / "pipeline.yaml").read_text())
+    loaded = load_pipeline(
+        path,
+        overrides=[
+            "collect.scenes=[fetch_sort]",
+            "collect.workers=1",
+            f"data_dir={tmp / 'data'}",
+            "collect.fetch_sort.scene.image_width=32",
+            "collect.fetch_sort.scene.image_height=24",
+            "collect.fetch_sort.random_positions=0",
+            "collect.fetch_sort.random_sequences=1",
+            "collect.fetch_sort.random_length=2",
+            "collect.fetch_sort.exhaustive_depth=2",
+        ],
+    )
+    (root,) = collect(loaded.config.collect, seed=0, data_dir=loaded.data_dir, resolved_config=loaded.to_yaml())
+    return Dataset(root)
+
+
+def test_every_short_sequence_is_tried_once(fetch_run):
+    rows = fetch_run.rows
+    for color in ("red", "blue"):
+        tree = [r for r in rows if r["color"] == color and r["phase"] == "exhaustive"]
+        first = [r for r in tree if r["depth"] == 1]
+        assert sorted(r["sequence"] for r in first) == sorted(ACTIONS) and all(r["belief"] == "Init" for r in first)
+        second = [r for r in tree if r["depth"] == 2]
+        assert len(second) == 8 * 8  # no object was knocked off by a single action here
+        by_id = {r["episode_id"]: r for r in tree}
+        for r in second:
+            parent = by_id[r["parent_episode"]]
+            assert r["sequence"] == f"{parent['sequence']}>{r['action']}"
+            assert r["belief"] == parent["belief_after"] and r["belief"] in BELIEFS
+    assert all(r["outcome"] in OUTCOMES for r in rows)
+    assert {r["belief_after"] for r in rows if r["action"] in ("ML", "MR")} == {"N/A"}
+
+
+def test_both_sides_are_reached_for_both_colours(fetch_run):
+    rows = fetch_run.rows
+    for color, goal in (("red", "left"), ("blue", "right")):
+        mine = [r for r in rows if r["color"] == color]
+        assert {r["goal"] for r in mine} == {goal}
+        assert "AR>ML" in {r["sequence"] for r in mine if r["outcome"] == "moved_left"}
+        assert "AL>MR" in {r["sequence"] for r in mine if r["outcome"] == "moved_right"}
+        assert all(r["goal_reached"] == (r["outcome"] == f"moved_{goal}") for r in mine)
+
+
+def test_steps_log_images_and_poses_before_and_after(fetch_run):
+    row = next(r for r in fetch_run.rows if r["sequence"] == "AR>ML")
+    ep = fetch_run.episode(row["episode_id"])
+    assert ep.images.shape == (2, 24, 32, 3)
+    assert set(ep.poses) == {"object", "gripper"}
+    moved = ep.poses["object"].position[1] - ep.poses["object"].position[0]
+    assert moved[1] == pytest.approx(row["object_dy"]) and moved[1] > 0.05
+    action = ep.records["action"][0]
+    assert action["action"] == "ML" and action["belief_before"] == "AR" and action["reached"]
