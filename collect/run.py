@@ -57,7 +57,7 @@ def plan_robots(cfg: CollectConfig, seed: int):
 def _icub_task(cfg: CollectConfig, infant: Infant, folder: Path) -> tuple[Rows, Rows]:
     """Worker task: one iCub scene, one infant's shards; returns its index rows and skill rows."""
     from collect.icub_scene import ICubToolScene
-    from collect.skills import explore_infant
+    from collect.skills import RolloutContext, explore_infant
 
     scene = ICubToolScene(cfg.icub_tool)
     writer = RotatingShardWriter(
@@ -73,15 +73,8 @@ def _icub_task(cfg: CollectConfig, infant: Infant, folder: Path) -> tuple[Rows, 
     )
     skills = []
     try:
-        ctx = {
-            "scene": scene,
-            "dmp": cfg.dmp,
-            "exploration": cfg.exploration,
-            "events": cfg.events,
-            "pc_map": cfg.pc_map,
-            "begin": writer.begin_episode,
-        }
-        skills = explore_infant(ctx, infant, cfg.pibb)
+        ctx = RolloutContext(scene, cfg.dmp, cfg.exploration, cfg.events, cfg.pc_map, writer.begin_episode, infant)
+        skills = explore_infant(ctx, cfg.pibb)
     finally:
         rows = writer.close()
         scene.close()

@@ -39,6 +39,7 @@ from collect.sim import SimulationError
 __all__ = [
     "ExplorationConfig",
     "Infant",
+    "RolloutContext",
     "RolloutResult",
     "Skill",
     "explore_infant",
@@ -103,7 +104,9 @@ class Skill(NamedTuple):
 
 
 @dataclass
-class _Context:
+class RolloutContext:
+    """Everything a rollout needs: the scene, the configs, and where its episode goes."""
+
     scene: ICubToolScene
     dmp: DMPConfig
     exploration: ExplorationConfig
@@ -113,7 +116,7 @@ class _Context:
     infant: Infant
 
 
-def rollout(ctx: _Context, theta: np.ndarray, image_rate: float, target: str | None, meta: dict[str, Any]) -> RolloutResult:
+def rollout(ctx: RolloutContext, theta: np.ndarray, image_rate: float, target: str | None, meta: dict[str, Any]) -> RolloutResult:
     """Play one DMP from the scene's current state, log it as an episode, detect its event."""
     scene, ex = ctx.scene, ctx.exploration
     y0 = scene.arm_qpos()
@@ -202,7 +205,7 @@ def _coord(xy: np.ndarray | None, i: int) -> float:
     return float("nan") if xy is None else float(xy[i])
 
 
-def _place_belief(ctx: _Context, first_frame: np.ndarray, toy: ToyShape) -> float | None:
+def _place_belief(ctx: RolloutContext, first_frame: np.ndarray, toy: ToyShape) -> float | None:
     """Put the believed toy where the first frame shows it; the felt distance starts there (or None)."""
     sighting = locate_toy(first_frame, ctx.scene.camera_model(), toy, ctx.pc_map, ctx.events)
     if sighting is None or sighting.visible < ctx.events.min_visible:
@@ -211,7 +214,9 @@ def _place_belief(ctx: _Context, first_frame: np.ndarray, toy: ToyShape) -> floa
     return ctx.scene.tool_seen_toy_distance()
 
 
-def _refine(ctx: _Context, theta0: np.ndarray, target: str, posture: str, pibb: PIBBConfig, rng: np.random.Generator) -> Skill:
+def _refine(
+    ctx: RolloutContext, theta0: np.ndarray, target: str, posture: str, pibb: PIBBConfig, rng: np.random.Generator
+) -> Skill:
     ex, n = ctx.exploration, len(ARM_JOINTS)
     std = np.r_[np.full(n, ex.pibb_goal_std), np.full(n_params(n, ctx.dmp) - n, ex.pibb_weight_std)]
     last: dict[str, Any] = {}
@@ -230,10 +235,9 @@ def _refine(ctx: _Context, theta0: np.ndarray, target: str, posture: str, pibb: 
     return Skill(-1, res.seen, target, dist.mean, posture, len(history), res.reward, history[-1].done)
 
 
-def explore_infant(ctx_args: dict[str, Any], infant: Infant, pibb: PIBBConfig) -> list[Skill]:
-    """Babbling and PI^BB refinement, then the experience phase; returns the infant's skills."""
-    ctx = _Context(infant=infant, **ctx_args)
-    scene, ex = ctx.scene, ctx.exploration
+def explore_infant(ctx: RolloutContext, pibb: PIBBConfig) -> list[Skill]:
+    """Babbling and PI^BB refinement, then the experience phase; returns ``ctx.infant``'s skills."""
+    scene, ex, infant = ctx.scene, ctx.exploration, ctx.infant
     rng = np.random.default_rng(infant.seed)
     postures = list(POSTURES)
     skills: list[Skill] = []
@@ -272,7 +276,7 @@ def target_name(skill: Skill) -> str:
     return skill.target if skill.target == skill.event else f"{skill.target}, caused {skill.event}"
 
 
-def _experience(ctx: _Context, skills: list[Skill], rng: np.random.Generator) -> None:
+def _experience(ctx: RolloutContext, skills: list[Skill], rng: np.random.Generator) -> None:
     scene, ex = ctx.scene, ctx.exploration
     n = len(ARM_JOINTS)
 

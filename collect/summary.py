@@ -121,7 +121,7 @@ def _sequences(rows: list[dict]) -> list[str]:
         for side in ("left", "right"):
             seqs = sorted({r["sequence"] for r in here if r["outcome"] == f"moved_{side}"}, key=lambda q: (len(q), q))
             star = "*" if here[0]["goal"] == side else ""
-            shown = ", ".join(seqs[:4]) + (f" (+{len(seqs) - 4})" if len(seqs) > 4 else "")
+            shown = ", ".join(seqs[:8]) + (f" (+{len(seqs) - 8})" if len(seqs) > 8 else "")
             parts.append(f"{side}{star} <- {shown or 'none'}")
         lines.append(f"  {color} at ({x:.3f}, {y:.3f}), {len(here)} steps: " + "; ".join(parts))
     return lines

@@ -149,7 +149,7 @@ def bench_dmp_rollouts(cfg: PipelineConfig, b: BenchConfig) -> BenchRow:
     versus a bare loop of the same physics steps and renders."""
     from collect.dataset import RotatingShardWriter
     from collect.dmp import integrate
-    from collect.skills import Infant, _Context, rollout
+    from collect.skills import Infant, RolloutContext, rollout
 
     c = cfg.collect
     scene = ICubToolScene(c.icub_tool)
@@ -172,7 +172,7 @@ def bench_dmp_rollouts(cfg: PipelineConfig, b: BenchConfig) -> BenchRow:
     targets = [integrate(t, y0, c.exploration.control_dt, c.dmp, scene.arm_range).position for t in thetas]
     with tempfile.TemporaryDirectory() as tmp:
         writer = RotatingShardWriter(Path(tmp), "bench", c.image_format, 10**6, 0, scene="icub_tool", individual=0, skill="dmp")
-        ctx = _Context(
+        ctx = RolloutContext(
             scene,
             c.dmp,
             c.exploration,
