@@ -41,7 +41,7 @@ import mujoco
 import numpy as np
 
 from collect.params import param
-from collect.sim import Pose, SimulationError, get_state, make_renderer, set_state, step_checked
+from collect.sim import ArmScene, Pose, SimulationError
 
 __all__ = [
     "ARM_JOINTS",
@@ -278,19 +278,15 @@ def build_fetch_spec(cfg: FetchSceneConfig) -> mujoco.MjSpec:
 
 
 @dataclass
-class FetchScene:
+class FetchScene(ArmScene):
     """Compiled scene with the derived quantities the pipeline needs (dm_control's Physics role)."""
 
     cfg: FetchSceneConfig = field(default_factory=FetchSceneConfig)
+    name = "fetch_sort"
 
     def __post_init__(self) -> None:
-        spec = build_fetch_spec(self.cfg)
-        spec.fuse_static()
-        self.model = spec.compile()
-        self.data = mujoco.MjData(self.model)
+        self._compile(build_fetch_spec(self.cfg), ARM_JOINTS, "head_camera_rgb", self.cfg.image_width, self.cfg.image_height)
         m = self.model
-        self.arm_qpos_adr = np.array([m.joint(j).qposadr[0] for j in ARM_JOINTS])
-        self.arm_dof_adr = np.array([m.joint(j).dofadr[0] for j in ARM_JOINTS])
         self.arm_actuators = np.array([m.actuator(j).id for j in ARM_JOINTS])
         self.finger_actuators = np.array([m.actuator(j).id for j in FINGER_JOINTS])
         self.finger_qpos_adr = np.array([m.joint(j).qposadr[0] for j in FINGER_JOINTS])
@@ -300,8 +296,6 @@ class FetchScene:
         self.object_dof_adr = m.joint("object").dofadr[0]
         self._object_geom = m.geom("object").id
         self._grip_site = m.site(_GRIP_SITE).id
-        self._camera = m.camera("head_camera_rgb").id
-        self._renderer: mujoco.Renderer | None = None
 
     # -- state -------------------------------------------------------------------------------
     def reset(
@@ -349,27 +343,6 @@ class FetchScene:
         """Target gap between the fingers (m, 0 = closed, 0.1 = fully open), half per finger."""
         self.data.ctrl[self.finger_actuators] = np.clip(opening / 2, *_FINGER_RANGE)
 
-    def step(self, n: int = 1) -> None:
-        """Advance ``n`` physics steps; raise :class:`SimulationError` on a diverged state."""
-        step_checked(self.model, self.data, n, "fetch_sort")
-
-    def get_state(self) -> np.ndarray:
-        """The full physics state (to branch several action sequences from one situation)."""
-        return get_state(self.model, self.data)
-
-    def set_state(self, state: np.ndarray) -> None:
-        set_state(self.model, self.data, state)
-
-    @property
-    def time(self) -> float:
-        return float(self.data.time)
-
-    def arm_qpos(self) -> np.ndarray:
-        return self.data.qpos[self.arm_qpos_adr].copy()
-
-    def arm_qvel(self) -> np.ndarray:
-        return self.data.qvel[self.arm_dof_adr].copy()
-
     def object_pose(self) -> Pose:
         adr = self.object_qpos_adr
         return Pose(self.data.qpos[adr : adr + 3].copy(), self.data.qpos[adr + 3 : adr + 7].copy())
@@ -391,16 +364,3 @@ class FetchScene:
         (tx, ty), (sx, sy) = self.cfg.table_center, self.cfg.table_size
         on_top = abs(z - (self.cfg.table_top + self.cfg.object_half_size)) < 0.01
         return bool(on_top and abs(x - tx) <= sx and abs(y - ty) <= sy)
-
-    # -- camera ------------------------------------------------------------------------------
-    def render(self) -> np.ndarray:
-        """RGB image (H, W, 3) uint8 from the head camera; shadows, reflections and skybox off."""
-        if self._renderer is None:
-            self._renderer = make_renderer(self.model, self.cfg.image_height, self.cfg.image_width)
-        self._renderer.update_scene(self.data, camera=self._camera)
-        return self._renderer.render()
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None

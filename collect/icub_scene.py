@@ -34,7 +34,7 @@ import numpy as np
 from collect.events import TableArea
 from collect.params import param
 from collect.perception import CameraModel
-from collect.sim import Pose, SimulationError, get_state, make_renderer, set_state, step_checked
+from collect.sim import ArmScene, Pose, SimulationError
 
 __all__ = [
     "ARM_JOINTS",
@@ -273,24 +273,18 @@ def _look_at_quat(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
 
 
 @dataclass
-class ICubToolScene:
+class ICubToolScene(ArmScene):
     """Compiled scene with the derived quantities the pipeline needs (dm_control's Physics role)."""
 
     cfg: ICubToolSceneConfig = field(default_factory=ICubToolSceneConfig)
+    name = "icub_tool"
 
     def __post_init__(self) -> None:
-        spec = build_icub_tool_spec(self.cfg)
-        spec.fuse_static()
-        self.model = spec.compile()
-        self.data = mujoco.MjData(self.model)
-        self.arm_qpos_adr = np.array([self.model.joint(j).qposadr[0] for j in ARM_JOINTS])
-        self.arm_dof_adr = np.array([self.model.joint(j).dofadr[0] for j in ARM_JOINTS])
+        self._compile(build_icub_tool_spec(self.cfg), ARM_JOINTS, "right_eye", self.cfg.image_width, self.cfg.image_height)
         self.arm_range = self.model.jnt_range[[self.model.joint(j).id for j in ARM_JOINTS]].copy()  # (7, 2)
         self.toy_qpos_adr = self.model.joint("toy").qposadr[0]
         self._toy_body = self.model.body("toy").id
         self._tip_site = self.model.site("tool_tip").id
-        self._camera = self.model.camera("right_eye").id
-        self._renderer: mujoco.Renderer | None = None
         self._toy_geom = self.model.geom("toy").id
         self._seen_geom = self.model.geom("toy_seen").id
         self._seen_mocap = self.model.body("toy_seen").mocapid[0]
@@ -318,20 +312,6 @@ class ICubToolScene:
     def set_arm_target(self, q: np.ndarray) -> None:
         """Position-actuator targets (7,), clipped to the joint limits of the iCub model."""
         np.clip(q, self.arm_range[:, 0], self.arm_range[:, 1], out=self.data.ctrl)
-
-    def step(self, n: int = 1) -> None:
-        """Advance ``n`` physics steps; raise :class:`SimulationError` on a diverged state."""
-        step_checked(self.model, self.data, n, "icub_tool")
-
-    @property
-    def time(self) -> float:
-        return float(self.data.time)
-
-    def arm_qpos(self) -> np.ndarray:
-        return self.data.qpos[self.arm_qpos_adr].copy()
-
-    def arm_qvel(self) -> np.ndarray:
-        return self.data.qvel[self.arm_dof_adr].copy()
 
     def toy_pose(self) -> Pose:
         adr = self.toy_qpos_adr
@@ -368,13 +348,6 @@ class ICubToolScene:
         """Distance between the tool (where the arm's joints say it is) and the believed toy (m)."""
         return min(mujoco.mj_geomDistance(self.model, self.data, g, self._seen_geom, distmax, None) for g in self._tool_geoms)
 
-    def get_state(self) -> np.ndarray:
-        """The full physics state (to branch several rollouts from one situation)."""
-        return get_state(self.model, self.data)
-
-    def set_state(self, state: np.ndarray) -> None:
-        set_state(self.model, self.data, state)
-
     def table_area(self) -> TableArea:
         """The table top and the reachable area in world x, y: the frame of the event detectors."""
         (tx, ty), (sx, sy) = self.cfg.table_center, self.cfg.table_size
@@ -388,13 +361,6 @@ class ICubToolScene:
         return position[2] > self.cfg.table_top and area.on_table(position[:2]) and area.in_reach(position[:2])
 
     # -- camera ------------------------------------------------------------------------------
-    def render(self) -> np.ndarray:
-        """RGB image (H, W, 3) uint8 from the right eye; shadows and reflections are off."""
-        if self._renderer is None:
-            self._renderer = make_renderer(self.model, self.cfg.image_height, self.cfg.image_width)
-        self._renderer.update_scene(self.data, camera=self._camera)
-        return self._renderer.render()
-
     def camera_model(self) -> CameraModel:
         """The right-eye camera's intrinsics and pose, for projecting between image and table."""
         return CameraModel(
@@ -404,8 +370,3 @@ class ICubToolScene:
             self.data.cam_xpos[self._camera].copy(),
             self.data.cam_xmat[self._camera].reshape(3, 3).copy(),
         )
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None

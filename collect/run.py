@@ -54,23 +54,20 @@ def plan_robots(cfg: CollectConfig, seed: int):
     return [Robot(i, s) for i, s in enumerate(np.random.SeedSequence([seed, 1]).spawn(cfg.fetch_sort.robots))]
 
 
+def _writer(cfg: CollectConfig, folder: Path, kind: str, index: int, **common) -> RotatingShardWriter:
+    """The shards of task ``index``: ``{kind}-{index:03d}-KKKK.mcap``, ids from ``index * EPISODES_PER_TASK``."""
+    return RotatingShardWriter(
+        folder, f"{kind}-{index:03d}", cfg.image_format, cfg.shard_episodes, index * EPISODES_PER_TASK, individual=index, **common
+    )
+
+
 def _icub_task(cfg: CollectConfig, infant: Infant, folder: Path) -> tuple[Rows, Rows]:
     """Worker task: one iCub scene, one infant's shards; returns its index rows and skill rows."""
     from collect.icub_scene import ICubToolScene
     from collect.skills import RolloutContext, explore_infant
 
     scene = ICubToolScene(cfg.icub_tool)
-    writer = RotatingShardWriter(
-        folder,
-        f"infant-{infant.index:03d}",
-        cfg.image_format,
-        cfg.shard_episodes,
-        infant.index * EPISODES_PER_TASK,
-        scene="icub_tool",
-        individual=infant.index,
-        skill="dmp",
-        infant_events=",".join(infant.events),
-    )
+    writer = _writer(cfg, folder, "infant", infant.index, scene="icub_tool", skill="dmp", infant_events=",".join(infant.events))
     skills = []
     try:
         ctx = RolloutContext(scene, cfg.dmp, cfg.exploration, cfg.events, cfg.pc_map, writer.begin_episode, infant)
@@ -102,16 +99,7 @@ def _fetch_task(cfg: CollectConfig, robot, folder: Path) -> tuple[Rows, Rows]:
     from collect.sorting import explore_robot
 
     scene = FetchScene(cfg.fetch_sort.scene)
-    writer = RotatingShardWriter(
-        folder,
-        f"robot-{robot.index:03d}",
-        cfg.image_format,
-        cfg.shard_episodes,
-        robot.index * EPISODES_PER_TASK,
-        scene="fetch_sort",
-        individual=robot.index,
-        skill="ik",
-    )
+    writer = _writer(cfg, folder, "robot", robot.index, scene="fetch_sort", skill="ik")
     try:
         explore_robot(scene, cfg.fetch_sort, robot, writer.begin_episode)
     finally:

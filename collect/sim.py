@@ -10,7 +10,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco
 import numpy as np
 
-__all__ = ["FULL_STATE", "Pose", "SimulationError", "get_state", "make_renderer", "set_state", "step_checked"]
+__all__ = ["FULL_STATE", "ArmScene", "Pose", "SimulationError", "get_state", "make_renderer", "set_state", "step_checked"]
 
 FULL_STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # physics, controls and solver warm start
 _BAD_STATE = [int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQVEL), int(mujoco.mjtWarning.mjWARN_BADQACC)]
@@ -60,3 +60,58 @@ def make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Rend
     for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION, mujoco.mjtRndFlag.mjRND_SKYBOX):
         flags[flag] = False
     return renderer
+
+
+class ArmScene:
+    """What both scenes share once compiled (dm_control's Physics role): stepping with divergence
+    checks, the arm's joints, state branching and the robot's camera.
+
+    A subclass sets ``name`` and calls :meth:`_compile` from its ``__post_init__``.
+    """
+
+    name = "scene"
+    model: mujoco.MjModel
+    data: mujoco.MjData
+
+    def _compile(self, spec: mujoco.MjSpec, arm_joints: tuple[str, ...], camera: str, width: int, height: int) -> None:
+        spec.fuse_static()
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self.arm_qpos_adr = np.array([self.model.joint(j).qposadr[0] for j in arm_joints])
+        self.arm_dof_adr = np.array([self.model.joint(j).dofadr[0] for j in arm_joints])
+        self._camera = self.model.camera(camera).id
+        self._image_size = (height, width)
+        self._renderer: mujoco.Renderer | None = None
+
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` physics steps; raise :class:`SimulationError` on a diverged state."""
+        step_checked(self.model, self.data, n, self.name)
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def arm_qpos(self) -> np.ndarray:
+        return self.data.qpos[self.arm_qpos_adr].copy()
+
+    def arm_qvel(self) -> np.ndarray:
+        return self.data.qvel[self.arm_dof_adr].copy()
+
+    def get_state(self) -> np.ndarray:
+        """The full physics state, to branch several rollouts from one situation."""
+        return get_state(self.model, self.data)
+
+    def set_state(self, state: np.ndarray) -> None:
+        set_state(self.model, self.data, state)
+
+    def render(self) -> np.ndarray:
+        """RGB image (H, W, 3) uint8 from the robot's camera; shadows, reflections and skybox off."""
+        if self._renderer is None:
+            self._renderer = make_renderer(self.model, *self._image_size)
+        self._renderer.update_scene(self.data, camera=self._camera)
+        return self._renderer.render()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
