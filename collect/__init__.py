@@ -1,7 +1,9 @@
 """mindseye collect: explore in MuJoCo and log image/action/outcome episodes (MCAP + Parquet).
 
 Importing this package does not import MuJoCo: ``learn`` reads datasets through
-:class:`collect.dataset.Dataset` without a simulator. The scenes live in ``collect.icub_scene``.
+:class:`collect.dataset.Dataset` without a simulator. The scenes live in ``collect.icub_scene``
+(experiment 1, with ``dmp``, ``pibb``, ``events`` and ``skills``) and ``collect.fetch_scene``
+(experiment 2, with ``ik`` and ``sorting``); ``collect.run`` is the stage's entry point.
 """
 
 import os

@@ -86,3 +86,45 @@ def test_steps_log_images_and_poses_before_and_after(fetch_run):
     assert moved[1] == pytest.approx(row["object_dy"]) and moved[1] > 0.05
     action = ep.records["action"][0]
     assert action["action"] == "ML" and action["belief_before"] == "AR" and action["reached"]
+
+
+def test_inspect_lists_the_sequences_per_colour_and_side(fetch_run):
+    from collect.summary import summarize
+
+    text = summarize(fetch_run.root)
+    lines = [line for line in text.splitlines() if line.startswith("  red at") or line.startswith("  blue at")]
+    assert len(lines) == 2
+    red = next(line for line in lines if line.startswith("  red"))
+    assert "left* <- " in red and "AR>ML" in red.split("left* <- ")[1].split(";")[0]
+    assert "right <- " in red and "AL>MR" in red.split("right <- ")[1]
+
+
+def test_a_diverging_action_is_logged_as_failed(tmp_path, monkeypatch):
+    from collect import fetch_scene
+    from collect.run import collect
+    from collect.sim import SimulationError
+    from tests.conftest import REPO
+
+    def step(self, n=1):
+        raise SimulationError("fetch_sort: non-finite state at t=0.000 s (the simulation diverged)")
+
+    monkeypatch.setattr(fetch_scene.FetchScene, "step", step)
+    path = tmp_path / "pipeline.yaml"
+    path.write_text((REPO / "pipeline.yaml").read_text())
+    loaded = load_pipeline(
+        path,
+        overrides=[
+            "collect.scenes=[fetch_sort]",
+            "collect.workers=1",
+            f"data_dir={tmp_path / 'data'}",
+            "collect.fetch_sort.scene.image_width=16",
+            "collect.fetch_sort.scene.image_height=16",
+            "collect.fetch_sort.random_positions=0",
+            "collect.fetch_sort.random_sequences=0",
+            "collect.fetch_sort.exhaustive_depth=1",
+        ],
+    )
+    (root,) = collect(loaded.config.collect, seed=0, data_dir=loaded.data_dir, resolved_config=loaded.to_yaml())
+    rows = Dataset(root).rows
+    assert len(rows) == 16 and all(r["failed"] and r["outcome"] == "failed" for r in rows)
+    assert Dataset(root).episode(0).images.shape == (1, 16, 16, 3)  # the image before was kept
