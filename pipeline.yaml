@@ -55,6 +55,7 @@ collect:
     experience_repeats: 1
     experience_depth: 2      # 2: also every skill from where each skill left the scene
     settle_time: 2.0         # s at most, waiting for the toy to come to rest between skills
+    settle_speed: 0.001      # m/s: below this the toy is at rest
     motor_noise_goal: 0.02   # rad, execution noise in the experience phase
     motor_noise_weight: 5.0
     control_dt: 0.02         # s
@@ -70,6 +71,8 @@ collect:
     contact_visible: 0.5     # tool/toy masks touching count as contact if the toy is this visible
     felt_contact_margin: 0.001  # m: the tool (from the arm's joints) this close to the seen toy
     touch_reward_scale: 0.05 # m
+    lost_reward: -5.0        # PI^BB reward of a rollout that loses the toy or diverges
+    contact_distance: 0.001  # m: ground-truth contact, the tool this close to the toy
   pc_map:                    # the PC map: colour filtering of the camera image (section 3.1)
     map_width: 32
     map_height: 24

@@ -49,3 +49,10 @@ class CollectConfig:
     def __post_init__(self) -> None:
         if not self.scenes or len(set(self.scenes)) != len(self.scenes):
             raise ValueError(f"scenes: expected distinct scene names, got {list(self.scenes)}")
+        # A control period is a whole number of physics steps (the rollouts step n at a time).
+        for key, dt, step in (
+            ("exploration.control_dt", self.exploration.control_dt, self.icub_tool.timestep),
+            ("fetch_sort.actions.control_dt", self.fetch_sort.actions.control_dt, self.fetch_sort.scene.timestep),
+        ):
+            if abs(dt / step - round(dt / step)) > 1e-6:
+                raise ValueError(f"{key}: {dt} s is not a whole number of physics steps of {step} s")

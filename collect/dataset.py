@@ -4,9 +4,10 @@ On disk a dataset is one folder::
 
     data/<name>/
         config.yaml          the resolved pipeline configuration that produced it (written first)
-        shard-0000.mcap      episodes, zstd-compressed chunks; written as *.mcap.tmp, then renamed
-        shard-0001.mcap
+        infant-000-0000.mcap episodes, zstd-compressed chunks; written as *.mcap.tmp, then renamed
+        infant-000-0001.mcap (one series of shards per producer: infant-NNN-*, robot-NNN-*)
         ...
+        skills.parquet       side tables of a scene (icub_tool: the discovered skills)
         index.parquet        one row per episode (written last, atomically)
 
 Inside a shard every episode owns a disjoint log-time span, opened and closed by a message on the
@@ -62,6 +63,7 @@ __all__ = [
     "PoseTrack",
     "RotatingShardWriter",
     "ShardWriter",
+    "gather_rows",
     "write_config",
     "write_index",
     "write_table",
@@ -77,8 +79,14 @@ class DatasetError(RuntimeError):
     """A dataset folder or file is missing, truncated or corrupt."""
 
 
-def _object_schema(title: str, properties: dict[str, Any]) -> dict[str, Any]:
-    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": title, "type": "object", "properties": properties}
+def _object_schema(title: str, properties: dict[str, Any], required: list[str] | None = None) -> dict[str, Any]:
+    schema = {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": title,
+        "type": "object",
+        "properties": properties,
+    }
+    return schema | ({"required": required} if required else {})
 
 
 _NUMBERS = {"type": "array", "items": {"type": "number"}}
@@ -86,7 +94,7 @@ _NUMBERS = {"type": "array", "items": {"type": "number"}}
 
 @dataclass(frozen=True)
 class Channel:
-    """One channel kind: its topic (``{name}`` is filled in for poses) and its schema."""
+    """One channel kind: its topic and its schema."""
 
     topic: str
     schema_name: str
@@ -118,8 +126,49 @@ CHANNELS: dict[str, Channel] = {
             },
         ),
     ),
-    "action": Channel("/action", "mindseye.Action", "json", _object_schema("mindseye.Action", {"kind": {"type": "string"}})),
-    "outcome": Channel("/outcome", "mindseye.Outcome", "json", _object_schema("mindseye.Outcome", {"label": {"type": "string"}})),
+    # One schema per record for both scenes: "kind" says which fields an action has.
+    "action": Channel(
+        "/action",
+        "mindseye.Action",
+        "json",
+        _object_schema(
+            "mindseye.Action",
+            {
+                "kind": {"enum": ["dmp", "ik"]},
+                "theta": {**_NUMBERS, "description": "dmp: 7 goals then 7 x 4 shape weights (rad)"},
+                "y0": {**_NUMBERS, "description": "dmp: start joint positions (rad)"},
+                "duration": {"type": "number", "description": "dmp: tau (s)"},
+                "action": {"enum": ["PC", "PL", "PR", "AC", "AL", "AR", "ML", "MR"], "description": "ik: Table 1"},
+                "target": {**_NUMBERS, "description": "ik: gripper-point target in the robot frame (m)"},
+                "reached": {"type": "boolean"},
+                "position_error": {"type": "number"},
+                "q": {**_NUMBERS, "description": "ik: the arm joints solved for the target (rad)"},
+                "belief_before": {"type": "string"},
+                "belief_after": {"type": "string"},
+            },
+            required=["kind"],
+        ),
+    ),
+    "outcome": Channel(
+        "/outcome",
+        "mindseye.Outcome",
+        "json",
+        _object_schema(
+            "mindseye.Outcome",
+            {
+                "label": {"type": "string", "description": "the detected event (icub) or the outcome (fetch)"},
+                "true_event": {"type": "string"},
+                "reward": {"type": "number"},
+                "toy_displacement": _NUMBERS,
+                "min_tool_toy_distance": {"type": "number"},
+                "contact": {"type": "boolean"},
+                "object_displacement": _NUMBERS,
+                "goal": {"type": "string"},
+                "goal_reached": {"type": "boolean"},
+            },
+            required=["label"],
+        ),
+    ),
 }
 _PROTO = {"foxglove.CompressedImage": CompressedImage, "foxglove.RawImage": RawImage, "foxglove.FrameTransforms": FrameTransforms}
 
@@ -160,32 +209,27 @@ class ShardWriter:
         self._mcap = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._mcap.start(profile="", library="mindseye")
         self._schemas: dict[str, int] = {}
-        self._channels: dict[str, int] = {}
-        self._channel_ids: dict[tuple[str, str], int] = {}
+        self._channel_ids: dict[str, int] = {}  # kind -> channel id
         self._rows: list[dict[str, Any]] = []
         self._open: EpisodeRecorder | None = None
 
-    def _channel(self, kind: str, name: str = "") -> int:
-        key = (kind, name)
-        if key not in self._channel_ids:
+    def _channel(self, kind: str) -> int:
+        if kind not in self._channel_ids:
             spec = CHANNELS[kind]
-            topic = spec.topic.format(name=name)
-            if topic not in self._channels:
-                if spec.schema_name not in self._schemas:
-                    if spec.encoding == "protobuf":
-                        self._schemas[spec.schema_name] = register_schema(self._mcap, _PROTO[spec.schema_name])
-                    else:
-                        self._schemas[spec.schema_name] = self._mcap.register_schema(
-                            spec.schema_name, "jsonschema", json.dumps(spec.json_schema).encode()
-                        )
-                self._channels[topic] = self._mcap.register_channel(topic, spec.encoding, self._schemas[spec.schema_name])
-            self._channel_ids[key] = self._channels[topic]
-        return self._channel_ids[key]
+            if spec.schema_name not in self._schemas:
+                if spec.encoding == "protobuf":
+                    self._schemas[spec.schema_name] = register_schema(self._mcap, _PROTO[spec.schema_name])
+                else:
+                    self._schemas[spec.schema_name] = self._mcap.register_schema(
+                        spec.schema_name, "jsonschema", json.dumps(spec.json_schema).encode()
+                    )
+            self._channel_ids[kind] = self._mcap.register_channel(spec.topic, spec.encoding, self._schemas[spec.schema_name])
+        return self._channel_ids[kind]
 
-    def write_message(self, kind: str, log_time: int, data: bytes, name: str = "") -> None:
-        """Write one serialized message on the channel of ``kind`` (:data:`CHANNELS`), e.g. for tools
-        that bring their own encoding; episodes use :class:`EpisodeRecorder`."""
-        self._mcap.add_message(self._channel(kind, name), log_time=log_time, data=data, publish_time=log_time)
+    def write_message(self, kind: str, log_time: int, data: bytes) -> None:
+        """Write one serialized message on the channel of ``kind`` (:data:`CHANNELS`); episodes use
+        :class:`EpisodeRecorder`, which serializes for you."""
+        self._mcap.add_message(self._channel(kind), log_time=log_time, data=data, publish_time=log_time)
 
     def begin_episode(self, episode_id: int, **meta: Any) -> EpisodeRecorder:
         """Start episode ``episode_id``; ``meta`` becomes index columns (scalars only)."""
@@ -201,7 +245,7 @@ class ShardWriter:
     def close(self) -> list[dict[str, Any]]:
         """Finish the file, rename it to its final name and return the index rows of its episodes."""
         if self._open is not None:  # an exception escaped a rollout: keep what it logged, marked failed
-            self._open.end("failed", failed=True, error=self._open.meta.get("error") or "episode not ended")
+            self._open.end("failed", failed=True, error="episode not ended")
         self._mcap.finish()
         self._file.flush()
         os.fsync(self._file.fileno())
@@ -304,7 +348,7 @@ class EpisodeRecorder:
             "n_images": self.n_images,
             "n_joint_states": self.n_joint_states,
         }
-        row.update({k: v for k, v in self.meta.items() if k != "error"})
+        row.update(self.meta)
         row.update(meta)
         self.shard._finish(row)
         return row
@@ -314,23 +358,41 @@ class RotatingShardWriter:
     """Episodes of one producer (e.g. one infant) over numbered shards of at most ``shard_episodes``.
 
     Shards are named ``{prefix}-0000.mcap``, ``{prefix}-0001.mcap``, ...; episode ids count up from
-    ``first_id``; ``common`` metadata goes into every episode's index row.
+    ``first_id`` and may not reach ``first_id + max_episodes`` (the next producer's first id);
+    ``common`` metadata goes into every episode's index row. Each time a shard is closed, the index
+    rows of all closed shards are saved as ``{prefix}.rows.parquet``, so a producer that dies later
+    still leaves an index of what it finished (:func:`gather_rows`).
     """
 
     def __init__(
-        self, folder: Path, prefix: str, image_format: ImageFormat, shard_episodes: int, first_id: int, **common: Any
+        self,
+        folder: Path,
+        prefix: str,
+        image_format: ImageFormat,
+        shard_episodes: int,
+        first_id: int,
+        max_episodes: int,
+        **common: Any,
     ) -> None:
         self.folder, self.prefix, self.image_format = Path(folder), prefix, image_format
         self.shard_episodes, self.next_id, self.common = shard_episodes, first_id, common
+        self.end_id, self.max_episodes = first_id + max_episodes, max_episodes
         self._shard: ShardWriter | None = None
         self._in_shard = 0
         self._n_shards = 0
         self.rows: list[dict[str, Any]] = []
 
-    def begin_episode(self, **meta: Any) -> EpisodeRecorder:
-        if self._shard is not None and self._in_shard >= self.shard_episodes:
+    def _close_shard(self) -> None:
+        if self._shard is not None:
             self.rows += self._shard.close()
             self._shard = None
+            write_index(self.folder, self.rows, name=f"{self.prefix}{ROWS_SUFFIX}")
+
+    def begin_episode(self, **meta: Any) -> EpisodeRecorder:
+        if self.next_id >= self.end_id:
+            raise RuntimeError(f"{self.prefix}: more than {self.max_episodes} episodes, the id range of one producer")
+        if self._in_shard >= self.shard_episodes:
+            self._close_shard()
         if self._shard is None:
             self._shard = ShardWriter(self.folder / f"{self.prefix}-{self._n_shards:04d}.mcap", self.image_format)
             self._n_shards += 1
@@ -340,10 +402,19 @@ class RotatingShardWriter:
         return self._shard.begin_episode(self.next_id - 1, **self.common, **meta)
 
     def close(self) -> list[dict[str, Any]]:
-        if self._shard is not None:
-            self.rows += self._shard.close()
-            self._shard = None
+        self._close_shard()
         return self.rows
+
+
+ROWS_SUFFIX = ".rows.parquet"
+
+
+def gather_rows(root: Path) -> list[dict[str, Any]]:
+    """The index rows that every producer saved in ``root`` (``*.rows.parquet``)."""
+    rows: list[dict[str, Any]] = []
+    for path in sorted(Path(root).glob(f"*{ROWS_SUFFIX}")):
+        rows += [{k: v for k, v in r.items() if v is not None} for r in pq.read_table(path).to_pylist()]
+    return rows
 
 
 def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
@@ -354,16 +425,12 @@ def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
     os.replace(tmp, path)
 
 
-def write_index(root: Path, rows: list[dict[str, Any]]) -> Path:
-    """Write ``index.parquet`` (rows sorted by episode id) atomically; returns its path."""
+def write_index(root: Path, rows: list[dict[str, Any]], name: str = "index.parquet") -> Path:
+    """Write the index ``name`` (rows sorted by episode id) atomically; returns its path."""
     rows = sorted(rows, key=lambda r: r["episode_id"])
-    names = list(INDEX_COLUMNS) + sorted({k for r in rows for k in r} - set(INDEX_COLUMNS))
-    columns = {}
-    for name in names:
-        values = [r.get(name) for r in rows]
-        columns[name] = pa.array(values, type=INDEX_COLUMNS.get(name))
-    table = pa.table(columns)
-    path = Path(root) / "index.parquet"
+    keys = list(INDEX_COLUMNS) + sorted({k for r in rows for k in r} - set(INDEX_COLUMNS))
+    table = pa.table({k: pa.array([r.get(k) for r in rows], type=INDEX_COLUMNS.get(k)) for k in keys})
+    path = Path(root) / name
     _atomic_write(path, lambda p: pq.write_table(table, p))
     return path
 

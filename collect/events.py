@@ -11,10 +11,11 @@ An event is read off a rollout's before/after situation:
 Two non-events complete the labels: ``none`` (nothing of the above) and ``lost`` (the toy left the
 table or the view). The same :func:`classify` labels two kinds of evidence:
 
-* what the robot *sees* (:func:`observe`): the toy's position on the table estimated from the PC
-  map (the red blob's centroid back-projected through the known camera onto the table plane), and
-  contact estimated as the tool's and the toy's colour masks touching in some frame, or the toy
-  visibly nudged;
+* what the robot *perceives* (:func:`observe`): the toy's position on the table estimated from
+  the PC map (the red blob back-projected through the known camera onto the table, with an
+  occlusion-aware fit when the arm hides part of it), and contact felt when the tool, where the
+  arm's joints put it, comes within a millimetre of the toy where the first frame showed it
+  (vision alone decides when the toy was hidden in that frame);
 * the physics ground truth logged beside it: the toy's simulated position and tool-toy contact.
 
 The reward that drives PI^BB (:func:`progress`) is graded: 1 means the target event's threshold
@@ -65,6 +66,8 @@ class EventConfig:
     contact_visible: float = param(0.5, ge=0.0, le=1.0)  # masks touching count as contact if the toy is this visible
     felt_contact_margin: float = param(0.001, ge=0.0)  # m: tool this close to the seen toy is contact
     touch_reward_scale: float = param(0.05, gt=0.0)  # m: reward decay of the tool-toy distance for touch
+    lost_reward: float = param(-5.0)  # reward of a rollout that loses the toy or diverges: below any push the wrong way
+    contact_distance: float = param(0.001, ge=0.0)  # m: ground-truth contact, the tool this close to the toy
 
 
 class TableArea(NamedTuple):
@@ -151,12 +154,12 @@ class Sighting(NamedTuple):
 def locate_toy(rgb: np.ndarray, camera: CameraModel, toy: ToyShape, pc: PCMapConfig, cfg: EventConfig) -> Sighting | None:
     """Where the toy stands in one image, or None when no red blob is seen.
 
-    The red blob's centroid, back-projected onto the plane of the toy's middle and corrected by the
-    offset the model predicts (the blob is the toy's top and near side, not its centre), is exact
-    for an unoccluded upright toy. When the arm or the tool hides part of it, the position is fitted
-    instead: the silhouette must contain the red pixels, and whatever of it is not red must be
-    covered by the robot or the tool (occlusion-aware template matching, coarse to fine over a 12 cm
-    square).
+    The red blob's centroid, back-projected onto the plane of the toy's middle and corrected (one
+    step) by the offset the model predicts (the blob is the toy's top and near side, not its
+    centre), is within a few millimetres for an unoccluded upright toy. When the arm or the tool
+    hides part of it, the position is fitted instead: the silhouette must contain the red pixels,
+    and whatever of it is not red must be covered by the robot or the tool (occlusion-aware
+    template matching, coarse to fine over a 12 cm square).
     """
     hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
     tool, red = color_masks(rgb, pc, hsv)
@@ -214,22 +217,25 @@ def observe(
             sightings[k] = locate_toy(frames[k], camera, toy, pc, cfg)
         return sightings[k]
 
-    def first_good(order: Sequence[int]) -> np.ndarray | None:
-        """The first frame in ``order`` where the toy is visible enough, else the most visible."""
+    def first_good(order: Sequence[int], gone_if_unseen: bool) -> np.ndarray | None:
+        """The first frame in ``order`` where the toy is visible enough, else the most visible one.
+        With ``gone_if_unseen``, no red at all in the first frame of ``order`` means the toy is gone
+        (off the table or out of view) rather than hidden."""
         seen = []
-        for k in order:
+        for i, k in enumerate(order):
             s = sighting(k)
-            if s is None and not seen and k == order[0]:
-                return None  # no red at all at the very start or end: off the table or out of view
-            if s is not None and s.visible >= cfg.min_visible:
+            if s is None:
+                if i == 0 and gone_if_unseen:
+                    return None
+                continue
+            if s.visible >= cfg.min_visible:
                 return s.xy
-            if s is not None:
-                seen.append(s)
+            seen.append(s)
         return max(seen, key=lambda s: s.visible).xy if seen else None
 
     n = len(frames)
-    before = first_good(list(range(n)))
-    after = first_good(list(range(n - 1, -1, -1)))
+    before = first_good(range(n), gone_if_unseen=False)  # at the start a hidden toy is just hidden
+    after = first_good(range(n - 1, -1, -1), gone_if_unseen=True)
     if felt_distance is not None:
         return Situation(before, after, felt_distance <= cfg.felt_contact_margin)
     contact = before is not None and after is not None and np.hypot(*(after - before)) >= cfg.nudge_threshold
@@ -258,7 +264,7 @@ def progress(
     ``min_distance`` is the closest the tool came to the toy during the rollout (m).
     """
     if after is None:
-        return 0.0
+        return cfg.lost_reward
     d = after - before
     moved = float(np.hypot(*d))
     if target == "touch":

@@ -26,8 +26,6 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
 import mujoco
 import numpy as np
 
@@ -326,8 +324,9 @@ class ICubToolScene(ArmScene):
         """Horizontal distance between the tool tip's centre and the toy's axis (m)."""
         return float(np.linalg.norm(self.tool_tip_pose().position[:2] - self.toy_pose().position[:2]))
 
-    def settle(self, max_time: float = 2.0, speed: float = 1e-3) -> float:
-        """Hold the arm's targets until the toy is at rest (or ``max_time``); returns the time taken (s)."""
+    def settle(self, max_time: float, speed: float) -> float:
+        """Hold the arm's targets until the toy's speed (m/s and rad/s, as one vector) is below
+        ``speed``, for at most ``max_time`` s; returns the time taken (s)."""
         t0 = self.time
         adr = self.model.jnt_dofadr[self.model.joint("toy").id]
         while self.time - t0 < max_time and np.linalg.norm(self.data.qvel[adr : adr + 6]) > speed:

@@ -161,9 +161,9 @@ def from_mapping(cls: type[T], data: Mapping[str, Any] | None, prefix: str = "")
         return cls(**kwargs)
     except ConfigError:
         raise
-    except ValueError as exc:  # a cross-field check in __post_init__, worded "field: problem"
+    except ValueError as exc:  # a cross-field check in __post_init__, worded "field[.sub]: problem"
         head, _, rest = str(exc).partition(": ")
-        if head in fields and rest:
+        if head.split(".")[0] in fields and rest:
             raise ConfigError(dotted + head, rest) from None
         raise ConfigError(prefix, str(exc)) from None
 

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from collect.config import CollectConfig
-from collect.dataset import RotatingShardWriter, write_config, write_index, write_table
+from collect.dataset import ROWS_SUFFIX, RotatingShardWriter, gather_rows, write_config, write_index, write_table
 from collect.progress import progress
 from collect.skills import Infant, infant_events
 
@@ -56,8 +56,9 @@ def plan_robots(cfg: CollectConfig, seed: int):
 
 def _writer(cfg: CollectConfig, folder: Path, kind: str, index: int, **common) -> RotatingShardWriter:
     """The shards of task ``index``: ``{kind}-{index:03d}-KKKK.mcap``, ids from ``index * EPISODES_PER_TASK``."""
+    first = index * EPISODES_PER_TASK
     return RotatingShardWriter(
-        folder, f"{kind}-{index:03d}", cfg.image_format, cfg.shard_episodes, index * EPISODES_PER_TASK, individual=index, **common
+        folder, f"{kind}-{index:03d}", cfg.image_format, cfg.shard_episodes, first, EPISODES_PER_TASK, individual=index, **common
     )
 
 
@@ -108,15 +109,13 @@ def _fetch_task(cfg: CollectConfig, robot, folder: Path) -> tuple[Rows, Rows]:
     return rows, []
 
 
-def _run_tasks(cfg: CollectConfig, task: Callable, items: Sequence, folder: Path, desc: str) -> tuple[Rows, Rows]:
-    rows: Rows = []
-    extra: Rows = []
+def _run_tasks(cfg: CollectConfig, task: Callable, items: Sequence, folder: Path, desc: str, extra: Rows) -> None:
+    """Run every task; the side rows they return (skills) are appended to ``extra`` as they finish.
+    If tasks fail, the others still finish and the first error is raised at the end."""
     if cfg.workers == 1 or len(items) == 1:
-        results = (task(cfg, item, folder) for item in items)
-        for r, e in progress(results, len(items), desc):
-            rows += r
+        for _, e in progress((task(cfg, item, folder) for item in items), len(items), desc):
             extra += e
-        return rows, extra
+        return
     # spawn, not fork: each worker makes its own EGL context, which must not be inherited.
     ctx = multiprocessing.get_context("spawn")
     error: BaseException | None = None
@@ -124,21 +123,18 @@ def _run_tasks(cfg: CollectConfig, task: Callable, items: Sequence, folder: Path
         futures = [pool.submit(task, cfg, item, folder) for item in items]
         for f in progress(as_completed(futures), len(futures), desc):
             try:
-                r, e = f.result()
-            except Exception as exc:  # keep collecting the other tasks' results, raise afterwards
+                extra += f.result()[1]
+            except Exception as exc:
                 error = error or exc
-                continue
-            rows += r
-            extra += e
     if error is not None:
         raise error
-    return rows, extra
 
 
 def _collect_scene(cfg: CollectConfig, scene: str, seed: int, data_dir: Path, resolved_config: str) -> Path:
     final = Path(data_dir) / scene
     partial = final.with_name(final.name + ".partial")
     if partial.exists():
+        log.warning("collect %s: removing the unfinished collection left in %s", scene, partial)
         shutil.rmtree(partial)
     partial.mkdir(parents=True)
     write_config(partial, resolved_config)
@@ -147,18 +143,27 @@ def _collect_scene(cfg: CollectConfig, scene: str, seed: int, data_dir: Path, re
     else:
         items, task, what, side = plan_robots(cfg, seed), _fetch_task, "robots", None
     log.info("collect %s: %d %s on %d workers -> %s", scene, len(items), what, cfg.workers, final)
-    rows: Rows = []
     extra: Rows = []
     try:
-        rows, extra = _run_tasks(cfg, task, items, partial, f"collect {scene} {what}")
+        _run_tasks(cfg, task, items, partial, f"collect {scene} {what}", extra)
     finally:
-        # Whatever happened, the shards that were closed get an index (written last).
+        # Whatever happened, every shard that was closed gets into the index, which is written last;
+        # the per-task row files it is gathered from go once it is written.
         if side:
             write_table(partial, side, extra)
+        rows = gather_rows(partial)
         write_index(partial, rows)
+        for path in partial.glob(f"*{ROWS_SUFFIX}"):
+            path.unlink()
+    # Swap in the finished dataset; until the last rename, the old one is still there (as .old).
+    old = final.with_name(final.name + ".old")
+    if old.exists():
+        shutil.rmtree(old)
     if final.exists():
-        shutil.rmtree(final)
+        final.rename(old)
     partial.rename(final)
+    if old.exists():
+        shutil.rmtree(old)
     failed = sum(r["failed"] for r in rows)
     log.info("collect %s: wrote %d episodes (%d failed) to %s", scene, len(rows), failed, final)
     return final

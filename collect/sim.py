@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-import os
 from typing import NamedTuple
-
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 import mujoco
 import numpy as np
@@ -31,13 +28,14 @@ def step_checked(model: mujoco.MjModel, data: mujoco.MjData, n: int, scene: str)
     """Advance ``n`` steps; raise :class:`SimulationError` naming ``scene`` if the state diverged.
 
     MuJoCo checks qpos, qvel and qacc every step; on a NaN/Inf or a huge value it resets the state
-    itself and only counts a warning, so the counters are what tells a diverged rollout.
+    itself (time included) and only counts a warning. The counters are cleared before stepping, so
+    every divergence is seen, also after :func:`set_state`, which restores no counters.
     """
     warnings = data.warning.number  # (mjNWARNING,) view, updated in place
-    before = int(warnings[_BAD_STATE].sum())
+    warnings[_BAD_STATE] = 0
     t0 = data.time
     mujoco.mj_step(model, data, nstep=n)
-    if int(warnings[_BAD_STATE].sum()) != before:
+    if warnings[_BAD_STATE].any() or data.time < t0:
         raise SimulationError(f"{scene}: non-finite state at t={t0:.3f} s (the simulation diverged)")
 
 

@@ -43,6 +43,7 @@ __all__ = [
     "RolloutResult",
     "Skill",
     "explore_infant",
+    "frame_schedule",
     "infant_events",
     "rollout",
 ]
@@ -64,6 +65,7 @@ class ExplorationConfig:
     experience_repeats: int = param(1, ge=1)
     experience_depth: int = param(2, ge=1, le=2)
     settle_time: float = param(2.0, ge=0.0)  # s at most, waiting for the toy to come to rest between skills
+    settle_speed: float = param(1e-3, gt=0.0)  # m/s (and rad/s): below this the toy is at rest
     motor_noise_goal: float = param(0.02, ge=0.0)  # rad, per execution in the experience phase
     motor_noise_weight: float = param(5.0, ge=0.0)
     control_dt: float = param(0.02, gt=0.0, le=0.2)  # s between DMP targets
@@ -116,6 +118,15 @@ class RolloutContext:
     infant: Infant
 
 
+def frame_schedule(times: np.ndarray, rate: float) -> np.ndarray:
+    """Which control steps (times (T,), s) get a camera frame at ``rate`` Hz: a frame whenever the
+    camera clock passes a whole tick, so the mean rate is exact, plus always the first and the last."""
+    ticks = np.floor(np.asarray(times) * rate + 1e-9)
+    take = np.r_[True, ticks[1:] > ticks[:-1]]
+    take[-1] = True
+    return take
+
+
 def rollout(ctx: RolloutContext, theta: np.ndarray, image_rate: float, target: str | None, meta: dict[str, Any]) -> RolloutResult:
     """Play one DMP from the scene's current state, log it as an episode, detect its event."""
     scene, ex = ctx.scene, ctx.exploration
@@ -123,9 +134,7 @@ def rollout(ctx: RolloutContext, theta: np.ndarray, image_rate: float, target: s
     traj = integrate(theta, y0, ex.control_dt, ctx.dmp, scene.arm_range)
     substeps = max(1, int(round(ex.control_dt / scene.model.opt.timestep)))
     steps = len(traj.time) - 1
-    ticks = np.floor(traj.time * image_rate + 1e-9)
-    take_image = np.r_[True, ticks[1:] > ticks[:-1]]
-    take_image[-1] = True
+    take_image = frame_schedule(traj.time, image_rate)
     rec = ctx.begin(**meta, target_event=target or "", dmp_params=[float(v) for v in theta], dmp_clipped=traj.clipped)
     rec.record("action", 0.0, {"kind": "dmp", "theta": theta, "y0": y0, "duration": ctx.dmp.duration})
     toy0 = scene.toy_pose().position
@@ -151,12 +160,13 @@ def rollout(ctx: RolloutContext, theta: np.ndarray, image_rate: float, target: s
             scene.step(substeps)
             distance = scene.tool_toy_distance()
             min_distance = min(min_distance, distance)
-            contact |= distance <= _CONTACT
+            contact |= distance <= ctx.events.contact_distance
             if felt is not None:
                 felt = min(felt, scene.tool_seen_toy_distance())
     except SimulationError as exc:
-        row = rec.end("failed", failed=True, error=str(exc), detected_event="lost", true_event="lost", reward=0.0)
-        return RolloutResult(row["episode_id"], "lost", "lost", 0.0, True)
+        reward = ctx.events.lost_reward if target else 0.0
+        row = rec.end("failed", failed=True, error=str(exc), detected_event="lost", true_event="lost", reward=reward)
+        return RolloutResult(row["episode_id"], "lost", "lost", reward, True)
     toy1 = scene.toy_pose().position
     area = scene.table_area()
     on_table = toy1[2] > scene.cfg.table_top
@@ -196,9 +206,6 @@ def rollout(ctx: RolloutContext, theta: np.ndarray, image_rate: float, target: s
         seen_contact=bool(seen.contact),
     )
     return RolloutResult(row["episode_id"], label_seen, label_true, reward, False)
-
-
-_CONTACT = 1e-3  # m: ground-truth contact is the tool within 1 mm of the toy at a control step
 
 
 def _coord(xy: np.ndarray | None, i: int) -> float:
@@ -300,7 +307,16 @@ def _experience(ctx: RolloutContext, skills: list[Skill], rng: np.random.Generat
                 if ex.experience_depth < 2 or first.failed or first.true == "lost":
                     continue  # a toy that left the table is no situation to act from
                 # A pushed toy may still be rolling: the next skill starts once it is at rest.
-                scene.settle(ex.settle_time)
+                try:
+                    scene.settle(ex.settle_time, ex.settle_speed)
+                except SimulationError as exc:
+                    log.warning(
+                        "infant %d: the scene diverged while settling after episode %d: %s",
+                        ctx.infant.index,
+                        first.episode_id,
+                        exc,
+                    )
+                    continue
                 state = scene.get_state()
                 for second in skills:
                     scene.set_state(state)

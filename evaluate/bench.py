@@ -82,8 +82,7 @@ def bench_icub(cfg: PipelineConfig, b: BenchConfig) -> list[BenchRow]:
         bare_data.qpos[scene.arm_qpos_adr] = q0
         for k in range(blocks):
             bare_data.ctrl[:] = targets[k]
-            for _ in range(substeps):
-                mujoco.mj_step(scene.model, bare_data)
+            mujoco.mj_step(scene.model, bare_data, nstep=substeps)
         return blocks * substeps
 
     renderer = make_renderer(scene.model, cfg.collect.icub_tool.image_height, cfg.collect.icub_tool.image_width)
@@ -149,7 +148,7 @@ def bench_dmp_rollouts(cfg: PipelineConfig, b: BenchConfig) -> BenchRow:
     versus a bare loop of the same physics steps and renders."""
     from collect.dataset import RotatingShardWriter
     from collect.dmp import integrate
-    from collect.skills import Infant, RolloutContext, rollout
+    from collect.skills import Infant, RolloutContext, frame_schedule, rollout
 
     c = cfg.collect
     scene = ICubToolScene(c.icub_tool)
@@ -165,13 +164,15 @@ def bench_dmp_rollouts(cfg: PipelineConfig, b: BenchConfig) -> BenchRow:
         for _ in range(b.rollouts)
     ]
     substeps = max(1, int(round(c.exploration.control_dt / scene.model.opt.timestep)))
-    frames = 2  # babbling logs the first and the last frame
     renderer = make_renderer(scene.model, c.icub_tool.image_height, c.icub_tool.image_width)
     cam = scene.model.camera("right_eye").id
     data = mujoco.MjData(scene.model)
-    targets = [integrate(t, y0, c.exploration.control_dt, c.dmp, scene.arm_range).position for t in thetas]
+    trajectories = [integrate(t, y0, c.exploration.control_dt, c.dmp, scene.arm_range) for t in thetas]
+    take = frame_schedule(trajectories[0].time, c.exploration.search_image_rate)  # the frames babbling takes
     with tempfile.TemporaryDirectory() as tmp:
-        writer = RotatingShardWriter(Path(tmp), "bench", c.image_format, 10**6, 0, scene="icub_tool", individual=0, skill="dmp")
+        writer = RotatingShardWriter(
+            Path(tmp), "bench", c.image_format, 10**6, 0, 10**6, scene="icub_tool", individual=0, skill="dmp"
+        )
         ctx = RolloutContext(
             scene,
             c.dmp,
@@ -189,21 +190,22 @@ def bench_dmp_rollouts(cfg: PipelineConfig, b: BenchConfig) -> BenchRow:
             return len(thetas)
 
         def bare() -> int:
-            for q in targets:
+            for traj in trajectories:
                 mujoco.mj_resetData(scene.model, data)
                 data.qpos[scene.arm_qpos_adr] = y0
                 data.ctrl[:] = y0
                 mujoco.mj_forward(scene.model, data)
-                renderer.update_scene(data, camera=cam)
-                renderer.render()
-                for k in range(1, len(q)):
-                    data.ctrl[:] = q[k]
-                    mujoco.mj_step(scene.model, data, nstep=substeps)
-                renderer.update_scene(data, camera=cam)
-                renderer.render()
-            return len(targets)
+                last = len(traj.position) - 1
+                for k in range(last + 1):
+                    if take[k]:
+                        renderer.update_scene(data, camera=cam)
+                        renderer.render()
+                    if k < last:
+                        data.ctrl[:] = traj.position[k + 1]
+                        mujoco.mj_step(scene.model, data, nstep=substeps)
+            return len(trajectories)
 
-        row = _side_by_side(f"DMP babbling rollouts ({frames} frames)", "rollouts/s", ours, bare, b.repeats)
+        row = _side_by_side(f"DMP babbling rollouts ({int(take.sum())} frames)", "rollouts/s", ours, bare, b.repeats)
         writer.close()
     renderer.close()
     scene.close()

@@ -84,12 +84,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     from evaluate.config import load_pipeline
 
     try:
-        loaded = load_pipeline(args.config, args.profile, args.overrides)
-        if args.command == "inspect":
+        if args.command == "inspect":  # reads only the dataset (which carries its own config.yaml)
             from collect.summary import summarize
 
             print(summarize(Path(args.path)))
             return 0
+        loaded = load_pipeline(args.config, args.profile, args.overrides)
         if args.command == "bench":
             from evaluate.bench import format_ik, format_rows, format_scaling, run_bench
 

@@ -27,7 +27,7 @@ def _unit(q: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
-def _write(root, image_format, episodes: list[dict], per_shard: int = 2) -> list[dict]:
+def _write(root, image_format, episodes: list[dict], per_shard: int = 2, shuffle: bool = False) -> list[dict]:
     rows = []
     for s in range(0, len(episodes), per_shard):
         shard = ShardWriter(root / f"shard-{s // per_shard:04d}.mcap", image_format)
@@ -43,7 +43,7 @@ def _write(root, image_format, episodes: list[dict], per_shard: int = 2) -> list
             rec.record("outcome", 0.5, {"label": "moved"})
             rec.end("moved", toy_displacement=float(i))
         rows += shard.close()
-    write_index(root, rows)
+    write_index(root, list(reversed(rows)) if shuffle else rows)
     return rows
 
 
@@ -77,15 +77,19 @@ def test_streaming_is_lazy_and_filtered(tmp_path):
     rng = np.random.default_rng(1)
     _write(tmp_path, "png", [_episode_data(rng) for _ in range(4)])
     ds = Dataset(tmp_path)
+    decoded = []
+    read = ds._read
+    ds._read = lambda reader, row: decoded.append(row["episode_id"]) or read(reader, row)  # count decodes
     it = ds.episodes(where=lambda r: r["individual"] == 1)
-    first = next(it)  # a generator: nothing beyond the first episode has been decoded yet
-    assert first.meta["episode_id"] == 1
-    assert [e.meta["episode_id"] for e in it] == [3]
+    assert decoded == []
+    first = next(it)
+    assert first.meta["episode_id"] == 1 and decoded == [1]  # only the episode asked for was decoded
+    assert [e.meta["episode_id"] for e in it] == [3] and decoded == [1, 3]
 
 
 def test_files_are_final_and_index_sorted(tmp_path):
     rng = np.random.default_rng(2)
-    _write(tmp_path, "png", [_episode_data(rng, 2) for _ in range(3)])
+    _write(tmp_path, "png", [_episode_data(rng, 2) for _ in range(3)], shuffle=True)
     names = sorted(p.name for p in tmp_path.iterdir())
     assert names == ["index.parquet", "shard-0000.mcap", "shard-0001.mcap"]  # no *.tmp left behind
     ds = Dataset(tmp_path)

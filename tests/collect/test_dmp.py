@@ -70,6 +70,19 @@ def test_trajectories_are_clipped_to_the_joint_limits():
     assert free.clipped == 0
 
 
+def test_random_dmps_stay_inside_the_icub_joint_limits(small_scene):
+    limits = small_scene.arm_range
+    rng = np.random.default_rng(3)
+    clipped = 0
+    for _ in range(50):
+        theta = np.r_[rng.uniform(limits[:, 0], limits[:, 1]), rng.normal(0.0, 300.0, 28)]
+        y0 = rng.uniform(limits[:, 0], limits[:, 1])
+        traj = integrate(theta, y0, 0.02, CFG, limits)
+        assert (traj.position >= limits[:, 0]).all() and (traj.position <= limits[:, 1]).all()
+        clipped += traj.clipped > 0
+    assert clipped > 0  # the shape weights really push some of them into the limits
+
+
 def test_basis_functions_cover_the_movement():
     c, h = basis_centres(CFG)
     assert c[0] == 1.0 and c[-1] == pytest.approx(np.exp(-CFG.alpha_x))

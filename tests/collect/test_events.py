@@ -59,7 +59,7 @@ def test_progress_is_graded_and_one_at_the_threshold():
     still = progress("touch", START, START, 0.0, True, AREA, CFG)
     pushed = progress("touch", START, START + (0.03, 0), 0.0, True, AREA, CFG)
     assert far < near < 1.0 < still and pushed == pytest.approx(1.0) and still == pytest.approx(2.0)
-    assert progress("north", START, None, 0.0, True, AREA, CFG) == 0.0
+    assert progress("north", START, None, 0.0, True, AREA, CFG) == CFG.lost_reward < -2.0  # worse than any push
 
 
 def _shape(scene):

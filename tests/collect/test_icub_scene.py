@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import colorsys
 
+import cv2
 import numpy as np
 import pytest
 
 from collect.dmp import DMPConfig, integrate
 from collect.icub_scene import ARM_JOINTS, POSTURES, SimulationError
-from collect.perception import PCMapConfig
+from collect.perception import PCMapConfig, color_masks
 
 
 def test_only_the_right_arm_moves(small_scene):
@@ -120,8 +121,22 @@ def test_settle_waits_for_the_toy(small_scene):
     s.reset("larger_gap")
     adr = s.model.jnt_dofadr[s.model.joint("toy").id]
     s.data.qvel[adr : adr + 2] = [0.3, 0.0]  # the toy slides away
-    waited = s.settle(max_time=2.0)
+    waited = s.settle(max_time=2.0, speed=1e-3)
     assert 0.0 < waited < 2.0 and np.linalg.norm(s.data.qvel[adr : adr + 6]) <= 1e-3
+
+
+def test_every_divergence_is_caught_also_after_branching(small_scene):
+    """MuJoCo resets a diverged state itself; a branch restored later must not hide the next one."""
+    s = small_scene
+    s.reset("small_gap")
+    state = s.get_state()
+    for _ in range(3):
+        s.set_state(state)
+        s.data.qvel[0] = np.nan
+        with pytest.raises(SimulationError, match="the simulation diverged"):
+            s.step(5)
+    s.set_state(state)
+    s.step(5)  # a healthy branch steps on
 
 
 def test_nan_raises_simulation_error(small_scene):
@@ -144,5 +159,10 @@ def test_camera_sees_tool_toy_and_table(small_scene):
     s.reset("small_gap")
     img = s.render()
     assert img.shape == (60, 80, 3) and img.dtype == np.uint8
-    assert img.std() > 10  # not a blank frame
+    tool, toy = color_masks(img, PCMapConfig())
+    assert tool.sum() > 10 and toy.sum() > 10  # the green rake and the red toy are in view
+    hsv = cv2.cvtColor(img, cv2.COLOR_RGB2HSV)
+    table = (hsv[..., 0] >= 10) & (hsv[..., 0] <= 20) & (hsv[..., 1] > 100)
+    robot = hsv[..., 1] < 60  # white and grey
+    assert table.mean() > 0.3 and robot.sum() > 20  # mostly table, and the arm
     assert (img == s.render()).all()  # rendering is deterministic

@@ -48,6 +48,10 @@ def test_repository_config_loads_both_profiles():
         ({"collect.infants.n_events": [2, 7]}, "collect.infants.n_events[1]: expected an integer >= 2 and <= 6, got 7"),
         ({"collect.infants.n_events": []}, "collect.infants.n_events: at least one infant is needed"),
         ({"collect.pibb.decay": 1.5}, "collect.pibb.decay: expected a number > 0 and <= 1, got 1.5"),
+        (
+            {"collect.exploration.control_dt": 0.021},
+            "collect.exploration.control_dt: 0.021 s is not a whole number of physics steps of 0.002 s",
+        ),
         ({"collect.icub_tool.toy_position": [2.0, 0.0]}, "collect.icub_tool.toy_position: [2.0, 0.0] is not on the table"),
         ({"collect.dmp": 5}, "collect.dmp: expected a mapping, got 5"),
         ({"seed": True}, "seed: expected an integer >= 0, got True"),

@@ -87,16 +87,24 @@ def test_skills_are_bound_and_replayed(small_run):
         assert all(c["posture"] == f"after:{parent['episode_id']}" for c in children)
 
 
+def _same(a: dict, b: dict) -> bool:
+    """Index rows equal, NaN equal to NaN."""
+    return a.keys() == b.keys() and all(
+        a[k] == b[k] or (isinstance(a[k], float) and np.isnan(a[k]) and np.isnan(b[k])) for k in a
+    )
+
+
 def test_data_do_not_depend_on_the_number_of_workers(write_config, tmp_path):
     extra = [
         "collect.infants.n_events=[2, 2]",
-        "collect.exploration.babbling_rollouts=4",
+        "collect.exploration.babbling_rollouts=25",
         "collect.exploration.experience_depth=1",
     ]
     one, _ = _run(write_config, tmp_path / "a", "collect.workers=1", *extra)
     two, _ = _run(write_config, tmp_path / "b", "collect.workers=2", *extra)
     a, b = Dataset(one), Dataset(two)
-    assert a.rows == b.rows
+    assert len(a.rows) == len(b.rows) and all(_same(x, y) for x, y in zip(a.rows, b.rows))
+    assert {r["phase"] for r in a.rows} == {"babbling", "pibb", "experience"}  # every phase is compared
     assert {r["individual"] for r in a.rows} == {0, 1}
     assert min(r["episode_id"] for r in a.rows if r["individual"] == 1) == EPISODES_PER_TASK
     for ea, eb in zip(a.episodes(), b.episodes()):
@@ -135,9 +143,34 @@ def test_a_diverging_rollout_is_logged_as_failed(write_config, tmp_path, monkeyp
     assert len(ep.joints["time"]) == 6  # the steps before the divergence were kept
 
 
-def test_rerun_replaces_the_dataset_only_when_finished(write_config, tmp_path):
-    extra = ["collect.workers=1", "collect.exploration.babbling_rollouts=2"]
+def test_rerun_replaces_the_dataset_only_when_finished(write_config, tmp_path, monkeypatch):
+    extra = [
+        "collect.workers=1",
+        "collect.exploration.babbling_rollouts=6",
+        "collect.shard_episodes=2",
+        "collect.infants.n_events=[2, 2]",
+    ]
     root, _ = _run(write_config, tmp_path, *extra)
     before = Dataset(root).rows
+    # A second run dies in its second infant, after some of its shards were closed.
+    from collect import skills
+
+    real = skills.explore_infant
+
+    def dies(ctx, pibb):
+        if ctx.infant.index == 1:
+            raise KeyboardInterrupt
+        return real(ctx, pibb)
+
+    monkeypatch.setattr(skills, "explore_infant", dies)
+    with pytest.raises(KeyboardInterrupt):
+        _run(write_config, tmp_path, *extra, "seed=1")
+    assert Dataset(root).rows == before  # the finished dataset is untouched
+    partial = Dataset(root.with_name("icub_tool.partial"))  # the interrupted one has an index of its shards
+    assert {r["individual"] for r in partial.rows} == {0} and len(partial.rows) >= 6
+    assert sorted({r["file"] for r in partial.rows}) == sorted(p.name for p in partial.root.glob("*.mcap"))
+    assert not list(partial.root.glob("*.rows.parquet"))
+    monkeypatch.undo()
     root2, _ = _run(write_config, tmp_path, *extra, "seed=1")
     assert root2 == root and Dataset(root).rows != before
+    assert not root.with_name("icub_tool.partial").exists() and not root.with_name("icub_tool.old").exists()
