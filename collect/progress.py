@@ -18,7 +18,7 @@ log = logging.getLogger("mindseye")
 def progress(items: Iterable[T], total: int, desc: str) -> Iterator[T]:
     """Yield ``items``, showing progress on stderr."""
     if sys.stderr.isatty():
-        yield from tqdm(items, total=total, desc=desc, unit="shard", dynamic_ncols=True)
+        yield from tqdm(items, total=total, desc=desc, unit="task", dynamic_ncols=True)
         return
     for i, item in enumerate(items, 1):
         yield item
