@@ -10,6 +10,7 @@ from collect.dataset import Dataset
 from collect.events import EVENTS, LABELS
 from collect.run import EPISODES_PER_TASK, collect, plan_infants
 from evaluate.config import load_pipeline
+from tests.conftest import run_collect
 
 SMALL = [
     "collect.scenes=[icub_tool]",
@@ -34,15 +35,9 @@ def _run(write_config, tmp_path, *extra):
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
     """One infant (pull and touch) collected with one worker; shared by the read-only tests."""
-    from tests.conftest import REPO
-
     tmp = tmp_path_factory.mktemp("run")
-    path = tmp / "pipeline.yaml"
-    path.write_text((REPO / "pipeline.yaml").read_text())
-    loaded = load_pipeline(path, overrides=[*SMALL, "collect.workers=1", f"data_dir={tmp / 'data'}"])
-    cfg = loaded.config
-    (root,) = collect(cfg.collect, seed=cfg.seed, data_dir=loaded.data_dir, resolved_config=loaded.to_yaml())
-    return root, loaded
+    (root,) = run_collect(tmp, *SMALL, "collect.workers=1")
+    return root, load_pipeline(tmp / "pipeline.yaml", overrides=[*SMALL, "collect.workers=1", f"data_dir={tmp / 'data'}"])
 
 
 def test_collect_writes_a_readable_dataset(small_run):

@@ -8,7 +8,7 @@ import pytest
 from collect.dataset import Dataset
 from collect.ik import ACTIONS, BELIEFS
 from collect.sorting import OUTCOMES, outcome_label
-from evaluate.config import load_pipeline
+from tests.conftest import run_collect
 
 
 @pytest.mark.parametrize(
@@ -24,29 +24,20 @@ def test_outcome_labels(after, on_table, label):
     assert outcome_label(np.array([0.8, 0.0, 0.42]), np.array([*after, 0.42]), on_table, 0.05) == label
 
 
+FETCH = ["collect.scenes=[fetch_sort]", "collect.workers=1", "collect.fetch_sort.random_positions=0"]
+
+
 @pytest.fixture(scope="module")
 def fetch_run(tmp_path_factory):
-    from collect.run import collect
-    from tests.conftest import REPO
-
-    tmp = tmp_path_factory.mktemp("fetch")
-    path = tmp / "pipeline.yaml"
-    path.write_text((REPO / "pipeline.yaml").read_text())
-    loaded = load_pipeline(
-        path,
-        overrides=[
-            "collect.scenes=[fetch_sort]",
-            "collect.workers=1",
-            f"data_dir={tmp / 'data'}",
-            "collect.fetch_sort.scene.image_width=32",
-            "collect.fetch_sort.scene.image_height=24",
-            "collect.fetch_sort.random_positions=0",
-            "collect.fetch_sort.random_sequences=1",
-            "collect.fetch_sort.random_length=2",
-            "collect.fetch_sort.exhaustive_depth=2",
-        ],
+    (root,) = run_collect(
+        tmp_path_factory.mktemp("fetch"),
+        *FETCH,
+        "collect.fetch_sort.scene.image_width=32",
+        "collect.fetch_sort.scene.image_height=24",
+        "collect.fetch_sort.random_sequences=1",
+        "collect.fetch_sort.random_length=2",
+        "collect.fetch_sort.exhaustive_depth=2",
     )
-    (root,) = collect(loaded.config.collect, seed=0, data_dir=loaded.data_dir, resolved_config=loaded.to_yaml())
     return Dataset(root)
 
 
@@ -101,30 +92,20 @@ def test_inspect_lists_the_sequences_per_colour_and_side(fetch_run):
 
 def test_a_diverging_action_is_logged_as_failed(tmp_path, monkeypatch):
     from collect import fetch_scene
-    from collect.run import collect
     from collect.sim import SimulationError
-    from tests.conftest import REPO
 
     def step(self, n=1):
         raise SimulationError("fetch_sort: non-finite state at t=0.000 s (the simulation diverged)")
 
     monkeypatch.setattr(fetch_scene.FetchScene, "step", step)
-    path = tmp_path / "pipeline.yaml"
-    path.write_text((REPO / "pipeline.yaml").read_text())
-    loaded = load_pipeline(
-        path,
-        overrides=[
-            "collect.scenes=[fetch_sort]",
-            "collect.workers=1",
-            f"data_dir={tmp_path / 'data'}",
-            "collect.fetch_sort.scene.image_width=16",
-            "collect.fetch_sort.scene.image_height=16",
-            "collect.fetch_sort.random_positions=0",
-            "collect.fetch_sort.random_sequences=0",
-            "collect.fetch_sort.exhaustive_depth=1",
-        ],
+    (root,) = run_collect(
+        tmp_path,
+        *FETCH,
+        "collect.fetch_sort.scene.image_width=16",
+        "collect.fetch_sort.scene.image_height=16",
+        "collect.fetch_sort.random_sequences=0",
+        "collect.fetch_sort.exhaustive_depth=1",
     )
-    (root,) = collect(loaded.config.collect, seed=0, data_dir=loaded.data_dir, resolved_config=loaded.to_yaml())
     rows = Dataset(root).rows
     assert len(rows) == 16 and all(r["failed"] and r["outcome"] == "failed" for r in rows)
     assert Dataset(root).episode(0).images.shape == (1, 16, 16, 3)  # the image before was kept
