@@ -201,8 +201,15 @@ def _json_bytes(payload: Mapping[str, Any]) -> bytes:
 class ShardWriter:
     """Writes episodes to one MCAP shard under a temporary name; :meth:`close` renames it."""
 
-    def __init__(self, path: Path, image_format: ImageFormat = "png", chunk_size: int = 4 * 1024 * 1024) -> None:
+    def __init__(
+        self,
+        path: Path,
+        image_format: ImageFormat = "png",
+        chunk_size: int = 4 * 1024 * 1024,
+        on_episode: Callable[[], None] | None = None,
+    ) -> None:
         self.path = Path(path)
+        self.on_episode = on_episode  # called after each episode is ended (progress reporting)
         self.image_format = image_format
         self._tmp = self.path.with_name(self.path.name + ".tmp")
         self._file = open(self._tmp, "wb")
@@ -241,6 +248,8 @@ class ShardWriter:
     def _finish(self, row: dict[str, Any]) -> None:
         self._rows.append(row)
         self._open = None
+        if self.on_episode is not None:
+            self.on_episode()
 
     def close(self) -> list[dict[str, Any]]:
         """Finish the file, rename it to its final name and return the index rows of its episodes."""
@@ -372,11 +381,13 @@ class RotatingShardWriter:
         shard_episodes: int,
         first_id: int,
         max_episodes: int,
+        on_episode: Callable[[], None] | None = None,
         **common: Any,
     ) -> None:
         self.folder, self.prefix, self.image_format = Path(folder), prefix, image_format
         self.shard_episodes, self.next_id, self.common = shard_episodes, first_id, common
         self.end_id, self.max_episodes = first_id + max_episodes, max_episodes
+        self.on_episode = on_episode
         self._shard: ShardWriter | None = None
         self._in_shard = 0
         self._n_shards = 0
@@ -394,7 +405,8 @@ class RotatingShardWriter:
         if self._in_shard >= self.shard_episodes:
             self._close_shard()
         if self._shard is None:
-            self._shard = ShardWriter(self.folder / f"{self.prefix}-{self._n_shards:04d}.mcap", self.image_format)
+            path = self.folder / f"{self.prefix}-{self._n_shards:04d}.mcap"
+            self._shard = ShardWriter(path, self.image_format, on_episode=self.on_episode)
             self._n_shards += 1
             self._in_shard = 0
         self._in_shard += 1

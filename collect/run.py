@@ -25,7 +25,7 @@ import numpy as np
 
 from collect.config import CollectConfig
 from collect.dataset import ROWS_SUFFIX, RotatingShardWriter, gather_rows, write_config, write_index, write_table
-from collect.progress import progress
+from collect.progress import EpisodeCounter, progress
 from collect.skills import Infant, infant_events
 
 __all__ = ["EPISODES_PER_TASK", "collect", "plan_infants", "plan_robots"]
@@ -54,21 +54,31 @@ def plan_robots(cfg: CollectConfig, seed: int):
     return [Robot(i, s) for i, s in enumerate(np.random.SeedSequence([seed, 1]).spawn(cfg.fetch_sort.robots))]
 
 
-def _writer(cfg: CollectConfig, folder: Path, kind: str, index: int, **common) -> RotatingShardWriter:
+def _writer(cfg: CollectConfig, folder: Path, kind: str, index: int, tick, **common) -> RotatingShardWriter:
     """The shards of task ``index``: ``{kind}-{index:03d}-KKKK.mcap``, ids from ``index * EPISODES_PER_TASK``."""
     first = index * EPISODES_PER_TASK
     return RotatingShardWriter(
-        folder, f"{kind}-{index:03d}", cfg.image_format, cfg.shard_episodes, first, EPISODES_PER_TASK, individual=index, **common
+        folder,
+        f"{kind}-{index:03d}",
+        cfg.image_format,
+        cfg.shard_episodes,
+        first,
+        EPISODES_PER_TASK,
+        tick,
+        individual=index,
+        **common,
     )
 
 
-def _icub_task(cfg: CollectConfig, infant: Infant, folder: Path) -> tuple[Rows, Rows]:
+def _icub_task(cfg: CollectConfig, infant: Infant, folder: Path, tick) -> tuple[Rows, Rows]:
     """Worker task: one iCub scene, one infant's shards; returns its index rows and skill rows."""
     from collect.icub_scene import ICubToolScene
     from collect.skills import RolloutContext, explore_infant
 
     scene = ICubToolScene(cfg.icub_tool)
-    writer = _writer(cfg, folder, "infant", infant.index, scene="icub_tool", skill="dmp", infant_events=",".join(infant.events))
+    writer = _writer(
+        cfg, folder, "infant", infant.index, tick, scene="icub_tool", skill="dmp", infant_events=",".join(infant.events)
+    )
     skills = []
     try:
         ctx = RolloutContext(scene, cfg.dmp, cfg.exploration, cfg.events, cfg.pc_map, writer.begin_episode, infant)
@@ -94,13 +104,13 @@ def _icub_task(cfg: CollectConfig, infant: Infant, folder: Path) -> tuple[Rows, 
     return rows, skill_rows
 
 
-def _fetch_task(cfg: CollectConfig, robot, folder: Path) -> tuple[Rows, Rows]:
+def _fetch_task(cfg: CollectConfig, robot, folder: Path, tick) -> tuple[Rows, Rows]:
     """Worker task: one Fetch scene, one robot's shards; returns its index rows."""
     from collect.fetch_scene import FetchScene
     from collect.sorting import explore_robot
 
     scene = FetchScene(cfg.fetch_sort.scene)
-    writer = _writer(cfg, folder, "robot", robot.index, scene="fetch_sort", skill="ik")
+    writer = _writer(cfg, folder, "robot", robot.index, tick, scene="fetch_sort", skill="ik")
     try:
         explore_robot(scene, cfg.fetch_sort, robot, writer.begin_episode)
     finally:
@@ -112,15 +122,20 @@ def _fetch_task(cfg: CollectConfig, robot, folder: Path) -> tuple[Rows, Rows]:
 def _run_tasks(cfg: CollectConfig, task: Callable, items: Sequence, folder: Path, desc: str, extra: Rows) -> None:
     """Run every task; the side rows they return (skills) are appended to ``extra`` as they finish.
     If tasks fail, the others still finish and the first error is raised at the end."""
+    with EpisodeCounter(desc.replace(" infants", "").replace(" robots", "") + " episodes") as counter:
+        _run(cfg, task, items, folder, desc, extra, counter.tick)
+
+
+def _run(cfg: CollectConfig, task: Callable, items: Sequence, folder: Path, desc: str, extra: Rows, tick) -> None:
     if cfg.workers == 1 or len(items) == 1:
-        for _, e in progress((task(cfg, item, folder) for item in items), len(items), desc):
+        for _, e in progress((task(cfg, item, folder, tick) for item in items), len(items), desc):
             extra += e
         return
     # spawn, not fork: each worker makes its own EGL context, which must not be inherited.
     ctx = multiprocessing.get_context("spawn")
     error: BaseException | None = None
     with ProcessPoolExecutor(max_workers=cfg.workers, mp_context=ctx) as pool:
-        futures = [pool.submit(task, cfg, item, folder) for item in items]
+        futures = [pool.submit(task, cfg, item, folder, tick) for item in items]
         for f in progress(as_completed(futures), len(futures), desc):
             try:
                 extra += f.result()[1]
