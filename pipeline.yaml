@@ -70,6 +70,7 @@ collect:
     min_visible: 0.3         # a toy less visible than this is not located in that frame
     contact_visible: 0.5     # tool/toy masks touching count as contact if the toy is this visible
     felt_contact_margin: 0.001  # m: the tool (from the arm's joints) this close to the seen toy
+    hidden_fraction: 0.9     # a toy unseen at the end is hidden (not gone) if the arm covers this much of it
     touch_reward_scale: 0.05 # m
     lost_reward: -5.0        # PI^BB reward of a rollout that loses the toy or diverges
     contact_distance: 0.001  # m: ground-truth contact, the tool this close to the toy

@@ -65,6 +65,7 @@ class EventConfig:
     min_visible: float = param(0.3, ge=0.0, le=1.0)  # a toy less visible than this is not located
     contact_visible: float = param(0.5, ge=0.0, le=1.0)  # masks touching count as contact if the toy is this visible
     felt_contact_margin: float = param(0.001, ge=0.0)  # m: tool this close to the seen toy is contact
+    hidden_fraction: float = param(0.9, gt=0.0, le=1.0)  # a toy unseen at the end is hidden if this much of it is covered
     touch_reward_scale: float = param(0.05, gt=0.0)  # m: reward decay of the tool-toy distance for touch
     lost_reward: float = param(-5.0)  # reward of a rollout that loses the toy or diverges: below any push the wrong way
     contact_distance: float = param(0.001, ge=0.0)  # m: ground-truth contact, the tool this close to the toy
@@ -192,6 +193,17 @@ def locate_toy(rgb: np.ndarray, camera: CameraModel, toy: ToyShape, pc: PCMapCon
     return Sighting(best, visible)
 
 
+def _hidden_at(rgb: np.ndarray, xy: np.ndarray, camera: CameraModel, toy: ToyShape, pc: PCMapConfig, cfg: EventConfig) -> bool:
+    """Whether the robot or the tool covers (``hidden_fraction`` of) the toy's silhouette at ``xy``."""
+    sil = toy_silhouette(camera, xy, toy, rgb.shape[:2])
+    if not sil.any():
+        return False  # out of the image
+    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+    tool, _ = color_masks(rgb, pc, hsv)
+    occluder = tool | (hsv[..., 1] < pc.min_saturation)
+    return bool(occluder[sil].mean() >= cfg.hidden_fraction)
+
+
 def observe(
     frames: Sequence[np.ndarray],
     camera: CameraModel,
@@ -203,7 +215,9 @@ def observe(
     """What the robot perceives of a rollout from its camera frames (and its arm's joints).
 
     The toy's position before (after) is read from the first (last) frame in which enough of it is
-    visible (``min_visible``); a frame where the arm hides almost all of it tells nothing. Contact
+    visible (``min_visible``); a frame where the arm hides almost all of it tells nothing. When no
+    red at all is left in the last frame, the toy is gone (off the table or out of view) unless the
+    robot or the tool covers the place where it was last seen. Contact
     is perceived when the tool, where the arm's joints put it, came within ``felt_contact_margin``
     of the toy where the first frame showed it (``felt_distance``, the closest approach). Without
     that distance (the toy was hidden at the start), vision alone decides: the toy was visibly
@@ -217,25 +231,22 @@ def observe(
             sightings[k] = locate_toy(frames[k], camera, toy, pc, cfg)
         return sightings[k]
 
-    def first_good(order: Sequence[int], gone_if_unseen: bool) -> np.ndarray | None:
-        """The first frame in ``order`` where the toy is visible enough, else the most visible one.
-        With ``gone_if_unseen``, no red at all in the first frame of ``order`` means the toy is gone
-        (off the table or out of view) rather than hidden."""
+    def first_good(order: Sequence[int]) -> np.ndarray | None:
+        """The first frame in ``order`` where the toy is visible enough, else the most visible one."""
         seen = []
-        for i, k in enumerate(order):
+        for k in order:
             s = sighting(k)
-            if s is None:
-                if i == 0 and gone_if_unseen:
-                    return None
-                continue
-            if s.visible >= cfg.min_visible:
+            if s is not None and s.visible >= cfg.min_visible:
                 return s.xy
-            seen.append(s)
+            if s is not None:
+                seen.append(s)
         return max(seen, key=lambda s: s.visible).xy if seen else None
 
     n = len(frames)
-    before = first_good(range(n), gone_if_unseen=False)  # at the start a hidden toy is just hidden
-    after = first_good(range(n - 1, -1, -1), gone_if_unseen=True)
+    before = first_good(range(n))  # at the start a hidden toy is just hidden
+    after = first_good(range(n - 1, -1, -1))
+    if after is not None and sighting(n - 1) is None and not _hidden_at(frames[-1], after, camera, toy, pc, cfg):
+        after = None  # no red at the end, and nothing in front of where it was: the toy is gone
     if felt_distance is not None:
         return Situation(before, after, felt_distance <= cfg.felt_contact_margin)
     contact = before is not None and after is not None and np.hypot(*(after - before)) >= cfg.nudge_threshold

@@ -116,3 +116,20 @@ def test_observe_uses_the_felt_distance_for_contact(full_scene):
     assert not observe(frames, cam, shape, pc, CFG, felt_distance=0.05).contact
     seen = observe(frames, cam, shape, pc, CFG)
     assert classify(seen, s.table_area(), CFG) == "none"
+
+
+def test_a_toy_unseen_at_the_end_is_hidden_or_gone(full_scene):
+    """No red left in the last frame: covered by the robot means hidden, bare table means gone."""
+    s = full_scene
+    s.reset("larger_gap")
+    first = s.render()
+    cam, shape, pc = s.camera_model(), _shape(s), PCMapConfig()
+    red = color_masks(first, pc)[1]
+    covered, bare = first.copy(), first.copy()
+    covered[red] = (230, 230, 228)  # the robot's white over the toy
+    bare[red] = first[~red & (np.arange(first.shape[0])[:, None] > 150)][0]  # a table pixel
+    hidden = observe([first, covered], cam, shape, pc, CFG, felt_distance=0.05)
+    assert hidden.after is not None and np.hypot(*(hidden.after - hidden.before)) < 1e-9
+    assert classify(hidden, s.table_area(), CFG) == "none"
+    gone = observe([first, bare], cam, shape, pc, CFG, felt_distance=0.05)
+    assert gone.after is None and classify(gone, s.table_area(), CFG) == "lost"
