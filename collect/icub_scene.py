@@ -281,7 +281,6 @@ class ICubToolScene(ArmScene):
         self._compile(build_icub_tool_spec(self.cfg), ARM_JOINTS, "right_eye", self.cfg.image_width, self.cfg.image_height)
         self.arm_range = self.model.jnt_range[[self.model.joint(j).id for j in ARM_JOINTS]].copy()  # (7, 2)
         self.toy_qpos_adr = self.model.joint("toy").qposadr[0]
-        self._toy_body = self.model.body("toy").id
         self._tip_site = self.model.site("tool_tip").id
         self._toy_geom = self.model.geom("toy").id
         self._seen_geom = self.model.geom("toy_seen").id

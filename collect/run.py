@@ -70,8 +70,9 @@ def _writer(cfg: CollectConfig, folder: Path, kind: str, index: int, tick, **com
     )
 
 
-def _icub_task(cfg: CollectConfig, infant: Infant, folder: Path, tick) -> tuple[Rows, Rows]:
-    """Worker task: one iCub scene, one infant's shards; returns its index rows and skill rows."""
+def _icub_task(cfg: CollectConfig, infant: Infant, folder: Path, tick) -> Rows:
+    """Worker task: one iCub scene, one infant's shards; returns its skill rows (the index rows are
+    saved beside the shards, see :func:`collect.dataset.gather_rows`)."""
     from collect.icub_scene import ICubToolScene
     from collect.skills import RolloutContext, explore_infant
 
@@ -84,9 +85,9 @@ def _icub_task(cfg: CollectConfig, infant: Infant, folder: Path, tick) -> tuple[
         ctx = RolloutContext(scene, cfg.dmp, cfg.exploration, cfg.events, cfg.pc_map, writer.begin_episode, infant)
         skills = explore_infant(ctx, cfg.pibb)
     finally:
-        rows = writer.close()
+        writer.close()
         scene.close()
-    skill_rows = [
+    return [
         {
             "individual": infant.index,
             "infant_events": ",".join(infant.events),
@@ -101,11 +102,10 @@ def _icub_task(cfg: CollectConfig, infant: Infant, folder: Path, tick) -> tuple[
         }
         for s in skills
     ]
-    return rows, skill_rows
 
 
-def _fetch_task(cfg: CollectConfig, robot, folder: Path, tick) -> tuple[Rows, Rows]:
-    """Worker task: one Fetch scene, one robot's shards; returns its index rows."""
+def _fetch_task(cfg: CollectConfig, robot, folder: Path, tick) -> Rows:
+    """Worker task: one Fetch scene, one robot's shards (it has no side rows)."""
     from collect.fetch_scene import FetchScene
     from collect.sorting import explore_robot
 
@@ -114,22 +114,22 @@ def _fetch_task(cfg: CollectConfig, robot, folder: Path, tick) -> tuple[Rows, Ro
     try:
         explore_robot(scene, cfg.fetch_sort, robot, writer.begin_episode)
     finally:
-        rows = writer.close()
+        writer.close()
         scene.close()
-    return rows, []
+    return []
 
 
-def _run_tasks(cfg: CollectConfig, task: Callable, items: Sequence, folder: Path, desc: str, extra: Rows) -> None:
+def _run_tasks(cfg: CollectConfig, task: Callable, items: Sequence, folder: Path, scene: str, what: str, extra: Rows) -> None:
     """Run every task; the side rows they return (skills) are appended to ``extra`` as they finish.
     If tasks fail, the others still finish and the first error is raised at the end."""
-    with EpisodeCounter(desc.replace(" infants", "").replace(" robots", "") + " episodes") as counter:
-        _run(cfg, task, items, folder, desc, extra, counter.tick)
+    with EpisodeCounter(f"collect {scene} episodes") as counter:
+        _run(cfg, task, items, folder, f"collect {scene} {what}", extra, counter.tick)
 
 
 def _run(cfg: CollectConfig, task: Callable, items: Sequence, folder: Path, desc: str, extra: Rows, tick) -> None:
     if cfg.workers == 1 or len(items) == 1:
-        for _, e in progress((task(cfg, item, folder, tick) for item in items), len(items), desc):
-            extra += e
+        for rows in progress((task(cfg, item, folder, tick) for item in items), len(items), desc):
+            extra += rows
         return
     # spawn, not fork: each worker makes its own EGL context, which must not be inherited.
     ctx = multiprocessing.get_context("spawn")
@@ -138,7 +138,7 @@ def _run(cfg: CollectConfig, task: Callable, items: Sequence, folder: Path, desc
         futures = [pool.submit(task, cfg, item, folder, tick) for item in items]
         for f in progress(as_completed(futures), len(futures), desc):
             try:
-                extra += f.result()[1]
+                extra += f.result()
             except Exception as exc:
                 error = error or exc
     if error is not None:
@@ -160,7 +160,7 @@ def _collect_scene(cfg: CollectConfig, scene: str, seed: int, data_dir: Path, re
     log.info("collect %s: %d %s on %d workers -> %s", scene, len(items), what, cfg.workers, final)
     extra: Rows = []
     try:
-        _run_tasks(cfg, task, items, partial, f"collect {scene} {what}", extra)
+        _run_tasks(cfg, task, items, partial, scene, what, extra)
     finally:
         # Whatever happened, every shard that was closed gets into the index, which is written last;
         # the per-task row files it is gathered from go once it is written.

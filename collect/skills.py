@@ -271,7 +271,7 @@ def explore_infant(ctx: RolloutContext, pibb: PIBBConfig) -> list[Skill]:
                     infant.index,
                     skill.neuron,
                     skill.event,
-                    target_name(skill),
+                    _target_name(skill),
                     skill.updates,
                     skill.reward,
                 )
@@ -279,7 +279,7 @@ def explore_infant(ctx: RolloutContext, pibb: PIBBConfig) -> list[Skill]:
     return skills
 
 
-def target_name(skill: Skill) -> str:
+def _target_name(skill: Skill) -> str:
     return skill.target if skill.target == skill.event else f"{skill.target}, caused {skill.event}"
 
 
