@@ -1,4 +1,6 @@
-# mindseye pipeline configuration: every parameter of every stage.
+# mindseye pipeline configuration: every parameter of every stage, with its default value.
+# (The defaults live in the config dataclasses of mindseye/config/; a test keeps this file equal to
+# them. A config file of your own may hold any subset of keys: the rest keep their defaults.)
 # Profiles below are merged over this base; `quick` is used unless --profile says otherwise.
 # Override any key on the command line:  mindseye collect --set collect.workers=1
 default_profile: quick
@@ -25,6 +27,7 @@ collect:
     toy_half_height: 0.025
     toy_mass: 0.1            # kg
     tool_handle_length: 0.22
+    tool_handle_radius: 0.008
     tool_tip_size: [0.012, 0.06, 0.02]   # half extents: along the handle, across, up
     reach_x: 0.33            # reachable area: x < reach_x ...
     reach_half_width: 0.30   # ... and |y| below this: in front of the robot, where either hand reaches

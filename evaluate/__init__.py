@@ -1,5 +1,4 @@
-"""mindseye evaluate: the paper's experiments, Rerun recordings, plots, and the ``mindseye`` CLI."""
+"""mindseye.evaluate: the paper's experiments, Rerun recordings and plots. Built by a later issue."""
 
-from evaluate.config import PipelineConfig, load_pipeline
-
-__all__ = ["PipelineConfig", "load_pipeline"]
+if __name__ != "mindseye.evaluate":  # the folder is reached as mindseye/evaluate (a symbolic link)
+    raise ImportError(f"import this stage as mindseye.evaluate, not {__name__} (see the README's Layout)")

@@ -1,8 +1,7 @@
-"""mindseye learn: train the affordance, imagery and Q connections offline from logged datasets.
+"""mindseye.learn: train the affordance, imagery and Q connections offline from logged datasets.
 
-Reads datasets only through :mod:`collect.dataset`; never imports a simulator.
+Reads datasets only through :mod:`mindseye.dataset`; never imports a simulator. Built by a later issue.
 """
 
-from learn.config import LearnConfig
-
-__all__ = ["LearnConfig"]
+if __name__ != "mindseye.learn":  # the folder is reached as mindseye/learn (a symbolic link)
+    raise ImportError(f"import this stage as mindseye.learn, not {__name__} (see the README's Layout)")

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
-
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 import pytest
 import yaml
+
+import mindseye  # noqa: F401  (defaults MUJOCO_GL to egl before any test imports mujoco)
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -16,7 +15,8 @@ REPO = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="session")
 def small_scene():
     """The real iCub tool-use scene at 80x60 pixels (building it loads the URDF and 37 meshes)."""
-    from collect.icub_scene import ICubToolScene, ICubToolSceneConfig
+    from mindseye.collect.sim.icub_tool import ICubToolScene
+    from mindseye.config.collect import ICubToolSceneConfig
 
     scene = ICubToolScene(ICubToolSceneConfig(image_width=80, image_height=60))
     yield scene
@@ -26,7 +26,7 @@ def small_scene():
 @pytest.fixture(scope="session")
 def full_scene():
     """The scene at the paper's 320x240, for the perception tests that need real image detail."""
-    from collect.icub_scene import ICubToolScene
+    from mindseye.collect.sim.icub_tool import ICubToolScene
 
     scene = ICubToolScene()
     yield scene
@@ -57,8 +57,8 @@ def write_config(tmp_path):
 def run_collect(tmp: Path, *overrides: str) -> list[Path]:
     """Run the collect stage from a copy of the repository's pipeline.yaml with ``overrides``,
     writing under ``tmp / "data"``; returns the dataset folders."""
-    from collect.run import collect
-    from evaluate.config import load_pipeline
+    from mindseye.collect.run import collect
+    from mindseye.config.pipeline import load_pipeline
 
     path = tmp / "pipeline.yaml"
     path.write_text((REPO / "pipeline.yaml").read_text())

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from collect.dmp import DMPConfig, basis_centres, canonical, discretize, integrate, n_params, split_params
+from mindseye.collect.control.dmp import DMPConfig, basis_centres, canonical, discretize, integrate, n_params, split_params
 
 CFG = DMPConfig()
 

@@ -7,9 +7,12 @@ import colorsys
 import numpy as np
 import pytest
 
-from collect.fetch_scene import ARM_JOINTS, COLORS, FINGER_JOINTS, INIT_POSTURE, FetchScene, FetchSceneConfig, SimulationError
-from collect.params import ConfigError, from_mapping
-from collect.perception import PCMapConfig
+from mindseye.collect.sim.fetch_sort import ARM_JOINTS, COLOR_RGBA, FINGER_JOINTS, INIT_POSTURE, FetchScene
+from mindseye.config.collect import FetchSceneConfig, PCMapConfig
+from mindseye.config.params import from_mapping
+from mindseye.errors import ConfigError, SimulationError
+
+pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +64,7 @@ def test_reset_puts_one_object_of_the_colour_on_the_table(scene):
     pose = scene.object_pose()
     np.testing.assert_allclose(pose.position, [0.75, 0.05, scene.cfg.table_top + scene.cfg.object_half_size])
     np.testing.assert_array_equal(pose.quaternion, [1, 0, 0, 0])
-    np.testing.assert_allclose(scene.model.geom_rgba[scene.model.geom("object").id], COLORS["blue"], rtol=1e-6)  # float32
+    np.testing.assert_allclose(scene.model.geom_rgba[scene.model.geom("object").id], COLOR_RGBA["blue"], rtol=1e-6)  # float32
     np.testing.assert_allclose(scene.arm_qpos(), INIT_POSTURE)
     assert scene.object_on_table()
     with pytest.raises(ValueError, match=r"^color: expected one of red, blue, got 'green'$"):

@@ -8,9 +8,14 @@ import cv2
 import numpy as np
 import pytest
 
-from collect.dmp import DMPConfig, integrate
-from collect.icub_scene import ARM_JOINTS, POSTURES, SimulationError
-from collect.perception import PCMapConfig, color_masks
+from mindseye.collect.control.dmp import integrate
+from mindseye.collect.sim.icub_tool import ARM_JOINTS, POSTURES
+from mindseye.config.collect import DMPConfig, PCMapConfig
+from mindseye.errors import SimulationError
+from mindseye.perception.pc_map import color_masks
+from mindseye.vocab import POSTURES as POSTURE_NAMES
+
+pytestmark = pytest.mark.slow
 
 
 def test_only_the_right_arm_moves(small_scene):
@@ -72,7 +77,7 @@ def test_postures_order_the_tip_to_toy_gap(small_scene):
         small_scene.reset(posture)
         small_scene.step(500)
         gaps.append(small_scene.tip_to_toy_distance())
-    assert list(POSTURES) == ["tool_behind_toy", "small_gap", "large_gap", "larger_gap"]
+    assert tuple(POSTURES) == POSTURE_NAMES == ("tool_behind_toy", "small_gap", "large_gap", "larger_gap")
     assert gaps == sorted(gaps) and gaps[1] - gaps[0] > 0.01 and gaps[3] - gaps[2] > 0.03
     small_scene.reset("tool_behind_toy")
     tip, toy = small_scene.tool_tip_pose().position, small_scene.toy_pose().position

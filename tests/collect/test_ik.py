@@ -6,20 +6,21 @@ import mujoco
 import numpy as np
 import pytest
 
-from collect.fetch_scene import ARM_JOINTS, FetchScene, FetchSceneConfig, build_fetch_spec
-from collect.ik import (
-    ACTIONS,
-    BELIEFS,
+from mindseye.collect.control.ik import (
     READY_POSTURE,
-    ActionConfig,
     action_target,
-    belief_after,
     execute_action,
     gripper_rotation,
     polyline_waypoints,
     solve_ik,
 )
-from collect.params import ConfigError, from_mapping
+from mindseye.collect.sim.fetch_sort import ARM_JOINTS, FetchScene, build_fetch_spec
+from mindseye.config.collect import ActionConfig, FetchSceneConfig
+from mindseye.config.params import from_mapping
+from mindseye.errors import ConfigError
+from mindseye.vocab import ACTIONS, BELIEFS, belief_after
+
+pytestmark = pytest.mark.slow
 
 CFG = ActionConfig()
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from collect.pibb import PIBBConfig, SearchDistribution, costs_to_weights, optimize, update
+from mindseye.collect.control.pibb import PIBBConfig, SearchDistribution, costs_to_weights, optimize, update
 
 
 def test_weights_match_the_formula():

@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import numpy as np
-import pyarrow.parquet as pq
 import pytest
 
-from collect.dataset import Dataset
-from collect.events import EVENTS, LABELS
-from collect.run import EPISODES_PER_TASK, collect, plan_infants
-from evaluate.config import load_pipeline
+from mindseye.collect.experiments.base import EPISODES_PER_TASK
+from mindseye.collect.run import collect
+from mindseye.config.pipeline import load_pipeline
+from mindseye.dataset import Dataset
+from mindseye.errors import SimulationError
+from mindseye.vocab import LABELS
 from tests.conftest import run_collect
+
+pytestmark = pytest.mark.slow
 
 SMALL = [
     "collect.scenes=[icub_tool]",
@@ -43,8 +46,8 @@ def small_run(tmp_path_factory):
 def test_collect_writes_a_readable_dataset(small_run):
     root, loaded = small_run
     names = sorted(p.name for p in root.iterdir())
-    assert names[:2] == ["config.yaml", "index.parquet"] and names[-1] == "skills.parquet"
-    assert all(n.startswith("infant-000-") and n.endswith(".mcap") for n in names[2:-1])
+    assert names[:2] == ["config.yaml", "index.parquet"] and names[-2:] == ["info.json", "skills.parquet"]
+    assert all(n.startswith("infant-000-") and n.endswith(".mcap") for n in names[2:-2])
     assert not (root.parent / "icub_tool.partial").exists()
     assert (root / "config.yaml").read_text() == loaded.to_yaml()
     ds = Dataset(root)
@@ -56,7 +59,8 @@ def test_collect_writes_a_readable_dataset(small_run):
     ep = next(ds.episodes(where=lambda r: r["phase"] == "experience"))
     assert ep.images.shape[1:] == (72, 96, 3) and len(ep.images) >= 2
     assert ep.joints["position"].shape == (101, 7)  # (1.5 s + 0.5 s) at 50 Hz, both ends
-    assert set(ep.poses) == {"toy", "tool_tip"}
+    assert set(ep.poses) == {"toy", "tool_tip", "camera"}
+    assert ep.camera is not None and (ep.camera.width, ep.camera.height) == (96, 72)
     outcome = ep.records["outcome"][0]
     assert outcome["label"] == ep.meta["detected_event"] and outcome["true_event"] == ep.meta["true_event"]
     # The logged toy pose is the physics state: the episode starts where the config put the toy.
@@ -65,7 +69,7 @@ def test_collect_writes_a_readable_dataset(small_run):
 
 def test_skills_are_bound_and_replayed(small_run):
     root, loaded = small_run
-    skills = pq.read_table(root / "skills.parquet").to_pylist()
+    skills = Dataset(root).table("skills")
     rows = Dataset(root).rows
     assert skills, "60 babbling rollouts should discover touch at least"
     assert [s["neuron"] for s in skills] == list(range(len(skills)))
@@ -107,26 +111,14 @@ def test_data_do_not_depend_on_the_number_of_workers(write_config, tmp_path):
         np.testing.assert_array_equal(ea.images, eb.images)
 
 
-def test_infants_always_detect_pull_and_touch():
-    from collect.config import CollectConfig, InfantsConfig
-
-    infants = plan_infants(CollectConfig(infants=InfantsConfig(n_events=(2, 3, 4, 5, 6, 6))), seed=0)
-    for infant, n in zip(infants, (2, 3, 4, 5, 6, 6)):
-        assert len(infant.events) == n and infant.events[:2] == ("pull", "touch")
-        assert set(infant.events) <= set(EVENTS)
-    assert infants[4].events == infants[5].events  # all six either way
-    again = plan_infants(CollectConfig(infants=InfantsConfig(n_events=(2, 3, 4, 5, 6, 6))), seed=0)
-    assert [i.events for i in again] == [i.events for i in infants]
-
-
 def test_a_diverging_rollout_is_logged_as_failed(write_config, tmp_path, monkeypatch):
-    from collect import icub_scene
+    from mindseye.collect.sim import icub_tool as icub_scene
 
     real_step = icub_scene.ICubToolScene.step
 
     def step(self, n=1):
         if self.time > 0.1:
-            raise icub_scene.SimulationError("icub_tool: non-finite state at t=0.100 s (the simulation diverged)")
+            raise SimulationError("icub_tool: non-finite state at t=0.100 s (the simulation diverged)")
         real_step(self, n)
 
     monkeypatch.setattr(icub_scene.ICubToolScene, "step", step)
@@ -148,7 +140,7 @@ def test_rerun_replaces_the_dataset_only_when_finished(write_config, tmp_path, m
     root, _ = _run(write_config, tmp_path, *extra)
     before = Dataset(root).rows
     # A second run dies in its second infant, after some of its shards were closed.
-    from collect import skills
+    from mindseye.collect.experiments import icub_tool as skills
 
     real = skills.explore_infant
 
@@ -169,3 +161,64 @@ def test_rerun_replaces_the_dataset_only_when_finished(write_config, tmp_path, m
     root2, _ = _run(write_config, tmp_path, *extra, "seed=1")
     assert root2 == root and Dataset(root).rows != before
     assert not root.with_name("icub_tool.partial").exists() and not root.with_name("icub_tool.old").exists()
+
+
+def test_every_json_message_validates_and_the_camera_is_logged(small_run):
+    from mindseye.dataset.validate import check_json
+
+    root, _ = small_run
+    ds = Dataset(root)
+    checked, problems = check_json(ds)
+    assert problems == []
+    n = len(ds)
+    assert checked["/episode"] == 2 * n and checked["/action"] == n and checked["/evidence"] == n
+    assert checked["/outcome"] == sum(not r["failed"] for r in ds.rows)
+    assert checked["/joint_states"] == sum(r["n_joint_states"] for r in ds.rows)
+    for name in ds.files:
+        channels = ds.summary(name)["channels"]
+        assert channels["/camera/calibration"] == ("foxglove.CameraCalibration", sum(r["file"] == name for r in ds.rows))
+
+
+RELABEL = """
+import json, sys
+from mindseye.config.collect import EventConfig
+from mindseye.dataset import Dataset
+from mindseye.events import relabel
+ds = Dataset(sys.argv[1])
+same = relabel(ds)
+wider = relabel(ds, events=EventConfig(move_threshold=0.10, felt_contact_margin=0.0))
+print(json.dumps({"same": same, "wider": wider, "sim": [m for m in ("mujoco", "mink") if m in sys.modules]}))
+"""
+
+
+def test_relabelling_is_one_call_and_needs_no_simulator(small_run):
+    import json
+    import subprocess
+    import sys
+
+    root, _ = small_run
+    result = subprocess.run([sys.executable, "-c", RELABEL, str(root)], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    out = json.loads(result.stdout)
+    assert out["sim"] == []
+    rows = {r["episode_id"]: r for r in Dataset(root).rows}
+    # The collection's own thresholds give back what was logged: the labels exactly, the numbers to
+    # the last bits (numpy's reductions may round differently on differently aligned image arrays).
+    for r in out["same"]:
+        logged = rows[r["episode_id"]]
+        for k, v in r.items():
+            if isinstance(v, float):
+                np.testing.assert_allclose(v, logged[k], rtol=1e-12, atol=1e-15, err_msg=k)
+            else:
+                assert v == logged[k], (r["episode_id"], k)
+    # A 10 cm move threshold and no felt contact turn every small move into touch or none.
+    moves = ("north", "south", "east", "west")
+    for r in out["wider"]:
+        logged = rows[r["episode_id"]]
+        if (
+            logged["detected_event"] in moves
+            and np.hypot(logged["seen_after_x"] - logged["seen_before_x"], logged["seen_after_y"] - logged["seen_before_y"])
+            < 0.10
+        ):
+            assert r["detected_event"] in ("touch", "none")
+    assert any(r["detected_event"] != rows[r["episode_id"]]["detected_event"] for r in out["wider"])

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from collect.dataset import Dataset
-from collect.ik import ACTIONS, BELIEFS
-from collect.sorting import OUTCOMES, outcome_label
+from mindseye.dataset import Dataset
+from mindseye.events import fetch_outcome as outcome_label
+from mindseye.vocab import ACTIONS, BELIEFS, OUTCOMES
 from tests.conftest import run_collect
 
 
@@ -41,6 +41,7 @@ def fetch_run(tmp_path_factory):
     return Dataset(root)
 
 
+@pytest.mark.slow
 def test_every_short_sequence_is_tried_once(fetch_run):
     rows = fetch_run.rows
     for color in ("red", "blue"):
@@ -58,6 +59,7 @@ def test_every_short_sequence_is_tried_once(fetch_run):
     assert {r["belief_after"] for r in rows if r["action"] in ("ML", "MR")} == {"N/A"}
 
 
+@pytest.mark.slow
 def test_both_sides_are_reached_for_both_colours(fetch_run):
     rows = fetch_run.rows
     for color, goal in (("red", "left"), ("blue", "right")):
@@ -68,19 +70,21 @@ def test_both_sides_are_reached_for_both_colours(fetch_run):
         assert all(r["goal_reached"] == (r["outcome"] == f"moved_{goal}") for r in mine)
 
 
+@pytest.mark.slow
 def test_steps_log_images_and_poses_before_and_after(fetch_run):
     row = next(r for r in fetch_run.rows if r["sequence"] == "AR>ML")
     ep = fetch_run.episode(row["episode_id"])
     assert ep.images.shape == (2, 24, 32, 3)
-    assert set(ep.poses) == {"object", "gripper"}
+    assert set(ep.poses) == {"object", "gripper", "camera"} and ep.camera.width == 32
     moved = ep.poses["object"].position[1] - ep.poses["object"].position[0]
     assert moved[1] == pytest.approx(row["object_dy"]) and moved[1] > 0.05
     action = ep.records["action"][0]
     assert action["action"] == "ML" and action["belief_before"] == "AR" and action["reached"]
 
 
+@pytest.mark.slow
 def test_inspect_lists_the_sequences_per_colour_and_side(fetch_run):
-    from collect.summary import summarize
+    from mindseye.summary import summarize
 
     text = summarize(fetch_run.root)
     lines = [line for line in text.splitlines() if line.startswith("  red at") or line.startswith("  blue at")]
@@ -90,9 +94,10 @@ def test_inspect_lists_the_sequences_per_colour_and_side(fetch_run):
     assert "right <- " in red and "AL>MR" in red.split("right <- ")[1]
 
 
+@pytest.mark.slow
 def test_a_diverging_action_is_logged_as_failed(tmp_path, monkeypatch):
-    from collect import fetch_scene
-    from collect.sim import SimulationError
+    from mindseye.collect.sim import fetch_sort as fetch_scene
+    from mindseye.collect.sim.base import SimulationError
 
     def step(self, n=1):
         raise SimulationError("fetch_sort: non-finite state at t=0.000 s (the simulation diverged)")
@@ -109,3 +114,11 @@ def test_a_diverging_action_is_logged_as_failed(tmp_path, monkeypatch):
     rows = Dataset(root).rows
     assert len(rows) == 16 and all(r["failed"] and r["outcome"] == "failed" for r in rows)
     assert Dataset(root).episode(0).images.shape == (1, 16, 16, 3)  # the image before was kept
+
+
+@pytest.mark.slow
+def test_every_json_message_validates(fetch_run):
+    from mindseye.dataset.validate import check_json
+
+    checked, problems = check_json(fetch_run)
+    assert problems == [] and checked["/outcome"] == len(fetch_run) and checked["/action"] == len(fetch_run)

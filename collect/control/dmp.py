@@ -1,0 +1,140 @@
+"""Discrete joint-space Dynamic Movement Primitives (paper section 3.4, equations 4-6).
+
+For each joint, with time constant ``tau`` (the movement's duration)::
+
+    tau x'   = -alpha_x x                                   (6)  canonical system, x(0) = 1
+    psi_i    = exp(-h_i (x - c_i)^2)                        (5)  basis functions
+    f(x)     = sum_i psi_i w_i / sum_i psi_i * x * (g - y0)       forcing term
+    tau^2 y'' = alpha_y (beta_y (g - y) - tau y') + f(x)    (4)  transformation system
+
+The paper writes (4) and (6) without ``tau``; with ``tau = 1`` they are the same. The forcing term
+is normalised by the basis activations and scaled by ``x`` (so it fades out and the goal is
+reached) and by ``g - y0`` (so a shape is invariant to the movement's amplitude).
+
+A DMP of ``n`` joints with ``b`` basis functions has ``n`` goal and ``n * b`` shape parameters; the
+flat parameter vector used by PI^BB is ``[g (n), w (n*b, row-major per joint)]``: 7 + 28 = 35 for
+the iCub's right arm.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from mindseye.config.collect import DMPConfig
+
+__all__ = [
+    "DMPConfig",
+    "DMPTrajectory",
+    "basis_centres",
+    "canonical",
+    "discretize",
+    "forcing",
+    "integrate",
+    "n_params",
+    "split_params",
+]
+
+
+def n_params(n_joints: int, cfg: DMPConfig) -> int:
+    return n_joints * (1 + cfg.n_basis)
+
+
+def split_params(theta: np.ndarray, n_joints: int, cfg: DMPConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Goal (n,) and shape weights (n, b) of a flat parameter vector."""
+    theta = np.asarray(theta, dtype=float)
+    if theta.shape != (n_params(n_joints, cfg),):
+        raise ValueError(f"expected {n_params(n_joints, cfg)} DMP parameters, got shape {theta.shape}")
+    return theta[:n_joints], theta[n_joints:].reshape(n_joints, cfg.n_basis)
+
+
+def basis_centres(cfg: DMPConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Centres c_i (b,) spaced evenly in time, and widths h_i (b,) so that neighbours cross at
+    ``width_overlap`` of their peak."""
+    t = np.linspace(0.0, 1.0, cfg.n_basis)  # in units of tau
+    c = np.exp(-cfg.alpha_x * t)
+    if cfg.n_basis == 1:
+        return c, np.array([1.0])
+    gaps = np.abs(np.diff(c))
+    gaps = np.append(gaps, gaps[-1])
+    h = -np.log(cfg.width_overlap) / (gaps / 2.0) ** 2
+    return c, h
+
+
+def canonical(t: np.ndarray, cfg: DMPConfig) -> np.ndarray:
+    """Closed form of (6): x(t) = exp(-alpha_x t / tau)."""
+    return np.exp(-cfg.alpha_x * np.asarray(t) / cfg.duration)
+
+
+class DMPTrajectory(NamedTuple):
+    time: np.ndarray  # (T,) s, from 0 to duration + settle in control steps
+    position: np.ndarray  # (T, n) rad
+    velocity: np.ndarray  # (T, n) rad/s
+    phase: np.ndarray  # (T,) canonical x
+    clipped: int  # number of control steps at which a joint left its limits and was clipped
+
+
+def forcing(t: np.ndarray, g: np.ndarray, y0: np.ndarray, w: np.ndarray, cfg: DMPConfig) -> np.ndarray:
+    """Forcing term f (T, n) at times ``t``: it depends on time only (through x), not on y."""
+    c, h = basis_centres(cfg)
+    x = canonical(t, cfg)[:, None]  # (T, 1)
+    psi = np.exp(-h * (x - c) ** 2)  # (T, b)
+    return (psi @ w.T) / psi.sum(axis=1, keepdims=True) * x * (g - y0)
+
+
+def _expm(m: np.ndarray) -> np.ndarray:
+    """Matrix exponential of a small matrix (scaling and squaring of a Taylor series)."""
+    k = max(0, int(np.ceil(np.log2(max(np.abs(m).sum(axis=1).max(), 1e-16)))) + 1)
+    a = m / 2**k
+    out, term = np.eye(len(m)), np.eye(len(m))
+    for i in range(1, 16):
+        term = term @ a / i
+        out = out + term
+    for _ in range(k):
+        out = out @ out
+    return out
+
+
+def discretize(dt: float, cfg: DMPConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretization of (4) for the state s = (y - g, tau y'):
+    s[k+1] = Ad s[k] + Bd f[k]. Returns Ad (2, 2) and Bd (2,)."""
+    tau, a, b = cfg.duration, cfg.alpha_y, cfg.beta_y
+    cont = np.array([[0.0, 1.0 / tau, 0.0], [-a * b / tau, -a / tau, 1.0 / tau], [0.0, 0.0, 0.0]])
+    e = _expm(cont * dt)
+    return e[:2, :2], e[:2, 2]
+
+
+def integrate(theta: np.ndarray, y0: np.ndarray, dt: float, cfg: DMPConfig, limits: np.ndarray | None = None) -> DMPTrajectory:
+    """Roll out the DMP from rest at ``y0``, integrated at the control period ``dt``.
+
+    The transformation system is linear in (y - g, tau y') with a forcing term that depends on time
+    only, so each control step is advanced exactly (zero-order hold of f at the step's midpoint);
+    with zero shape weights the samples equal the analytical solution.
+
+    ``limits`` (n, 2): positions are clipped into the joint limits (and the velocity of a clipped
+    joint zeroed), so a trajectory never leaves them; ``clipped`` counts the steps where it happened.
+    """
+    y0 = np.asarray(y0, dtype=float)
+    n = y0.size
+    g, w = split_params(theta, n, cfg)
+    steps = int(round((cfg.duration + cfg.settle) / dt))
+    ts = np.arange(steps + 1) * dt
+    f = forcing(ts[:-1] + dt / 2, g, y0, w, cfg)  # (steps, n)
+    ad, bd = discretize(dt, cfg)
+    e, z = y0 - g, np.zeros(n)
+    pos = np.empty((steps + 1, n))
+    vel = np.empty((steps + 1, n))
+    pos[0], vel[0] = y0, 0.0
+    clipped = 0
+    for k in range(steps):
+        e, z = ad[0, 0] * e + ad[0, 1] * z + bd[0] * f[k], ad[1, 0] * e + ad[1, 1] * z + bd[1] * f[k]
+        y = e + g
+        if limits is not None:
+            out = (y < limits[:, 0]) | (y > limits[:, 1])
+            if out.any():
+                clipped += 1
+                y = np.clip(y, limits[:, 0], limits[:, 1])
+                e, z = y - g, np.where(out, 0.0, z)
+        pos[k + 1], vel[k + 1] = y, z / cfg.duration
+    return DMPTrajectory(ts, pos, vel, canonical(ts, cfg), clipped)

@@ -1,0 +1,348 @@
+"""The eight basic actions of experiment 2 as inverse-kinematics reaches (paper section 5.3).
+
+Each action of Table 1 brings a point of the gripper to a target given relative to the object's
+position ``[x, y, z]`` in the robot frame (x forward, y left, z up; see :mod:`collect.fetch_scene`):
+
+======  ==================================  ===================================================
+action  target                              meaning
+======  ==================================  ===================================================
+PC      (x - 0.3,  y,       z + 0.1)        prepare the gripper at the centre
+PL      (x - 0.3,  y + 0.1, z + 0.1)        prepare on the left of the object
+PR      (x - 0.3,  y - 0.1, z + 0.1)        prepare on the right
+AC      (x - 0.15, y,       z + 0.1)        approach from the centre
+AL      (x - 0.15, y + 0.1, z + 0.1)        approach from the left
+AR      (x - 0.15, y - 0.1, z + 0.1)        approach from the right
+ML      (x_prev,   y + 0.3, z_prev)         move the object to the left
+MR      (x_prev,   y - 0.3, z_prev)         move the object to the right
+======  ==================================  ===================================================
+
+``x_prev, z_prev`` are those of the previous action's target ("ML and MR do not update the x and z
+values since the two variables can be taken from the previous action").
+
+The paper reached these targets with MoveIt; here :func:`solve_ik` does it with ``mink`` (solver
+``daqp``), moving only the seven arm joints, with the gripper held in one fixed orientation, and
+:func:`execute_action` drives the arm there under position control so that the object is pushed by
+the physics. The gripper point is the ``wrist`` site (the origin of ``wrist_roll_link``), the frame
+Fetch's MoveIt interface poses by default; see :class:`ActionConfig`.
+
+What the physics makes of the paper's offsets (gripper open, box at the placement centre): from a
+prepare target (x - 0.3) the fingers are 16 cm behind the object, so ML or MR right after PC/PL/PR
+sweeps past it; from an approach target (x - 0.15) the fingers reach it, so AR -> ML (AL -> MR)
+pushes it 0.39 m left (right) with the leading finger, and AC -> ML/MR drags it 0.27 m between the
+fingers; AL -> ML and AR -> MR move away from it. ML and MR straight after Init keep the stow
+pose's x and z, which are unreachable (reached=False).
+
+Beliefs (Table 2): the robot's state is its last action, with ``N/A`` after ML or MR
+(:func:`mindseye.vocab.belief_after`).
+"""
+
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
+
+import mink
+import mujoco
+import numpy as np
+
+from mindseye.collect.sim.fetch_sort import ARM_JOINTS
+from mindseye.config.collect import ActionConfig
+from mindseye.vocab import ACTIONS, belief_after
+
+if TYPE_CHECKING:
+    from mindseye.collect.sim.fetch_sort import FetchScene, Pose
+
+__all__ = [
+    "ActionOutcome",
+    "IKResult",
+    "READY_POSTURE",
+    "action_target",
+    "execute_action",
+    "gripper_rotation",
+    "polyline_waypoints",
+    "solve_ik",
+]
+
+
+# The posture IK leans towards (radians, ARM_JOINTS order): the arm at AC for an object at the
+# placement centre, as it unfolds from the stow pose (found once by execute_action("AC") from Init
+# with no posture pull). Its family keeps the arm low and to the right of the head camera's view
+# and reaches every target of the placement area; the elbow-up family would hide the table.
+READY_POSTURE: tuple[float, ...] = (0.61, 1.02, -2.04, 1.68, -3.05, 1.04, -0.68)
+
+# Table 1 offsets (dx, dy, dz) from the object position, metres.
+_PREPARE_AND_APPROACH: dict[str, tuple[float, float, float]] = {
+    "PC": (-0.3, 0.0, 0.1),
+    "PL": (-0.3, 0.1, 0.1),
+    "PR": (-0.3, -0.1, 0.1),
+    "AC": (-0.15, 0.0, 0.1),
+    "AL": (-0.15, 0.1, 0.1),
+    "AR": (-0.15, -0.1, 0.1),
+}
+# Table 1 prints "y=-0.3" for both ML and MR, a typo: ML moves the object to the Left, i.e. towards +y
+# in the robot frame, so its target is y + 0.3; MR's is y - 0.3.
+_MOVE_DY: dict[str, float] = {"ML": 0.3, "MR": -0.3}
+
+
+def action_target(action: str, object_position: np.ndarray, previous_target: np.ndarray | None = None) -> np.ndarray:
+    """Gripper-point target (3,) of ``action`` for an object at ``object_position`` (3,), robot frame.
+
+    ML and MR take x and z from ``previous_target`` (the previous action's target, or the gripper
+    point's current position after Init) and need it; the other actions ignore it.
+    """
+    p = np.asarray(object_position, dtype=float)
+    if p.shape != (3,):
+        raise ValueError(f"object_position: expected shape (3,), got {p.shape}")
+    if action in _PREPARE_AND_APPROACH:
+        return p + np.array(_PREPARE_AND_APPROACH[action])
+    if action in _MOVE_DY:
+        if previous_target is None:
+            raise ValueError(f"previous_target: {action} keeps x and z of the previous action and needs its target")
+        prev = np.asarray(previous_target, dtype=float)
+        return np.array([prev[0], p[1] + _MOVE_DY[action], prev[2]])
+    raise ValueError(f"action: expected one of {', '.join(ACTIONS)}, got {action!r}")
+
+
+class IKResult(NamedTuple):
+    q: np.ndarray  # (7,) arm joints, ARM_JOINTS order
+    reached: bool  # position and orientation within their tolerances
+    position_error: float  # m, of the gripper point
+    iterations: int
+
+
+class ActionOutcome(NamedTuple):
+    action: str
+    target: np.ndarray  # (3,) gripper-point target, robot frame
+    ik: IKResult  # the solve of the target (the arm's last position target)
+    object_before: Pose
+    object_after: Pose
+    belief: str  # the robot's state after the action (Table 2)
+
+
+def gripper_rotation(pitch_deg: float) -> np.ndarray:
+    """Rotation matrix (3, 3) of the gripper frame: x forward tilted ``pitch_deg`` down, y left."""
+    a = np.deg2rad(pitch_deg)
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])  # rotation about +y by +a
+
+
+@dataclass
+class _Solver:
+    """mink objects reused across the solves of one model (building them allocates)."""
+
+    configuration: mink.Configuration
+    frame: mink.FrameTask
+    posture: mink.PostureTask
+    limits: list[mink.Limit]
+    freeze: mink.DofFreezingTask
+    site: int
+    qpos_adr: np.ndarray  # (7,) arm entries of qpos
+    dof_adr: np.ndarray  # (7,) arm entries of qvel
+    limited_qpos_adr: np.ndarray  # (k,) qpos entries of the limited hinge and slide joints
+    limited_range: np.ndarray  # (k, 2) their ranges
+
+
+# Per model (weakly held, so a dropped scene frees its solvers): (site, joints, step limit) -> solver.
+_SOLVERS: weakref.WeakKeyDictionary[mujoco.MjModel, dict[tuple, _Solver]] = weakref.WeakKeyDictionary()
+
+
+def _solver(model: mujoco.MjModel, site: str, joints: tuple[str, ...], step_limit: float) -> _Solver:
+    per_model = _SOLVERS.setdefault(model, {})
+    key = (site, joints, step_limit)
+    if key not in per_model:
+        dofs = np.array([int(model.joint(j).dofadr[0]) for j in joints])
+        others = sorted(set(range(model.nv)) - set(dofs.tolist()))
+        scalar = (model.jnt_type == mujoco.mjtJoint.mjJNT_HINGE) | (model.jnt_type == mujoco.mjtJoint.mjJNT_SLIDE)
+        limited = np.flatnonzero(scalar & model.jnt_limited.astype(bool))
+        per_model[key] = _Solver(
+            configuration=mink.Configuration(model),
+            frame=mink.FrameTask(site, "site", position_cost=1.0, orientation_cost=1.0),
+            posture=mink.PostureTask(model, cost=0.0),
+            limits=[mink.ConfigurationLimit(model), mink.VelocityLimit(model, dict.fromkeys(joints, step_limit))],
+            # Every other DOF (the fingers, the object's free joint) is held exactly by an equality
+            # constraint, so the QP moves the arm joints only.
+            freeze=mink.DofFreezingTask(model, dof_indices=others),
+            site=model.site(site).id,
+            qpos_adr=np.array([int(model.joint(j).qposadr[0]) for j in joints]),
+            dof_adr=dofs,
+            limited_qpos_adr=model.jnt_qposadr[limited],
+            limited_range=model.jnt_range[limited],
+        )
+    return per_model[key]
+
+
+def _prepare(
+    model: mujoco.MjModel, qpos: np.ndarray, cfg: ActionConfig, joints: tuple[str, ...], posture: tuple[float, ...]
+) -> _Solver:
+    s = _solver(model, cfg.point, tuple(joints), cfg.step_limit)
+    rest = np.asarray(qpos, dtype=float).copy()
+    rest[s.qpos_adr] = posture
+    s.posture.set_target(rest)
+    cost = np.zeros(model.nv)
+    cost[s.dof_adr] = cfg.posture_cost
+    s.posture.set_cost(cost)
+    return s
+
+
+def _iterate(
+    s: _Solver, qpos: np.ndarray, position: np.ndarray, rotation: np.ndarray, cfg: ActionConfig, max_iterations: int
+) -> IKResult:
+    """Differential IK from ``qpos`` (nq,) towards the site pose (position (3,), rotation (3, 3))."""
+    s.frame.set_target(mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(rotation), position))
+    conf = s.configuration
+    q = np.asarray(qpos, dtype=float).copy()
+    # A simulated joint can sit a hair outside its range (soft limits); mink's limit would then ask
+    # it to move back while the freeze holds it, an infeasible QP. Start inside the ranges.
+    q[s.limited_qpos_adr] = np.clip(q[s.limited_qpos_adr], s.limited_range[:, 0], s.limited_range[:, 1])
+    conf.update(q)
+    data = conf.data
+    tol_rot = np.deg2rad(cfg.orientation_tolerance)
+
+    def errors() -> tuple[float, float]:
+        pos = float(np.linalg.norm(data.site_xpos[s.site] - position))
+        rel = rotation.T @ data.site_xmat[s.site].reshape(3, 3)
+        return pos, float(np.arccos(np.clip((np.trace(rel) - 1) / 2, -1.0, 1.0)))
+
+    pos_err, rot_err = errors()
+    it = 0
+    # Converge well inside the tolerances (a tenth), so the executed pose keeps a margin.
+    while it < max_iterations and not (pos_err <= cfg.position_tolerance / 10 and rot_err <= tol_rot / 10):
+        try:
+            v = mink.solve_ik(
+                conf, [s.frame, s.posture], dt=1.0, solver="daqp", damping=cfg.damping, limits=s.limits, constraints=[s.freeze]
+            )
+        except mink.NoSolutionFound:
+            break
+        conf.integrate_inplace(v, 1.0)
+        it += 1
+        new_pos, new_rot = errors()
+        stalled = abs(new_pos - pos_err) < 1e-6 and abs(new_rot - rot_err) < 1e-6
+        pos_err, rot_err = new_pos, new_rot
+        if stalled:  # at the closest pose the limits allow
+            break
+    reached = pos_err <= cfg.position_tolerance and rot_err <= tol_rot
+    return IKResult(q=conf.q[s.qpos_adr].copy(), reached=bool(reached), position_error=pos_err, iterations=it)
+
+
+def solve_ik(
+    model: mujoco.MjModel,
+    qpos: np.ndarray,
+    target: np.ndarray,
+    cfg: ActionConfig = ActionConfig(),
+    joints: tuple[str, ...] = ARM_JOINTS,
+    posture: tuple[float, ...] = READY_POSTURE,
+) -> IKResult:
+    """Arm joints that put the ``cfg.point`` site at ``target`` (3,) with the fixed gripper rotation.
+
+    Differential IK (mink, QP solver daqp) iterated from the full configuration ``qpos`` (nq,), of
+    which only the ``joints`` entries change (the other DOFs are frozen); a light posture task pulls
+    the redundant DOF towards ``posture``. If the iterations stall short of the target (a local
+    minimum at a joint limit) they are restarted once from ``posture``. An unreachable target gives
+    ``reached=False`` and the closest joints found; it never raises.
+    """
+    s = _prepare(model, qpos, cfg, joints, posture)
+    goal, rotation = np.asarray(target, dtype=float), gripper_rotation(cfg.pitch)
+    result = _iterate(s, qpos, goal, rotation, cfg, cfg.max_iterations)
+    if not result.reached:
+        rest = np.asarray(qpos, dtype=float).copy()
+        rest[s.qpos_adr] = posture
+        retry = _iterate(s, rest, goal, rotation, cfg, cfg.max_iterations)
+        if retry.reached or retry.position_error < result.position_error:
+            result = retry._replace(iterations=result.iterations + retry.iterations)
+        else:
+            result = result._replace(iterations=result.iterations + retry.iterations)
+    return result
+
+
+def _min_jerk(s: float) -> float:
+    """Minimum-jerk time profile on [0, 1]: zero velocity and acceleration at both ends."""
+    return s**3 * (10 - 15 * s + 6 * s**2)
+
+
+def _min_jerk_rate(s: float) -> float:
+    """Derivative of :func:`_min_jerk` with respect to s."""
+    return 30 * s**2 * (1 - s) ** 2
+
+
+def polyline_waypoints(points: np.ndarray, n: int) -> np.ndarray:
+    """``n`` positions (n, 3) along the polyline through ``points`` (k, 3), the last at its end.
+
+    They are spaced by a minimum-jerk profile of the arc length, so the motion starts and ends at
+    rest and does not stop at the corners.
+    """
+    pts = np.asarray(points, dtype=float)
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)  # (k-1,)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])  # (k,) arc length at each point
+    if cum[-1] == 0.0:
+        return np.repeat(pts[-1:], n, axis=0)
+    arc = np.array([_min_jerk(i / n) for i in range(1, n + 1)]) * cum[-1]  # (n,)
+    return np.stack([np.interp(arc, cum, pts[:, k]) for k in range(3)], axis=1)
+
+
+def execute_action(
+    scene: FetchScene,
+    action: str,
+    previous_target: np.ndarray | None = None,
+    cfg: ActionConfig = ActionConfig(),
+) -> ActionOutcome:
+    """Perform ``action`` in the physics; the object moves only if the gripper pushes it.
+
+    ``previous_target`` is the previous action's target (ML and MR keep its x and z); ``None`` means
+    the robot is in Init, and then ML and MR use the gripper point's current (stow) position. The
+    arm's position targets are streamed every ``cfg.control_dt`` over ``cfg.duration``, then the IK
+    solution of the target is held for ``cfg.settle``:
+
+    * ``path="cartesian"`` (default): the gripper point follows a straight segment to the target,
+      timed by a minimum-jerk profile, while the gripper turns to its fixed rotation in the first
+      ``cfg.turn`` of the time; each waypoint is solved by IK from the previous one. A sideways move
+      then sweeps at constant height, as "move the object left" means. Out of Init the segment
+      goes through a point ``cfg.clearance`` above the target: the straight line from the stow pose
+      would drag the fingertips, 1 cm above the table at the target, over the table's edge;
+    * ``path="joint"``: the joints go straight (minimum-jerk) from the current ones to the IK
+      solution and the gripper strays from the straight line: 4 cm forward during AR -> ML, and out
+      of Init, with no clearance, its fingers hit the object on the way to AC or AR (8-10 cm push).
+
+    If IK does not reach the target, the arm still goes to the closest joints found.
+    """
+    before = scene.object_pose()
+    start = scene.site_pose(cfg.point)
+    from_init = previous_target is None
+    target = action_target(action, before.position, start.position if from_init else previous_target)
+    scene.set_gripper(cfg.gripper_opening)
+    qpos = scene.data.qpos.copy()
+    q_start = scene.data.ctrl[scene.arm_actuators].copy()  # the arm's current position targets
+    qpos[scene.arm_qpos_adr] = q_start
+    n = max(1, round(cfg.duration / cfg.control_dt))
+    steps = max(1, round(cfg.control_dt / scene.model.opt.timestep))
+
+    if cfg.path == "joint":
+        ik = solve_ik(scene.model, qpos, target, cfg)
+        for i in range(1, n + 1):
+            speed = _min_jerk_rate(i / n) / cfg.duration  # d(blend)/dt, 1/s
+            scene.set_arm_target(q_start + _min_jerk(i / n) * (ik.q - q_start), speed * (ik.q - q_start))
+            scene.step(steps)
+    else:
+        via = [target + np.array([0.0, 0.0, cfg.clearance])] if from_init else []
+        waypoints = polyline_waypoints(np.array([start.position, *via, target]), n)  # (n, 3)
+        s = _prepare(scene.model, qpos, cfg, ARM_JOINTS, READY_POSTURE)
+        rot0 = mink.SO3.from_matrix(_site_rotation(s, qpos))
+        rot1 = mink.SO3.from_matrix(gripper_rotation(cfg.pitch))
+        q_prev = q_start
+        for i, waypoint in enumerate(waypoints, start=1):
+            turned = _min_jerk(min(1.0, i / (n * cfg.turn)))
+            step = _iterate(s, qpos, waypoint, rot0.interpolate(rot1, turned).as_matrix(), cfg, cfg.waypoint_iterations)
+            qpos[scene.arm_qpos_adr] = step.q
+            scene.set_arm_target(step.q, (step.q - q_prev) / cfg.control_dt)
+            q_prev = step.q
+            scene.step(steps)
+        ik = solve_ik(scene.model, qpos, target, cfg)  # polish the last waypoint into a full solve
+        scene.set_arm_target(ik.q)
+    scene.step(max(0, round(cfg.settle / scene.model.opt.timestep)))
+    return ActionOutcome(action, target, ik, before, scene.object_pose(), belief_after(action))
+
+
+def _site_rotation(s: _Solver, qpos: np.ndarray) -> np.ndarray:
+    """Rotation (3, 3) of the solver's site at ``qpos`` (forward kinematics on the solver's data)."""
+    s.configuration.update(np.asarray(qpos, dtype=float).copy())
+    return s.configuration.data.site_xmat[s.site].reshape(3, 3).copy()

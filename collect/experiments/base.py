@@ -1,0 +1,63 @@
+"""What the experiments share: their registry and the shard writer of one individual.
+
+An experiment says what is explored in its scene: ``plan(cfg, seed)`` lists the individuals (one
+worker task each, with its own seed sequence spawned from the run's seed, so the data do not depend
+on the number of workers) and ``run(cfg, individual, folder, tick)`` explores one of them in a
+worker process and returns its side-table rows. ``mindseye.collect.run`` looks experiments up by
+scene name.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from mindseye.config.collect import CollectConfig
+from mindseye.dataset.writer import RotatingShardWriter
+from mindseye.perception.camera import CameraModel
+
+__all__ = ["EPISODES_PER_TASK", "EXPERIMENTS", "Experiment", "register_experiment", "shard_writer"]
+
+EPISODES_PER_TASK = 100_000  # individual i's episode ids start at i * EPISODES_PER_TASK
+
+
+class Experiment(NamedTuple):
+    scene: str  # also the dataset's folder name under data_dir
+    individuals: str  # what one task explores, for messages ("infants", "robots")
+    plan: Callable[[CollectConfig, int], Sequence[Any]]
+    run: Callable[[CollectConfig, Any, Path, Callable[[], None] | None], dict[str, list[dict[str, Any]]]]
+    side_tables: tuple[str, ...] = ()
+
+
+EXPERIMENTS: dict[str, Experiment] = {}
+
+
+def register_experiment(experiment: Experiment) -> Experiment:
+    EXPERIMENTS[experiment.scene] = experiment
+    return experiment
+
+
+def shard_writer(
+    cfg: CollectConfig,
+    folder: Path,
+    scene: str,
+    individual: int,
+    tick: Callable[[], None] | None,
+    camera: CameraModel,
+    **common: Any,
+) -> RotatingShardWriter:
+    """The shards of one individual, ids from ``individual * EPISODES_PER_TASK``; ``common`` goes into
+    every index row."""
+    return RotatingShardWriter(
+        folder,
+        scene,
+        individual,
+        cfg.image_format,
+        cfg.shard_episodes,
+        individual * EPISODES_PER_TASK,
+        EPISODES_PER_TASK,
+        tick,
+        camera=camera,
+        **common,
+    )

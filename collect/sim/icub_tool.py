@@ -1,0 +1,263 @@
+"""The iCub tool-use scene of experiment 1 (paper sections 4.1-4.2).
+
+The scene is assembled with :class:`mujoco.MjSpec` from the official ``iCubGazeboV2_5`` URDF in
+the ``icub-models`` package:
+
+* every joint except the seven of the right arm (:data:`ARM_JOINTS`) is deleted, so the body is
+  fixed in place and the static bodies fuse into the world (this is what makes it fast and stable:
+  the raw 32-joint URDF runs at about 1.4k steps/s and diverges);
+* the right arm gets position actuators and gravity compensation;
+* a table stands in front of the robot, a red cylinder toy lies on it out of the hand's reach, and
+  a green rake (stick handle, flat rectangular tip) is a rigid child of the right hand, i.e. it is
+  welded to the palm permanently, as in section 4.1;
+* a camera sits at the right eye of the head and looks at the table; the neck joints are held, so
+  the head is static and the camera is placed in world coordinates;
+* only the contacts that matter are simulated: tool-toy, toy-table and tool-table, plus toy-floor
+  so that a toy knocked off the table comes to rest (explicit pairs, see :mod:`.arena`).
+
+World frame: x forward (away from the robot), y to the robot's left, z up; the origin is on the
+floor under the robot's waist. "North" is +x, "west" is +y.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from mindseye.collect.sim.arena import Table, add_arena, add_pairs, luminance, repaint, start_spec
+from mindseye.collect.sim.base import ArmScene, Pose, register_scene
+from mindseye.config.collect import ICubToolSceneConfig
+from mindseye.events import TableArea, icub_scene_info
+
+__all__ = ["ARM_JOINTS", "POSTURES", "ICubToolScene", "build_icub_tool_spec"]
+
+ARM_JOINTS: tuple[str, ...] = (
+    "r_shoulder_pitch",
+    "r_shoulder_roll",
+    "r_shoulder_yaw",
+    "r_elbow",
+    "r_wrist_prosup",
+    "r_wrist_pitch",
+    "r_wrist_yaw",
+)
+
+# The four initial postures of section 4.2 (radians, in ARM_JOINTS order). They were found once by
+# solving IK (mink + daqp) for tool-tip targets around the default toy position and are checked by
+# tests/collect/test_icub_scene.py: the tip-to-toy distance grows in this order.
+# Tip targets (x, y) were: behind (0.49, -0.15) (the handle passes beside the toy, the blade covers
+# it), small gap (0.40, -0.195), large gap (0.39, -0.25), larger gap (0.36, -0.315), each 2.5 cm
+# above the table, with the toy at (0.42, -0.10).
+POSTURES: dict[str, tuple[float, ...]] = {
+    "tool_behind_toy": (-0.233, 0.192, -0.237, 1.101, -0.009, 0.259, -0.349),
+    "small_gap": (0.174, 0.0, -0.518, 1.546, -0.07, 0.436, -0.349),
+    "large_gap": (0.174, 0.0, -0.645, 1.534, -0.074, 0.436, -0.349),
+    "larger_gap": (0.174, 0.0, -0.646, 1.511, -0.168, 0.212, -0.349),
+}
+
+_WAIST_HEIGHT = 0.63  # m, root_link above the floor: the feet of iCubGazeboV2_5 then touch it
+_WHITE = (0.92, 0.92, 0.90, 1.0)  # the real iCub's covers
+_GREY = (0.42, 0.43, 0.46, 1.0)  # its joints and metal parts
+
+
+def _icub_urdf() -> Path:
+    """Path of the iCubGazeboV2_5 URDF shipped by the ``icub-models`` package."""
+    import icub_models
+
+    return Path(icub_models.get_model_file("iCubGazeboV2_5"))
+
+
+def _load_icub() -> mujoco.MjSpec:
+    urdf = _icub_urdf()
+    # The URDF names meshes as package://iCub/meshes/simmechanics/NAME.stl; MuJoCo knows no ROS
+    # packages, so every mesh is pointed at the simmechanics folder beside the robots folder.
+    meshdir = urdf.parents[2] / "meshes" / "simmechanics"
+    # A new root link mounts the robot: MuJoCo fuses a URDF's root link into the world, so this
+    # turns the robot half a turn about z (its root frame has x backward; ours has x forward) and
+    # lifts the waist so the feet stand on the floor.
+    text = urdf.read_text()
+    mount = (
+        '<link name="mount"/><joint name="mount_fixed_joint" type="fixed">'
+        f'<origin xyz="0 0 {_WAIST_HEIGHT}" rpy="0 0 {np.pi}"/>'
+        '<parent link="mount"/><child link="root_link"/></joint>'
+    )
+    head, sep, tail = text.partition("</robot>")
+    spec = mujoco.MjSpec.from_string(head + mount + sep + tail)
+    spec.compiler.discardvisual = False  # URDF default is to drop visuals; the camera needs them
+    for mesh in spec.meshes:
+        mesh.file = str(meshdir / os.path.basename(mesh.file))
+    for joint in list(spec.joints):
+        if joint.name not in ARM_JOINTS:
+            spec.delete(joint)
+    # The real iCub's white covers and grey metal: the model's reds would be taken for the toy.
+    repaint(spec, lambda rgba: _WHITE if luminance(rgba) > 0.6 and abs(rgba[0] - rgba[2]) < 0.1 else _GREY)
+    return spec
+
+
+def build_icub_tool_spec(cfg: ICubToolSceneConfig) -> mujoco.MjSpec:
+    """Assemble the scene as an uncompiled :class:`mujoco.MjSpec`."""
+    scene = _load_icub()
+    start_spec(scene, "icub_tool", cfg.timestep, cfg.image_width, cfg.image_height)
+    add_arena(scene, Table(cfg.table_center, cfg.table_size, cfg.table_top), light_pos=(0.3, 0.0, 2.0), floor_half_size=2.0)
+    world = scene.worldbody
+
+    toy = world.add_body(name="toy", pos=[*cfg.toy_position, cfg.table_top + cfg.toy_half_height])
+    toy.add_freejoint(name="toy")
+    toy.add_geom(
+        name="toy",
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[cfg.toy_radius, cfg.toy_half_height, 0],
+        rgba=[0.85, 0.05, 0.05, 1],
+        mass=cfg.toy_mass,
+        contype=0,
+        conaffinity=0,
+    )
+
+    # The rake: the handle leaves the palm along the fingers' direction (-x of the r_hand frame),
+    # the flat tip is across the handle (along the hand's y axis).
+    hand = scene.body("r_hand")
+    palm = np.array([-0.058, -0.006, 0.014])  # palm centre in the r_hand frame (the URDF's r_hand_dh_frame)
+    along = np.array([-1.0, 0.0, 0.0])
+    length = cfg.tool_handle_length
+    tool = hand.add_body(name="tool", pos=palm.tolist())
+    tool.add_geom(
+        name="tool_handle",
+        type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+        size=[cfg.tool_handle_radius, 0, 0],
+        fromto=[0, 0, 0, *(along * length)],
+        rgba=[0.1, 0.75, 0.15, 1],
+        mass=0.05,
+        contype=0,
+        conaffinity=0,
+    )
+    tip_pos = along * (length + cfg.tool_tip_size[0])
+    tool.add_geom(
+        name="tool_tip",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        pos=tip_pos.tolist(),
+        size=list(cfg.tool_tip_size),
+        rgba=[0.1, 0.75, 0.15, 1],
+        mass=0.02,
+        contype=0,
+        conaffinity=0,
+    )
+    tool.add_site(name="tool_tip", pos=tip_pos.tolist(), size=[0.005, 0, 0])
+
+    mu = cfg.friction
+    pairs = [
+        ("tool_tip", "toy"),
+        ("tool_handle", "toy"),
+        ("toy", "table_top"),
+        ("tool_tip", "table_top"),
+        ("tool_handle", "table_top"),
+    ]
+    add_pairs(scene, [(a, b, mu) for a, b in pairs], floor_object="toy", floor_friction=mu)
+
+    for name in ARM_JOINTS:
+        joint = scene.joint(name)
+        joint.armature = 0.01  # rotor inertia: keeps the small wrist links stable at this timestep
+        joint.damping = [0.5, 0.0, 0.0]
+        act = scene.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.set_to_position(kp=cfg.kp, kv=cfg.kv)
+        act.ctrlrange = joint.range
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    for body in ("r_shoulder_1", "r_shoulder_2", "r_shoulder_3", "r_elbow_1", "r_forearm", "r_wrist_1", "r_hand", "tool"):
+        scene.body(body).gravcomp = 1.0
+
+    # Right eye: 34 mm to the robot's right of the head's mid-plane, at the front of the head mesh,
+    # looking down at the toy's side of the table.
+    eye = np.array([0.085, -0.034, 0.96])
+    look_at = np.array([cfg.toy_position[0] - 0.10, cfg.toy_position[1], cfg.table_top])
+    world.add_camera(name="right_eye", pos=eye.tolist(), quat=_look_at_quat(eye, look_at).tolist(), fovy=cfg.camera_fovy)
+    return scene
+
+
+def _look_at_quat(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Quaternion (w, x, y, z) of a MuJoCo camera at ``eye`` looking at ``target``, world z up."""
+    back = eye - target
+    back /= np.linalg.norm(back)  # the camera looks along its -z axis
+    right = np.cross([0.0, 0.0, 1.0], back)
+    right /= np.linalg.norm(right)
+    up = np.cross(back, right)
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.column_stack([right, up, back]).ravel())
+    return quat
+
+
+@register_scene("icub_tool")
+@dataclass
+class ICubToolScene(ArmScene):
+    """Compiled scene with the derived quantities the pipeline needs (dm_control's Physics role)."""
+
+    cfg: ICubToolSceneConfig = field(default_factory=ICubToolSceneConfig)
+    name = "icub_tool"
+
+    def __post_init__(self) -> None:
+        self._compile(build_icub_tool_spec(self.cfg), ARM_JOINTS, "right_eye", self.cfg.image_width, self.cfg.image_height)
+        self.arm_range = self.model.jnt_range[[self.model.joint(j).id for j in ARM_JOINTS]].copy()  # (7, 2)
+        self.toy_qpos_adr = self.model.joint("toy").qposadr[0]
+        self._tip_site = self.model.site("tool_tip").id
+        self._toy_geom = self.model.geom("toy").id
+        self._tool_geoms = (self.model.geom("tool_tip").id, self.model.geom("tool_handle").id)
+
+    # -- state -------------------------------------------------------------------------------
+    def reset(self, posture: str | np.ndarray, toy_xy: tuple[float, float] | None = None) -> None:
+        """Put the arm in a named posture (or joint vector) at rest and the toy on the table."""
+        q = np.asarray(POSTURES[posture] if isinstance(posture, str) else posture, dtype=float)
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[self.arm_qpos_adr] = q
+        self.data.ctrl[:] = q
+        x, y = self.cfg.toy_position if toy_xy is None else toy_xy
+        self.data.qpos[self.toy_qpos_adr : self.toy_qpos_adr + 7] = [
+            x,
+            y,
+            self.cfg.table_top + self.cfg.toy_half_height,
+            1,
+            0,
+            0,
+            0,
+        ]
+        mujoco.mj_forward(self.model, self.data)
+
+    def set_arm_target(self, q: np.ndarray) -> None:
+        """Position-actuator targets (7,), clipped to the joint limits of the iCub model."""
+        np.clip(q, self.arm_range[:, 0], self.arm_range[:, 1], out=self.data.ctrl)
+
+    def toy_pose(self) -> Pose:
+        adr = self.toy_qpos_adr
+        return Pose(self.data.qpos[adr : adr + 3].copy(), self.data.qpos[adr + 3 : adr + 7].copy())
+
+    def tool_tip_pose(self) -> Pose:
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, self.data.site_xmat[self._tip_site])
+        return Pose(self.data.site_xpos[self._tip_site].copy(), quat)
+
+    def tip_to_toy_distance(self) -> float:
+        """Horizontal distance between the tool tip's centre and the toy's axis (m)."""
+        return float(np.linalg.norm(self.tool_tip_pose().position[:2] - self.toy_pose().position[:2]))
+
+    def settle(self, max_time: float, speed: float) -> float:
+        """Hold the arm's targets until the toy's speed (m/s and rad/s, as one vector) is below
+        ``speed``, for at most ``max_time`` s; returns the time taken (s)."""
+        t0 = self.time
+        adr = self.model.jnt_dofadr[self.model.joint("toy").id]
+        while self.time - t0 < max_time and np.linalg.norm(self.data.qvel[adr : adr + 6]) > speed:
+            self.step(10)
+        return self.time - t0
+
+    def tool_toy_distance(self, distmax: float = 0.2) -> float:
+        """Smallest signed distance between the tool (tip or handle) and the toy, capped at ``distmax`` (m)."""
+        return min(mujoco.mj_geomDistance(self.model, self.data, g, self._toy_geom, distmax, None) for g in self._tool_geoms)
+
+    def table_area(self) -> TableArea:
+        """The table top and the reachable area in world x, y: the frame of the event detectors."""
+        return icub_scene_info(self.cfg).area
+
+    def toy_in_reach(self) -> bool:
+        """Whether the toy is on the table in the reachable area (retrieval success, section 4.2)."""
+        position = self.toy_pose().position
+        area = self.table_area()
+        return position[2] > self.cfg.table_top and area.on_table(position[:2]) and area.in_reach(position[:2])

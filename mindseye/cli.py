@@ -1,0 +1,130 @@
+"""The ``mindseye`` command: thin entry points that load the config and call one library function.
+
+Exit codes come from the exception tree (:mod:`mindseye.errors`): 0 done, 1 bad data (a missing,
+truncated, corrupt or other-format dataset), 2 bad configuration or usage, 3 a stage that is not
+built yet, 4 the simulation diverged outside a rollout, 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from mindseye.errors import EXIT_INTERRUPTED, MindseyeError, NotBuiltError
+
+__all__ = ["main"]
+
+log = logging.getLogger("mindseye")
+
+STAGES = ("collect", "learn", "evaluate")
+NOT_BUILT = {
+    "learn": "the affordance (Hebbian), imagery (Kohonen) and Q-learning connections are not built yet",
+    "evaluate": "the experiments, Rerun recordings and plots are not built yet",
+}
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", default="pipeline.yaml", metavar="PATH", help="pipeline configuration (default: %(default)s)")
+    p.add_argument("--profile", metavar="NAME", help="profile of the config to use (default: its default_profile, if any)")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override one dotted config key, e.g. --set collect.workers=1 (repeatable)",
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mindseye",
+        description=(
+            "Robots that learn action sequences by mental imagery: collect episodes in MuJoCo, learn offline, evaluate."
+        ),
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    commands = {
+        "collect": "explore in MuJoCo and log episodes to a dataset under data/",
+        "learn": "train the affordance, imagery and Q connections from a dataset",
+        "evaluate": "run the paper's experiments, write Rerun recordings and plots",
+        "run": "collect, learn and evaluate in order; stops at the first stage that fails",
+        "inspect": "summarise a dataset: files, episodes, channels, counts, time span, outcomes",
+        "bench": "measure our code next to bare MuJoCo and plain file writes, as ratios",
+    }
+    for name, text in commands.items():
+        p = sub.add_parser(name, help=text, description=text)
+        _common(p)
+        if name == "inspect":
+            p.add_argument("path", metavar="PATH", help="dataset folder (e.g. data/icub_tool)")
+        if name == "bench":
+            p.add_argument("--json", metavar="FILE", help="also write the figures to FILE as JSON")
+    return parser
+
+
+def _stage(name: str, loaded) -> None:
+    if name == "collect":
+        from mindseye.collect.run import collect
+
+        cfg = loaded.config
+        for path in collect(cfg.collect, seed=cfg.seed, data_dir=loaded.data_dir, resolved_config=loaded.to_yaml()):
+            print(f"collect: dataset written to {path}")
+        return
+    raise NotBuiltError(f"mindseye {name}: {NOT_BUILT[name]}")
+
+
+def _bench(loaded, json_path: str | None) -> None:
+    from mindseye.collect.bench import format_ik, format_rows, format_scaling, run_bench
+
+    rows, scaling, ik_ms = run_bench(loaded.config)
+    print(format_rows(rows) + format_scaling(scaling) + format_ik(ik_ms))
+    if json_path:
+        figures = {
+            "rows": [{"name": r.name, "unit": r.unit, "ours": r.ours, "bare": r.bare, "ratio": r.ratio} for r in rows],
+            "scaling": [{"infants": i, "workers": w, "seconds": t} for i, w, t in scaling],
+            "ik_ms": ik_ms,
+        }
+        Path(json_path).write_text(json.dumps(figures, indent=2))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", datefmt="%H:%M:%S", stream=sys.stderr)
+    from mindseye.config.pipeline import load_pipeline
+
+    try:
+        if args.command == "inspect":  # reads only the dataset (which carries its own config.yaml)
+            from mindseye.summary import summarize
+
+            print(summarize(Path(args.path)))
+            return 0
+        loaded = load_pipeline(args.config, args.profile, args.overrides)
+        if args.command == "bench":
+            _bench(loaded, args.json)
+            return 0
+        if args.command == "run":
+            for name in STAGES:
+                try:
+                    _stage(name, loaded)
+                except NotBuiltError as exc:  # not a failure of the run: the stage does not exist yet
+                    print(f"{exc} (skipped).")
+            return 0
+        _stage(args.command, loaded)
+        return 0
+    except NotBuiltError as exc:
+        print(f"{exc}.")
+        return exc.exit_code
+    except MindseyeError as exc:
+        print(f"mindseye: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("mindseye: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,447 @@
+"""Writing datasets: MCAP shards of episodes, the Parquet index, side tables and the info file.
+
+The writer API is LeRobot's in spirit: :meth:`ShardWriter.begin_episode` returns an
+:class:`EpisodeRecorder`, which logs an episode's messages (times in seconds from its start) and
+:meth:`EpisodeRecorder.end` closes it with its index row. :class:`RotatingShardWriter` spreads one
+producer's episodes over numbered shards. Channels, columns and paths come from
+:mod:`mindseye.dataset.format`; every index row is checked against its scene's declared columns, and
+with ``validate=True`` every JSON message against its channel's JSON Schema.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import cv2
+import numpy as np
+import orjson
+import pyarrow as pa
+import pyarrow.parquet as pq
+from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
+from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
+from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
+from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
+from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
+from google.protobuf.timestamp_pb2 import Timestamp
+from mcap.writer import CompressionType, Writer
+from mcap_protobuf.schema import register_schema
+
+from mindseye.dataset.format import (
+    CAMERA_FRAME,
+    CHANNELS,
+    CONFIG_PATH,
+    EPISODE_SLOT_NS,
+    FORMAT_VERSION,
+    INDEX_COLUMNS,
+    INDEX_PATH,
+    INFO_PATH,
+    PRODUCERS,
+    ROWS_SUFFIX,
+    SIDE_TABLES,
+    WORLD_FRAME,
+    index_schema,
+    shard_name,
+    side_schema,
+)
+from mindseye.perception.camera import CameraModel, calibration
+
+__all__ = [
+    "EpisodeRecorder",
+    "RotatingShardWriter",
+    "ShardWriter",
+    "gather_rows",
+    "write_config",
+    "write_index",
+    "write_info",
+    "write_table",
+]
+
+ImageFormat = Literal["png", "raw"]
+_PNG_FAST = [cv2.IMWRITE_PNG_COMPRESSION, 1]  # lossless either way; level 1 is twice as fast as 3
+_PROTO = {
+    "foxglove.CompressedImage": CompressedImage,
+    "foxglove.RawImage": RawImage,
+    "foxglove.FrameTransforms": FrameTransforms,
+    "foxglove.CameraCalibration": CameraCalibration,
+}
+
+
+def _json_bytes(payload: Mapping[str, Any]) -> bytes:
+    # orjson writes numpy arrays directly and floats in their shortest exact form (bit-exact reads).
+    try:
+        return orjson.dumps(payload, option=orjson.OPT_SERIALIZE_NUMPY)
+    except TypeError as exc:
+        raise TypeError(f"cannot write to a JSON channel: {exc}") from None
+
+
+def _validator(kind: str):
+    """A JSON Schema validator of channel ``kind`` (jsonschema is only needed when validating)."""
+    import jsonschema
+
+    schema = CHANNELS[kind].json_schema
+    cls = jsonschema.validators.validator_for(schema)
+    return cls(schema)
+
+
+class ShardWriter:
+    """Writes episodes to one MCAP shard under a temporary name; :meth:`close` renames it.
+
+    Args:
+        path: the shard's final path (``*.mcap``); it is written as ``*.mcap.tmp`` until closed.
+        image_format: ``png`` (``foxglove.CompressedImage``) or ``raw`` (``foxglove.RawImage``).
+        on_episode: called after each episode is ended (progress reporting).
+        camera: the robot camera; every episode then starts with its calibration and its pose.
+        metadata: extra MCAP metadata (strings) written into the shard beside the format version.
+        validate: check every JSON message against its channel's schema (debugging and tests).
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        image_format: ImageFormat = "png",
+        chunk_size: int = 4 * 1024 * 1024,
+        on_episode: Callable[[], None] | None = None,
+        camera: CameraModel | None = None,
+        metadata: Mapping[str, str] | None = None,
+        validate: bool = False,
+    ) -> None:
+        self.path = Path(path)
+        self.on_episode = on_episode
+        self.image_format = image_format
+        self.camera = camera
+        self._validators: dict[str, Any] | None = {} if validate else None
+        self._tmp = self.path.with_name(self.path.name + ".tmp")
+        self._file = open(self._tmp, "wb")
+        self._mcap = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._mcap.start(profile="", library="mindseye")
+        self._mcap.add_metadata("mindseye", {"format_version": str(FORMAT_VERSION), **(metadata or {})})
+        self._schemas: dict[str, int] = {}
+        self._channel_ids: dict[str, int] = {}  # kind -> channel id
+        self._rows: list[dict[str, Any]] = []
+        self._open: EpisodeRecorder | None = None
+
+    def _channel(self, kind: str) -> int:
+        if kind not in self._channel_ids:
+            spec = CHANNELS[kind]
+            if spec.schema_name not in self._schemas:
+                if spec.encoding == "protobuf":
+                    self._schemas[spec.schema_name] = register_schema(self._mcap, _PROTO[spec.schema_name])
+                else:
+                    self._schemas[spec.schema_name] = self._mcap.register_schema(
+                        spec.schema_name, "jsonschema", json.dumps(spec.json_schema).encode()
+                    )
+            self._channel_ids[kind] = self._mcap.register_channel(spec.topic, spec.encoding, self._schemas[spec.schema_name])
+        return self._channel_ids[kind]
+
+    def write_message(self, kind: str, log_time: int, data: bytes) -> None:
+        """Write one serialized message on the channel of ``kind`` (:data:`CHANNELS`); episodes use
+        :class:`EpisodeRecorder`, which serializes for you."""
+        self._mcap.add_message(self._channel(kind), log_time=log_time, data=data, publish_time=log_time)
+
+    def write_json(self, kind: str, log_time: int, payload: Mapping[str, Any]) -> None:
+        data = _json_bytes(payload)
+        if self._validators is not None:
+            if kind not in self._validators:
+                self._validators[kind] = _validator(kind)
+            self._validators[kind].validate(json.loads(data))
+        self.write_message(kind, log_time, data)
+
+    def begin_episode(self, episode_id: int, **meta: Any) -> EpisodeRecorder:
+        """Start episode ``episode_id``; ``meta`` becomes index columns (scalars or lists)."""
+        if self._open is not None:
+            raise RuntimeError(f"episode {self._open.episode_id} is still open")
+        self._open = EpisodeRecorder(self, episode_id, dict(meta))
+        return self._open
+
+    def _finish(self, row: dict[str, Any]) -> None:
+        self._rows.append(row)
+        self._open = None
+        if self.on_episode is not None:
+            self.on_episode()
+
+    def close(self) -> list[dict[str, Any]]:
+        """Finish the file, rename it to its final name and return the index rows of its episodes."""
+        if self._open is not None:  # an exception escaped a rollout: keep what it logged, marked failed
+            self._open.end("failed", failed=True, error="episode not ended")
+        self._mcap.finish()
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self._file.close()
+        os.replace(self._tmp, self.path)
+        return self._rows
+
+
+def _stamp(ns: int) -> Timestamp:
+    return Timestamp(seconds=ns // 10**9, nanos=ns % 10**9)
+
+
+@dataclass
+class EpisodeRecorder:
+    """Logs one episode's messages; times are seconds from the episode's start."""
+
+    shard: ShardWriter
+    episode_id: int
+    meta: dict[str, Any]
+    n_images: int = 0
+    n_joint_states: int = 0
+    last_ns: int = 0
+
+    def __post_init__(self) -> None:
+        self.base_ns = (self.episode_id + 1) * EPISODE_SLOT_NS
+        self.last_ns = self.base_ns
+        self.shard.write_json("episode", self.base_ns, {"episode_id": self.episode_id, "marker": "begin"})
+        if self.shard.camera is not None:
+            self._camera(self.shard.camera)
+
+    def _ns(self, t: float) -> int:
+        ns = self.base_ns + int(round(t * 1e9))
+        if not 0 <= ns - self.base_ns < EPISODE_SLOT_NS - 1:
+            raise ValueError(f"episode {self.episode_id}: time {t} s is outside its log-time slot")
+        self.last_ns = max(self.last_ns, ns)
+        return ns
+
+    def _camera(self, camera: CameraModel) -> None:
+        """The camera's calibration and the pose of its optical frame, at the episode's start."""
+        cal = calibration(camera)
+        ns = self._ns(0.0)
+        msg = CameraCalibration(
+            timestamp=_stamp(ns),
+            frame_id=CAMERA_FRAME,
+            width=cal.width,
+            height=cal.height,
+            distortion_model="plumb_bob",
+            D=[0.0] * 5,
+            K=cal.K.tolist(),
+            R=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            P=cal.P.tolist(),
+        )
+        self.shard.write_message("calibration", ns, msg.SerializeToString())
+        self.poses(0.0, {CAMERA_FRAME: (cal.position, cal.quaternion)})
+
+    def image(self, t: float, rgb: np.ndarray) -> None:
+        ns = self._ns(t)
+        if self.shard.image_format == "png":
+            ok, png = cv2.imencode(".png", np.ascontiguousarray(rgb[:, :, ::-1]), _PNG_FAST)
+            if not ok:
+                raise RuntimeError("PNG encoding failed")
+            msg = CompressedImage(frame_id=CAMERA_FRAME, data=png.tobytes(), format="png")
+            kind = "image_png"
+        else:
+            h, w, _ = rgb.shape
+            msg = RawImage(
+                frame_id=CAMERA_FRAME,
+                width=w,
+                height=h,
+                encoding="rgb8",
+                step=3 * w,
+                data=np.ascontiguousarray(rgb, dtype=np.uint8).tobytes(),
+            )
+            kind = "image_raw"
+        msg.timestamp.FromNanoseconds(ns)
+        self.shard.write_message(kind, ns, msg.SerializeToString())
+        self.n_images += 1
+
+    def poses(self, t: float, frames: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> None:
+        """World poses of named frames at ``t``: {name: (position (3,), quaternion w, x, y, z (4,))},
+        as one ``foxglove.FrameTransforms`` message."""
+        ns = self._ns(t)
+        stamp = _stamp(ns)
+        transforms = []
+        for name, (position, quaternion_wxyz) in frames.items():
+            px, py, pz = np.asarray(position).tolist()
+            w, x, y, z = np.asarray(quaternion_wxyz).tolist()
+            transforms.append(
+                FrameTransform(
+                    timestamp=stamp,
+                    parent_frame_id=WORLD_FRAME,
+                    child_frame_id=name,
+                    translation=Vector3(x=px, y=py, z=pz),
+                    rotation=Quaternion(x=x, y=y, z=z, w=w),  # foxglove orders x, y, z, w; MuJoCo w, x, y, z
+                )
+            )
+        self.shard.write_message("tf", ns, FrameTransforms(transforms=transforms).SerializeToString())
+
+    def joint_state(
+        self, t: float, names: tuple[str, ...], position: np.ndarray, velocity: np.ndarray, target: np.ndarray
+    ) -> None:
+        self.shard.write_json(
+            "joint_states", self._ns(t), {"name": list(names), "position": position, "velocity": velocity, "target": target}
+        )
+        self.n_joint_states += 1
+
+    def record(self, kind: Literal["action", "outcome", "evidence"], t: float, payload: Mapping[str, Any]) -> None:
+        self.shard.write_json(kind, self._ns(t), payload)
+
+    def end(self, outcome: str, *, failed: bool = False, error: str = "", **meta: Any) -> dict[str, Any]:
+        """Close the episode with its outcome label; returns its index row."""
+        end_ns = self.last_ns + 1
+        self.shard.write_json("episode", end_ns, {"episode_id": self.episode_id, "marker": "end"})
+        row = {
+            "episode_id": self.episode_id,
+            "file": self.shard.path.name,
+            "start_ns": self.base_ns,
+            "end_ns": end_ns,
+            "outcome": outcome,
+            "failed": failed,
+            "error": error,
+            "n_images": self.n_images,
+            "n_joint_states": self.n_joint_states,
+        }
+        row.update(self.meta)
+        row.update(meta)
+        self.shard._finish(row)
+        return row
+
+
+class RotatingShardWriter:
+    """Episodes of one producer (one infant or robot) over numbered shards of ``shard_episodes``.
+
+    Shards are named :func:`~mindseye.dataset.format.shard_name` (``infant-003-0000.mcap``, ...),
+    episode ids run from ``first_id`` for at most ``max_episodes``, and ``common`` is added to every
+    episode's index row. Each time a shard is closed, the index rows of all closed shards are saved
+    as ``{producer}-{individual:03d}.rows.parquet``, so a producer that dies later still leaves an
+    index of what it finished (:func:`gather_rows`).
+    """
+
+    def __init__(
+        self,
+        folder: Path,
+        scene: str,
+        individual: int,
+        image_format: ImageFormat,
+        shard_episodes: int,
+        first_id: int,
+        max_episodes: int,
+        on_episode: Callable[[], None] | None = None,
+        camera: CameraModel | None = None,
+        validate: bool = False,
+        **common: Any,
+    ) -> None:
+        self.folder, self.scene, self.individual, self.image_format = Path(folder), scene, individual, image_format
+        self.producer = PRODUCERS[scene]
+        self.shard_episodes, self.next_id, self.common = shard_episodes, first_id, common
+        self.end_id, self.max_episodes = first_id + max_episodes, max_episodes
+        self.on_episode, self.camera, self.validate = on_episode, camera, validate
+        self._shard: ShardWriter | None = None
+        self._in_shard = 0
+        self._n_shards = 0
+        self.rows: list[dict[str, Any]] = []
+
+    @property
+    def rows_name(self) -> str:
+        return f"{self.producer}-{self.individual:03d}{ROWS_SUFFIX}"
+
+    def _close_shard(self) -> None:
+        if self._shard is not None:
+            self.rows += self._shard.close()
+            self._shard = None
+            write_index(self.folder, self.rows, self.scene, name=self.rows_name)
+
+    def begin_episode(self, **meta: Any) -> EpisodeRecorder:
+        if self.next_id >= self.end_id:
+            raise RuntimeError(
+                f"{self.producer} {self.individual}: more than {self.max_episodes} episodes, the id range of one producer"
+            )
+        if self._in_shard >= self.shard_episodes:
+            self._close_shard()
+        if self._shard is None:
+            path = self.folder / shard_name(self.producer, self.individual, self._n_shards)
+            self._shard = ShardWriter(
+                path,
+                self.image_format,
+                on_episode=self.on_episode,
+                camera=self.camera,
+                metadata={"scene": self.scene, "individual": str(self.individual)},
+                validate=self.validate,
+            )
+            self._n_shards += 1
+            self._in_shard = 0
+        self._in_shard += 1
+        self.next_id += 1
+        return self._shard.begin_episode(self.next_id - 1, scene=self.scene, individual=self.individual, **self.common, **meta)
+
+    def close(self) -> list[dict[str, Any]]:
+        self._close_shard()
+        return self.rows
+
+
+def gather_rows(root: Path) -> list[dict[str, Any]]:
+    """The index rows that every producer saved in ``root`` (``*.rows.parquet``)."""
+    rows: list[dict[str, Any]] = []
+    for path in sorted(Path(root).glob(f"*{ROWS_SUFFIX}")):
+        rows += pq.read_table(path).to_pylist()
+    return rows
+
+
+def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    write(tmp)
+    with open(tmp, "rb+") as f:
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _table(rows: list[dict[str, Any]], schema: pa.Schema, what: str) -> pa.Table:
+    unknown = sorted({k for r in rows for k in r} - set(schema.names))
+    if unknown:
+        raise ValueError(f"{what}: undeclared column {unknown[0]!r} (declare it in mindseye.dataset.format)")
+    return pa.table({f.name: pa.array([r.get(f.name) for r in rows], type=f.type) for f in schema}, schema=schema)
+
+
+def write_index(root: Path, rows: list[dict[str, Any]], scene: str, name: str = INDEX_PATH) -> Path:
+    """Write the index ``name`` of a ``scene`` dataset (rows sorted by episode id) atomically.
+
+    Every column is the declared one (:func:`~mindseye.dataset.format.index_schema`), in its declared
+    order and type; a row with an undeclared column is refused, an absent value is null.
+    """
+    rows = sorted(rows, key=lambda r: r["episode_id"])
+    table = _table(rows, index_schema(scene), f"{scene} index")
+    path = Path(root) / name
+    _atomic_write(path, lambda p: pq.write_table(table, p))
+    return path
+
+
+def write_table(root: Path, name: str, rows: list[dict[str, Any]]) -> Path:
+    """Write the side table ``name`` (:data:`~mindseye.dataset.format.SIDE_TABLES`) atomically."""
+    path = Path(root) / SIDE_TABLES[name][0]
+    table = _table(rows, side_schema(name), f"side table {name}")
+    _atomic_write(path, lambda p: pq.write_table(table, p))
+    return path
+
+
+def write_config(root: Path, text: str) -> Path:
+    """Write the resolved configuration beside the data (``config.yaml``)."""
+    path = Path(root) / CONFIG_PATH
+    _atomic_write(path, lambda p: p.write_text(text))
+    return path
+
+
+def write_info(root: Path, scene: str, image_format: ImageFormat, side_tables: tuple[str, ...] = ()) -> Path:
+    """Write ``info.json``: the format version and what the dataset holds (its own description)."""
+    from mindseye import __version__
+
+    image = "image_png" if image_format == "png" else "image_raw"
+    kinds = ["episode", image, "calibration", "tf", "joint_states", "action", "outcome"]
+    if scene == "icub_tool":
+        kinds.append("evidence")
+    info = {
+        "format_version": FORMAT_VERSION,
+        "codebase_version": __version__,
+        "scene": scene,
+        "producer": PRODUCERS[scene],
+        "image_format": image_format,
+        "episode_slot_ns": EPISODE_SLOT_NS,
+        "channels": {CHANNELS[k].topic: CHANNELS[k].schema_name for k in kinds},
+        "index_columns": {c.name: str(c.type) for c in INDEX_COLUMNS[scene]},
+        "side_tables": {name: SIDE_TABLES[name][0] for name in side_tables},
+    }
+    path = Path(root) / INFO_PATH
+    _atomic_write(path, lambda p: p.write_text(json.dumps(info, indent=2) + "\n"))
+    return path

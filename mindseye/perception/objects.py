@@ -1,0 +1,117 @@
+"""Where the toy is in a camera image (the HIP detectors' eyes, section 3.3).
+
+The toy is a red upright cylinder on the table. :func:`locate_toy` reads its table position from
+the red blob of one image, back-projected through the known camera; when the arm or the tool hides
+part of it the position is fitted so that the silhouette contains the red pixels and whatever of it
+is not red is covered by the robot (occlusion-aware template matching). Everything here works on a
+logged image and a logged :class:`~mindseye.perception.camera.CameraModel`: no simulator.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import cv2
+import numpy as np
+
+from mindseye.config.collect import EventConfig, PCMapConfig
+from mindseye.perception.camera import CameraModel
+from mindseye.perception.pc_map import color_masks
+
+__all__ = ["Sighting", "ToyShape", "hidden_at", "locate_toy", "toy_silhouette"]
+
+
+class ToyShape(NamedTuple):
+    """The toy as the robot knows it: an upright cylinder standing on the table."""
+
+    radius: float
+    half_height: float
+    table_top: float
+
+
+def toy_silhouette(
+    camera: CameraModel,
+    xy: np.ndarray,
+    toy: ToyShape,
+    shape: tuple[int, int],
+    n_points: int = 24,
+    window: tuple[int, int] = (0, 0),
+) -> np.ndarray:
+    """Boolean mask of the upright toy at ``xy`` as the camera would see it unoccluded: the whole
+    image (``shape`` = (H, W)), or a window of that shape whose top-left pixel is ``window``."""
+    a = np.linspace(0.0, 2 * np.pi, n_points, endpoint=False)
+    ring = np.column_stack([xy[0] + toy.radius * np.cos(a), xy[1] + toy.radius * np.sin(a)])
+    pts = np.vstack([np.column_stack([ring, np.full(n_points, z)]) for z in (toy.table_top, toy.table_top + 2 * toy.half_height)])
+    uv = camera.project(pts) - (window[1], window[0])
+    hull = cv2.convexHull(np.round(uv * 16).astype(np.int32))  # 4 fractional bits
+    mask = np.zeros(shape, np.uint8)
+    cv2.fillConvexPoly(mask, hull, 1, lineType=cv2.LINE_8, shift=4)
+    return mask.astype(bool)
+
+
+def _fit_cost(
+    xy: np.ndarray, red: np.ndarray, free: np.ndarray, camera: CameraModel, toy: ToyShape, window: tuple[int, int]
+) -> int:
+    sil = toy_silhouette(camera, xy, toy, red.shape, window=window)
+    # Red seen outside the silhouette cannot be the toy there; silhouette pixels that are neither red
+    # nor hidden behind the robot or the tool would have been seen red.
+    return int(np.count_nonzero(red & ~sil) + np.count_nonzero(sil & free))
+
+
+class Sighting(NamedTuple):
+    """The toy in one image: its estimated table position and how much of it is visible."""
+
+    xy: np.ndarray  # (2,) m
+    visible: float  # red pixels / pixels of the unoccluded silhouette at xy
+
+
+def locate_toy(rgb: np.ndarray, camera: CameraModel, toy: ToyShape, pc: PCMapConfig, cfg: EventConfig) -> Sighting | None:
+    """Where the toy stands in one image, or None when no red blob is seen.
+
+    The red blob's centroid, back-projected onto the plane of the toy's middle and corrected (one
+    step) by the offset the model predicts (the blob is the toy's top and near side, not its
+    centre), is within a few millimetres for an unoccluded upright toy. When the arm or the tool
+    hides part of it, the position is fitted instead: the silhouette must contain the red pixels,
+    and whatever of it is not red must be covered by the robot or the tool (occlusion-aware
+    template matching, coarse to fine over a 12 cm square).
+    """
+    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+    tool, red = color_masks(rgb, pc, hsv)
+    rows, cols = np.nonzero(red)
+    if rows.size < cfg.min_toy_pixels:
+        return None
+    plane = toy.table_top + toy.half_height
+    xy = camera.backproject_to_plane(np.array([cols.mean() + 0.5, rows.mean() + 0.5]), plane)[0, :2]
+    sil = toy_silhouette(camera, xy, toy, red.shape)
+    srows, scols = np.nonzero(sil)
+    if srows.size:
+        predicted = camera.backproject_to_plane(np.array([scols.mean() + 0.5, srows.mean() + 0.5]), plane)[0, :2]
+        xy = xy - (predicted - xy)
+    visible = rows.size / max(srows.size, 1)
+    if visible >= cfg.occlusion_fraction:
+        return Sighting(xy, visible)
+    occluder = tool | (hsv[..., 1] < pc.min_saturation)  # the tool's green, the robot's white and grey
+    # Fit inside a window around the blob: the toy cannot be seen where no part of it is.
+    pad = 40
+    r0, r1 = max(rows.min() - pad, 0), rows.max() + pad + 1
+    c0, c1 = max(cols.min() - pad, 0), cols.max() + pad + 1
+    red, free = red[r0:r1, c0:c1], ~(red | occluder)[r0:r1, c0:c1]
+    window = (int(r0), int(c0))
+    best = xy
+    for half, step in ((0.06, 0.01), (0.01, 0.002)):
+        offsets = np.arange(-half, half + 1e-9, step)
+        candidates = [best + (dx, dy) for dx in offsets for dy in offsets]
+        costs = [_fit_cost(c, red, free, camera, toy, window) for c in candidates]
+        best = candidates[int(np.argmin(costs))]
+    return Sighting(best, visible)
+
+
+def hidden_at(rgb: np.ndarray, xy: np.ndarray, camera: CameraModel, toy: ToyShape, pc: PCMapConfig, cfg: EventConfig) -> bool:
+    """Whether the robot or the tool covers (``hidden_fraction`` of) the toy's silhouette at ``xy``."""
+    sil = toy_silhouette(camera, xy, toy, rgb.shape[:2])
+    if not sil.any():
+        return False  # out of the image
+    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+    tool, _ = color_masks(rgb, pc, hsv)
+    occluder = tool | (hsv[..., 1] < pc.min_saturation)
+    return bool(occluder[sil].mean() >= cfg.hidden_fraction)

@@ -1,0 +1,50 @@
+"""mindseye bench: each figure is ours next to its bare baseline, from the same run."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from mindseye.cli import main
+
+pytestmark = pytest.mark.slow
+
+
+def test_bench_reports_side_by_side_ratios(write_config, tmp_path, capsys):
+    path = str(write_config())
+    out_json = tmp_path / "bench.json"
+    tiny = [
+        "bench.repeats=1",
+        "bench.physics_steps=200",
+        "bench.renders=2",
+        "bench.messages=5",
+        "bench.rollouts=1",
+        "bench.scaling_rollouts=1",
+        "collect.icub_tool.image_width=48",
+        "collect.icub_tool.image_height=36",
+        "collect.exploration.experience_depth=1",
+        "collect.scenes=[icub_tool]",
+    ]
+    code = main(["bench", "--config", path, "--json", str(out_json), *[a for t in tiny for a in ("--set", t)]])
+    assert code == 0
+    report = json.loads(out_json.read_text())
+    names = [r["name"] for r in report["rows"]]
+    assert names == [
+        "icub_tool physics",
+        "icub_tool render",
+        "MCAP write (PNG images)",
+        "DMP babbling rollouts (2 frames)",
+        "fetch_sort physics",
+    ]
+    for r in report["rows"]:
+        assert r["ours"] > 0 and r["bare"] > 0 and math.isclose(r["ratio"], r["ours"] / r["bare"])
+    assert [(s["infants"], s["workers"]) for s in report["scaling"]] == [(1, 1), (2, 1), (2, 2), (4, 2)]
+    assert all(s["seconds"] > 0 for s in report["scaling"])
+    assert sorted(report["ik_ms"]) == sorted(["PC", "PL", "PR", "AC", "AL", "AR", "ML", "MR"])
+    assert all(0 < t < 1000 for t in report["ik_ms"].values())
+    text = capsys.readouterr().out
+    assert text.splitlines()[0].split() == ["benchmark", "ours", "bare", "ours/bare"]
+    assert "steps/s" in text and "frames/s" in text and "MB/s" in text and "rollouts/s" in text
+    assert "collect scaling" in text and "IK solve from Init" in text

@@ -1,0 +1,168 @@
+"""The mindseye command: help everywhere, one-line errors with exit codes, nothing written on error."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from mindseye import cli
+from mindseye.cli import main
+from mindseye.errors import DatasetError, SimulationError
+
+COMMANDS = ["collect", "learn", "evaluate", "run", "inspect", "bench"]
+TINY = [
+    "--set",
+    "collect.scenes=[icub_tool]",
+    "--set",
+    "collect.icub_tool.image_width=48",
+    "--set",
+    "collect.icub_tool.image_height=36",
+    "--set",
+    "collect.infants.n_events=[2]",
+    "--set",
+    "collect.exploration.babbling_rollouts=3",
+    "--set",
+    "collect.workers=1",
+]
+
+
+def _mindseye(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "mindseye", *args], capture_output=True, text=True, cwd=cwd)
+
+
+@pytest.mark.parametrize("command", [None, *COMMANDS])
+def test_help_at_every_level(command, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["--help"] if command is None else [command, "--help"])
+    assert exit_.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: mindseye")
+    if command is not None:
+        assert "--config PATH" in out and "--profile NAME" in out and "--set KEY=VALUE" in out
+
+
+def test_bad_config_is_one_line_exit_2_and_writes_nothing(write_config, tmp_path):
+    path = write_config({"data_dir": str(tmp_path / "data"), "collect.icub_tool.image_width": 3})
+    result = _mindseye("collect", "--config", str(path))
+    assert result.returncode == 2
+    assert result.stderr == (f"mindseye: {path}: collect.icub_tool.image_width: expected an integer >= 16 and <= 4096, got 3\n")
+    assert not (tmp_path / "data").exists()
+
+
+def test_an_unknown_section_is_named_exit_2(write_config, tmp_path):
+    path = write_config(text="seed: 3\ncolect: {workers: 1}\n")
+    result = _mindseye("collect", "--config", str(path))
+    assert result.returncode == 2
+    assert (
+        result.stderr
+        == f"mindseye: {path}: colect: unknown key (expected one of: bench, collect, data_dir, evaluate, learn, seed)\n"
+    )
+
+
+def test_bad_override_and_profile_exit_2(write_config, capsys):
+    path = str(write_config())
+    assert main(["collect", "--config", path, "--set", "collect.workers=-1"]) == 2
+    assert capsys.readouterr().err.endswith("collect.workers: expected an integer >= 1 and <= 64, got -1\n")
+    assert main(["run", "--config", path, "--profile", "huge"]) == 2
+    assert "profile: unknown profile 'huge' (expected one of: quick, paper)" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("error", "code", "line"),
+    [
+        (
+            DatasetError("data/x/index.parquet: unreadable Parquet index"),
+            1,
+            "mindseye: data/x/index.parquet: unreadable Parquet index\n",
+        ),
+        (SimulationError("icub_tool: non-finite state at t=0.1 s"), 4, "mindseye: icub_tool: non-finite state at t=0.1 s\n"),
+        (KeyboardInterrupt(), 130, "mindseye: interrupted\n"),
+    ],
+)
+def test_each_error_kind_has_its_exit_code(write_config, monkeypatch, capsys, error, code, line):
+    def fail(name, loaded):
+        raise error
+
+    monkeypatch.setattr(cli, "_stage", fail)
+    assert main(["collect", "--config", str(write_config())]) == code
+    assert capsys.readouterr().err == line
+
+
+def test_run_stops_at_the_first_failing_stage(write_config, monkeypatch, capsys):
+    called = []
+
+    def stage(name, loaded):
+        called.append(name)
+        if name == "collect":
+            raise DatasetError("collect failed")
+
+    monkeypatch.setattr(cli, "_stage", stage)
+    assert main(["run", "--config", str(write_config())]) == 1
+    assert called == ["collect"]
+
+
+def test_learn_and_evaluate_say_they_are_not_built(write_config, capsys):
+    path = str(write_config())
+    assert main(["learn", "--config", path]) == 3
+    assert main(["evaluate", "--config", path]) == 3
+    out = capsys.readouterr().out
+    assert "mindseye learn: the affordance (Hebbian), imagery (Kohonen) and Q-learning connections are not built yet." in out
+    assert "mindseye evaluate: the experiments, Rerun recordings and plots are not built yet." in out
+
+
+@pytest.mark.slow
+def test_a_config_with_only_a_seed_collects_on_the_defaults(tmp_path):
+    path = tmp_path / "my.yaml"
+    path.write_text("seed: 3\n")
+    result = _mindseye("collect", "--config", str(path), *TINY)
+    assert result.returncode == 0, result.stderr
+    written = (tmp_path / "data" / "icub_tool" / "config.yaml").read_text()
+    assert written.startswith("# resolved from my.yaml, profile (none)\nseed: 3\n")
+
+
+@pytest.mark.slow
+def test_collect_then_inspect(write_config, tmp_path, capsys):
+    path = str(write_config({"data_dir": str(tmp_path / "data")}))
+    assert main(["collect", "--config", path, *TINY]) == 0
+    capsys.readouterr()
+    assert main(["inspect", str(tmp_path / "data" / "icub_tool"), "--config", path]) == 0
+    out = capsys.readouterr().out
+    assert "icub_tool, format 2, 3 episodes in 1 files" in out
+    for topic, schema in [
+        ("/camera/image", "foxglove.CompressedImage"),
+        ("/camera/calibration", "foxglove.CameraCalibration"),
+        ("/tf", "foxglove.FrameTransforms"),
+        ("/joint_states", "mindseye.JointState"),
+        ("/episode", "mindseye.Episode"),
+        ("/outcome", "mindseye.Outcome"),
+        ("/action", "mindseye.Action"),
+        ("/evidence", "mindseye.Evidence"),
+    ]:
+        assert any(line.split()[:2] == [topic, schema] for line in out.splitlines()), topic
+    assert "/joint_states        mindseye.JointState               303" in out  # 3 episodes x 101 control steps
+    assert "time span:" in out and "episode length: 2.00-2.00 s" in out
+    assert "icub_tool individual 0 babbling:" in out
+    assert "individual 0 detects [pull,touch]:" in out
+    assert "visual event detection vs ground truth (agreement):" in out and "  babbling: " in out
+
+
+@pytest.mark.slow
+def test_inspect_a_damaged_dataset_is_one_line_exit_1(write_config, tmp_path, capsys):
+    path = str(write_config({"data_dir": str(tmp_path / "data")}))
+    assert main(["collect", "--config", path, *TINY]) == 0
+    root = tmp_path / "data" / "icub_tool"
+    info = json.loads((root / "info.json").read_text())
+    (root / "info.json").write_text(json.dumps(info | {"format_version": 99}))
+    capsys.readouterr()
+    assert main(["inspect", str(root)]) == 1
+    assert capsys.readouterr().err == f"mindseye: {root}: dataset format 99; this mindseye reads format 2\n"
+    (root / "info.json").write_text(json.dumps(info))
+    shard = root / "infant-000-0000.mcap"
+    shard.write_bytes(shard.read_bytes()[:1000])
+    assert main(["inspect", str(root), "--config", path]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"mindseye: {shard}: corrupt or truncated MCAP file")
+    assert main(["inspect", str(tmp_path / "missing"), "--config", path]) == 1

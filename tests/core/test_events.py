@@ -1,0 +1,167 @@
+"""The HIP event detectors and the graded reward (sections 3.3, 4.4)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mindseye.config.collect import EventConfig, ICubToolSceneConfig, PCMapConfig
+from mindseye.events import Situation, TableArea, classify, icub_scene_info, observe, progress
+from mindseye.perception.objects import ToyShape, locate_toy, toy_silhouette
+from mindseye.perception.pc_map import color_masks
+
+AREA = TableArea((0.1, 0.7), (-0.5, 0.3), 0.33, (-0.3, 0.1))
+CFG = EventConfig()
+START = np.array([0.42, -0.10])
+
+
+@pytest.mark.parametrize(
+    ("after", "contact", "label"),
+    [
+        ((0.30, -0.10), True, "pull"),  # into the reachable area, toward the robot
+        ((0.46, -0.10), True, "north"),
+        ((0.38, -0.11), True, "south"),  # toward the robot, still out of reach
+        ((0.42, -0.05), True, "west"),
+        ((0.43, -0.14), False, "east"),
+        ((0.43, -0.11), True, "touch"),  # moved 1.4 cm < 3 cm
+        ((0.43, -0.11), False, "none"),
+        ((0.42, 0.5), True, "lost"),  # off the table
+    ],
+)
+def test_classify(after, contact, label):
+    assert classify(Situation(START, np.array(after), contact), AREA, CFG) == label
+
+
+def test_unseen_toy_is_lost():
+    assert classify(Situation(START, None, False), AREA, CFG) == "lost"
+    assert classify(Situation(None, START, False), AREA, CFG) == "lost"
+
+
+def test_progress_is_graded_and_one_at_the_threshold():
+    t = CFG.move_threshold
+    assert progress("north", START, START + (t, 0), 0.0, True, AREA, CFG) == pytest.approx(1.0)
+    assert progress("north", START, START + (t / 2, 0), 0.0, True, AREA, CFG) == pytest.approx(0.5)
+    assert progress("west", START, START + (0, 2 * t), 0.0, True, AREA, CFG) == pytest.approx(2.0)
+    assert progress("east", START, START + (0, 2 * t), 0.0, True, AREA, CFG) == pytest.approx(-2.0)
+    assert progress("pull", START, np.array([0.33, -0.1]), 0.0, True, AREA, CFG) == pytest.approx(1.0)
+    assert progress("pull", START, np.array([0.375, -0.1]), 0.0, True, AREA, CFG) == pytest.approx(0.5)
+    # touch: approaching helps, touching without moving is best, pushing away is worse
+    far = progress("touch", START, START, 0.10, False, AREA, CFG)
+    near = progress("touch", START, START, 0.01, False, AREA, CFG)
+    still = progress("touch", START, START, 0.0, True, AREA, CFG)
+    pushed = progress("touch", START, START + (0.03, 0), 0.0, True, AREA, CFG)
+    assert far < near < 1.0 < still and pushed == pytest.approx(1.0) and still == pytest.approx(2.0)
+    assert progress("north", START, None, 0.0, True, AREA, CFG) == CFG.lost_reward < -2.0  # worse than any push
+
+
+# The scene's own reachable area: x < 0.33 m, |y| < 0.30 m, on the table x 0.12..0.72, y -0.48..0.32.
+SCENE_AREA = icub_scene_info(ICubToolSceneConfig()).area
+
+
+# Coordinates and the threshold are binary fractions (exact in floating point), so "exactly the
+# threshold" and "|dx| = |dy|" hold exactly: T = 1/32 m = 3.125 cm.
+T = 0.03125
+EXACT = EventConfig(move_threshold=T)
+
+
+@pytest.mark.parametrize(
+    ("before", "after", "contact", "label"),
+    [
+        ((0.375, -0.125), (0.375 + T, -0.125), False, "north"),  # exactly the threshold is a move
+        ((0.375, -0.125), (0.375 + T - 2**-20, -0.125), True, "touch"),  # just under it is not
+        ((0.375, -0.125), (0.375 + T - 2**-20, -0.125), False, "none"),
+        ((0.375, -0.125), (0.375 + T, -0.125 + T), False, "north"),  # |dx| = |dy|: the x axis wins
+        ((0.375, -0.125), (0.375 - T, -0.125 - T), False, "south"),
+        ((0.375, -0.125), (0.375 + T / 2, -0.125 - T), False, "east"),
+        ((0.3125, -0.125), (0.25, -0.125), True, "south"),  # already in reach: moved nearer, no pull
+        ((0.3125, -0.125), (0.3125, -0.125), True, "touch"),
+        # Entering reach from the side: with any motion toward the robot it counts as a pull, however
+        # small next to the sideways motion; with none it is the sideways move.
+        ((0.3125, -0.375), (0.3046875, -0.25), True, "pull"),
+        ((0.3125, -0.375), (0.3125, -0.25), True, "west"),
+        ((0.34375, -0.125), (0.328125, -0.125), False, "pull"),  # into reach toward the robot: no threshold
+        ((0.34375, -0.375), (0.3125, -0.25), True, "pull"),  # into reach toward the robot and sideways
+        ((0.34375, -0.125), (0.33, -0.125), False, "none"),  # x < reach_x is strict
+        ((0.375, -0.125), (0.375, 0.375), True, "lost"),  # off the table's far side
+    ],
+)
+def test_classify_at_the_boundaries_of_the_scenes_area(before, after, contact, label):
+    assert classify(Situation(np.array(before), np.array(after), contact), SCENE_AREA, EXACT) == label
+
+
+def _shape(scene):
+    return ToyShape(scene.cfg.toy_radius, scene.cfg.toy_half_height, scene.cfg.table_top)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("xy", [(0.42, -0.10), (0.32, 0.0), (0.52, -0.25), (0.45, 0.10)])
+def test_locate_an_unoccluded_toy_within_4_mm(full_scene, xy):
+    full_scene.reset("larger_gap", toy_xy=xy)
+    seen = locate_toy(full_scene.render(), full_scene.camera_model(), _shape(full_scene), PCMapConfig(), CFG)
+    assert seen.visible > 0.9
+    assert np.hypot(*(seen.xy - xy)) < 0.004
+
+
+@pytest.mark.slow
+def test_silhouette_matches_the_rendered_toy(full_scene):
+    full_scene.reset("larger_gap")
+    red = color_masks(full_scene.render(), PCMapConfig())[1]
+    sil = toy_silhouette(full_scene.camera_model(), np.array(full_scene.cfg.toy_position), _shape(full_scene), red.shape)
+    assert (red & sil).sum() / (red | sil).sum() > 0.85  # intersection over union
+
+
+# Toy positions that the arm or the tool hides in part (found by scanning the table).
+HIDDEN = [
+    ("tool_behind_toy", 0.30, -0.20),
+    ("tool_behind_toy", 0.36, -0.20),
+    ("small_gap", 0.46, -0.20),
+    ("small_gap", 0.46, -0.18),
+    ("large_gap", 0.44, -0.28),
+    ("larger_gap", 0.42, -0.34),
+]
+
+
+@pytest.mark.slow
+def test_locate_a_partly_hidden_toy(full_scene):
+    """Toys behind the arm or the tool: the occlusion-aware fit stays near the truth."""
+    s, pc = full_scene, PCMapConfig()
+    errors = []
+    for posture, x, y in HIDDEN:
+        s.reset(posture, toy_xy=(x, y))
+        image = s.render()
+        red = color_masks(image, pc)[1]
+        sil = toy_silhouette(s.camera_model(), np.array([x, y]), _shape(s), red.shape)
+        assert CFG.min_visible < red.sum() / sil.sum() < CFG.occlusion_fraction  # really partly hidden
+        seen = locate_toy(image, s.camera_model(), _shape(s), pc, CFG)
+        errors.append(np.hypot(*(seen.xy - (x, y))))
+    assert np.median(errors) < 0.005 and max(errors) < 0.01
+
+
+@pytest.mark.slow
+def test_observe_uses_the_felt_distance_for_contact(full_scene):
+    s = full_scene
+    s.reset("larger_gap")
+    frames = [s.render(), s.render()]
+    cam, shape, pc = s.camera_model(), _shape(s), PCMapConfig()
+    assert observe(frames, cam, shape, pc, CFG, felt_distance=0.0005).contact
+    assert not observe(frames, cam, shape, pc, CFG, felt_distance=0.05).contact
+    seen = observe(frames, cam, shape, pc, CFG)
+    assert classify(seen, s.table_area(), CFG) == "none"
+
+
+@pytest.mark.slow
+def test_a_toy_unseen_at_the_end_is_hidden_or_gone(full_scene):
+    """No red left in the last frame: covered by the robot means hidden, bare table means gone."""
+    s = full_scene
+    s.reset("larger_gap")
+    first = s.render()
+    cam, shape, pc = s.camera_model(), _shape(s), PCMapConfig()
+    red = color_masks(first, pc)[1]
+    covered, bare = first.copy(), first.copy()
+    covered[red] = (230, 230, 228)  # the robot's white over the toy
+    bare[red] = first[~red & (np.arange(first.shape[0])[:, None] > 150)][0]  # a table pixel
+    hidden = observe([first, covered], cam, shape, pc, CFG, felt_distance=0.05)
+    assert hidden.after is not None and np.hypot(*(hidden.after - hidden.before)) < 1e-9
+    assert classify(hidden, s.table_area(), CFG) == "none"
+    gone = observe([first, bare], cam, shape, pc, CFG, felt_distance=0.05)
+    assert gone.after is None and classify(gone, s.table_area(), CFG) == "lost"
