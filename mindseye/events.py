@@ -39,7 +39,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from mindseye.config.collect import EventConfig, FetchSceneConfig, ICubToolSceneConfig, PCMapConfig, SortingConfig
-from mindseye.geometry import Cylinder, ToolShape, tool_cylinder_distance
+from mindseye.geometry import Cylinder, ToolShape, closest_approach
 from mindseye.perception.camera import CameraModel
 from mindseye.perception.objects import Sighting, ToyShape, hidden_at, locate_toy
 from mindseye.perception.pc_map import color_masks, masks_touch
@@ -246,8 +246,7 @@ def felt_distance(rec: ICubRecord, scene: ICubSceneInfo, pc: PCMapConfig, cfg: E
         return None
     t = scene.toy
     belief = Cylinder(np.asarray(sighting.xy, float), t.radius, t.table_top, t.table_top + 2 * t.half_height)
-    d = tool_cylinder_distance(rec.tool_position, rec.tool_quaternion, scene.tool, belief, cap=FELT_DISTANCE_CAP)
-    return float(d.min())
+    return closest_approach(rec.tool_position, rec.tool_quaternion, scene.tool, belief, cap=FELT_DISTANCE_CAP)
 
 
 def judge_icub(rec: ICubRecord, scene: ICubSceneInfo, cfg: EventConfig, pc: PCMapConfig) -> ICubJudgement:

@@ -28,9 +28,9 @@ __all__ = [
     "Cylinder",
     "ToolShape",
     "box_cylinder_distance",
+    "closest_approach",
     "project_to_cylinder",
     "segment_cylinder_distance",
-    "tool_cylinder_distance",
 ]
 
 _GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
@@ -72,13 +72,22 @@ def project_to_cylinder(points: np.ndarray, c: Cylinder) -> np.ndarray:
 
 
 def _point_distance(points: np.ndarray, c: Cylinder) -> np.ndarray:
-    return np.linalg.norm(points - project_to_cylinder(points, c), axis=-1)
+    """Distance (...,) of points (..., 3) to the solid cylinder: radial and vertical excess combined."""
+    dx, dy, z = points[..., 0] - c.center[0], points[..., 1] - c.center[1], points[..., 2]
+    radial = np.maximum(np.sqrt(dx * dx + dy * dy) - c.radius, 0.0)
+    vertical = np.maximum(np.maximum(c.z0 - z, z - c.z1), 0.0)
+    return np.sqrt(radial * radial + vertical * vertical)
 
 
-def segment_cylinder_distance(a: np.ndarray, b: np.ndarray, c: Cylinder, iterations: int = 60) -> np.ndarray:
-    """Distance (T,) from the segments a -> b (each (T, 3)) to the cylinder (golden-section search)."""
+def segment_cylinder_distance(
+    a: np.ndarray, b: np.ndarray, c: Cylinder, lo: np.ndarray | None = None, hi: np.ndarray | None = None, iterations: int = 48
+) -> np.ndarray:
+    """Distance (T,) from the segments a -> b (each (T, 3)) to the cylinder, by golden-section search of
+    the segment parameter in [lo, hi] (default [0, 1]; a bracket known to hold the minimum)."""
     a, b = np.atleast_2d(a).astype(float), np.atleast_2d(b).astype(float)
-    lo, hi = np.zeros(len(a)), np.ones(len(a))
+    lo = np.zeros(len(a)) if lo is None else np.asarray(lo, float)
+    hi = np.ones(len(a)) if hi is None else np.asarray(hi, float)
+    ends = (lo.copy(), hi.copy())
     x1, x2 = hi - _GOLDEN * (hi - lo), lo + _GOLDEN * (hi - lo)
 
     def f(s: np.ndarray) -> np.ndarray:
@@ -93,20 +102,35 @@ def segment_cylinder_distance(a: np.ndarray, b: np.ndarray, c: Cylinder, iterati
         x2n = np.where(left, x1, lo + _GOLDEN * (hi - lo))
         x1, x2 = x1n, x2n
         f1, f2 = f(x1), f(x2)
-    ends = np.minimum(f(np.zeros(len(a))), f(np.ones(len(a))))
-    return np.minimum(np.minimum(f1, f2), ends)
+    return np.minimum(np.minimum(f1, f2), np.minimum(f(ends[0]), f(ends[1])))
+
+
+def _cylinder_support(n: np.ndarray, c: Cylinder) -> np.ndarray:
+    """max over the cylinder of n . y, for unit directions n (T, 3)."""
+    return n[:, :2] @ c.center + c.radius * np.linalg.norm(n[:, :2], axis=1) + np.maximum(n[:, 2] * c.z0, n[:, 2] * c.z1)
 
 
 def _separation(n: np.ndarray, center: np.ndarray, rotation: np.ndarray, half: np.ndarray, c: Cylinder) -> np.ndarray:
     """Lower bound (T,) on the box-cylinder distance from a unit direction n (T, 3): the gap between
     the two sets' support planes along n (weak duality)."""
     box_min = np.einsum("ti,ti->t", n, center) - np.abs(np.einsum("tji,tj->ti", rotation, n)) @ half
-    cyl_max = n[:, :2] @ c.center + c.radius * np.linalg.norm(n[:, :2], axis=1) + np.maximum(n[:, 2] * c.z0, n[:, 2] * c.z1)
-    return box_min - cyl_max
+    return box_min - _cylinder_support(n, c)
+
+
+def _direction(points: np.ndarray, c: Cylinder) -> np.ndarray:
+    """Unit directions (T, 3) from the cylinder to points (T, 3) outside it."""
+    gap = points - project_to_cylinder(points, c)
+    return gap / np.maximum(np.linalg.norm(gap, axis=-1), 1e-300)[:, None]
 
 
 def box_cylinder_distance(
-    center: np.ndarray, rotation: np.ndarray, half: np.ndarray, c: Cylinder, tol: float = 1e-7, max_iterations: int = 5000
+    center: np.ndarray,
+    rotation: np.ndarray,
+    half: np.ndarray,
+    c: Cylinder,
+    start: np.ndarray | None = None,
+    tol: float = 1e-6,
+    max_iterations: int = 5000,
 ) -> np.ndarray:
     """Distance (T,) from boxes (centres (T, 3), rotations (T, 3, 3), half extents (3,)) to the cylinder.
 
@@ -114,7 +138,8 @@ def box_cylinder_distance(
     a projected-gradient step of length 1 is ``P_box(P_C(p))`` (alternating projections), and
     Nesterov's momentum (FISTA, restarted when the distance grows) speeds it up. Each box stops once
     the distance found is within ``tol`` of the separating-plane lower bound, a certificate of
-    accuracy, or when the shapes overlap (distance 0).
+    accuracy, or when the shapes overlap (distance 0). ``start`` (T, 3): points of the boxes to start
+    from (default: the boxes' points nearest the cylinder's centre).
     """
     center, rotation = np.atleast_2d(center).astype(float), np.asarray(rotation, float).reshape(-1, 3, 3)
     half = np.asarray(half, float)
@@ -126,7 +151,7 @@ def box_cylinder_distance(
         u = np.einsum("tji,tj->ti", rr, q - cc)  # into the box frame: R^T (q - c)
         return cc + np.einsum("tij,tj->ti", rr, np.clip(u, -half, half))
 
-    x = prev = to_box(project_to_cylinder(cc, c))
+    x = prev = to_box(project_to_cylinder(cc, c)) if start is None else to_box(np.atleast_2d(start).astype(float))
     t = np.ones(len(x))
     d_last = np.full(len(x), np.inf)
     for _ in range(max_iterations):
@@ -150,29 +175,68 @@ def box_cylinder_distance(
     return best
 
 
-def tool_cylinder_distance(
+# Sample points on the parts, for bounds (tip frame, blade centre at the origin).
+_HANDLE_SAMPLES = 33  # along the axis
+_BLADE_GRID = (3, 9, 3)  # along the blade's half extents
+_BATCH = 8  # poses solved together
+
+
+def closest_approach(
     tip_position: np.ndarray, tip_quaternion: np.ndarray, tool: ToolShape, c: Cylinder, cap: float = np.inf
-) -> np.ndarray:
-    """Distance (T,) between the whole tool, at each logged tip pose, and the cylinder, capped at ``cap``.
+) -> float:
+    """The smallest distance between the tool and the cylinder over a track of tip poses, capped at ``cap``.
+
+    Points sampled on each part give, at every pose, an upper bound (the nearest sample's distance)
+    and a lower bound (the gap between the supporting planes of the part and of the cylinder normal
+    to that sample's direction). Poses are then solved exactly in order of their lower bounds until
+    no bound can beat the best distance found (branch and bound: typically one batch of a few poses).
 
     Args:
         tip_position: Shape (T, 3), the ``tool_tip`` frame's origin [m].
         tip_quaternion: Shape (T, 4), its orientation, w, x, y, z.
     """
     p = np.atleast_2d(np.asarray(tip_position, float))
-    rot = np.stack([quat_to_matrix(q) for q in np.atleast_2d(tip_quaternion)])  # (T, 3, 3)
-    out = np.full(len(p), float(cap))
-    # Only poses whose bounding sphere comes within the cap are worth an exact distance.
+    rot = quat_to_matrix(np.atleast_2d(tip_quaternion))  # (T, 3, 3)
     palm_local, blade_local = tool.handle_segment()
-    reach = float(np.linalg.norm(palm_local)) + tool.handle_radius
-    near = _point_distance(p, c) - reach < cap
-    if not near.any():
-        return out
-    idx = np.flatnonzero(near)
-    pn, rn = p[idx], rot[idx]
-    a = pn + rn @ palm_local
-    b = pn + rn @ blade_local
-    handle = segment_cylinder_distance(a, b, c) - tool.handle_radius
-    blade = box_cylinder_distance(pn, rn, np.asarray(tool.tip_half), c)
-    out[idx] = np.minimum(np.maximum(np.minimum(handle, blade), 0.0), cap)
-    return out
+    a, b = p + rot @ palm_local, p + rot @ blade_local  # (T, 3) the handle's axis
+    rows = np.arange(len(p))
+    # Handle (a capsule): samples along its axis.
+    s = np.linspace(0.0, 1.0, _HANDLE_SAMPLES)
+    axis_points = a[:, None, :] + s[None, :, None] * (b - a)[:, None, :]  # (T, S, 3)
+    d_axis = _point_distance(axis_points, c)
+    k = d_axis.argmin(axis=1)
+    handle_upper = d_axis[rows, k] - tool.handle_radius
+    n = _direction(axis_points[rows, k], c)
+    handle_lower = (
+        np.minimum(np.einsum("ti,ti->t", n, a), np.einsum("ti,ti->t", n, b)) - tool.handle_radius - _cylinder_support(n, c)
+    )
+    # Blade (a box): a grid of points over it.
+    half = np.asarray(tool.tip_half, float)
+    axes = [np.linspace(-e, e, m) for e, m in zip(half, _BLADE_GRID)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)  # (G, 3)
+    grid_points = p[:, None, :] + grid @ rot.transpose(0, 2, 1)  # (T, G, 3)
+    d_grid = _point_distance(grid_points, c)
+    g = d_grid.argmin(axis=1)
+    blade_upper = d_grid[rows, g]
+    blade_lower = _separation(_direction(grid_points[rows, g], c), p, rot, half, c)
+    best = float(min(max(handle_upper.min(), 0.0), blade_upper.min()))
+    if best <= 0.0:  # a sample point lies inside the cylinder: the shapes overlap
+        return 0.0
+    result = min(best, cap)
+    h = 1.0 / (_HANDLE_SAMPLES - 1)
+    lo, hi = np.maximum(s[k] - h, 0.0), np.minimum(s[k] + h, 1.0)  # the convex minimum is next to the best sample
+    order = np.argsort(handle_lower)
+    for chunk in np.array_split(order, max(1, len(order) // _BATCH)):
+        chunk = chunk[handle_lower[chunk] < result]
+        if chunk.size == 0:
+            break
+        exact = segment_cylinder_distance(a[chunk], b[chunk], c, lo[chunk], hi[chunk], iterations=32) - tool.handle_radius
+        result = min(result, float(exact.min()))
+    order = np.argsort(blade_lower)
+    for chunk in np.array_split(order, max(1, len(order) // _BATCH)):
+        chunk = chunk[blade_lower[chunk] < result]
+        if chunk.size == 0:
+            break
+        exact = box_cylinder_distance(p[chunk], rot[chunk], half, c, start=grid_points[chunk, g[chunk]])
+        result = min(result, float(exact.min()))
+    return float(min(max(result, 0.0), cap))

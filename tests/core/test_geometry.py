@@ -10,9 +10,9 @@ from mindseye.geometry import (
     Cylinder,
     ToolShape,
     box_cylinder_distance,
+    closest_approach,
     project_to_cylinder,
     segment_cylinder_distance,
-    tool_cylinder_distance,
 )
 from mindseye.perception.camera import matrix_to_quat
 
@@ -61,8 +61,12 @@ def test_agrees_with_mujoco_on_random_poses():
         positions.append(pos)
         quats.append(matrix_to_quat(data.xmat[1].reshape(3, 3)))
         expected.append(d)
-    got = tool_cylinder_distance(np.array(positions), np.array(quats), TOOL, TOY, cap=0.2)
+    got = np.array([closest_approach(p[None], q[None], TOOL, TOY, cap=0.2) for p, q in zip(positions, quats)])
     expected = np.array(expected)
+    # Over a whole track, only the closest pose is computed exactly: it is the track's minimum.
+    order = np.argsort(expected)[::-1]  # farthest first, so the closest is late in the track
+    track = closest_approach(np.array(positions)[order], np.array(quats)[order], TOOL, TOY, cap=0.2)
+    assert track == pytest.approx(max(expected.min(), 0.0), abs=2e-7)
     apart = expected > 0
     assert apart.sum() > 300 and (~apart).sum() > 20  # both cases are exercised
     np.testing.assert_allclose(got[apart], expected[apart], atol=2e-7)  # far below the 1 mm contact margin
@@ -71,4 +75,4 @@ def test_agrees_with_mujoco_on_random_poses():
 
 def test_far_poses_are_capped_without_work():
     far = np.array([[2.0, 2.0, 2.0]])
-    assert tool_cylinder_distance(far, np.array([[1.0, 0, 0, 0]]), TOOL, TOY, cap=0.2)[0] == 0.2
+    assert closest_approach(far, np.array([[1.0, 0, 0, 0]]), TOOL, TOY, cap=0.2) == 0.2
