@@ -12,6 +12,7 @@ collect:
   workers: 2                 # worker processes; one simulated infant or robot is one task
   shard_episodes: 200        # episodes per MCAP shard
   image_format: png          # png (foxglove.CompressedImage, lossless) | raw (foxglove.RawImage rgb8)
+  validate_messages: false   # check every JSON message against its channel's schema while writing (debugging)
   icub_tool:
     image_width: 320         # V1 is 320x240 in the paper (section 3.1)
     image_height: 240

@@ -58,9 +58,10 @@ def build_parser() -> argparse.ArgumentParser:
     }
     for name, text in commands.items():
         p = sub.add_parser(name, help=text, description=text)
-        _common(p)
-        if name == "inspect":
+        if name == "inspect":  # a dataset carries the configuration that produced it
             p.add_argument("path", metavar="PATH", help="dataset folder (e.g. data/icub_tool)")
+            continue
+        _common(p)
         if name == "bench":
             p.add_argument("--json", metavar="FILE", help="also write the figures to FILE as JSON")
     return parser

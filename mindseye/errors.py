@@ -48,6 +48,10 @@ class ConfigError(MindseyeError, ValueError):
     def __init__(self, key: str, message: str) -> None:
         super().__init__(f"{key}: {message}" if key else message)
         self.key = key
+        self.message = message
+
+    def __reduce__(self):  # picklable, so that one raised in a worker process arrives intact
+        return (type(self), (self.key, self.message))
 
 
 class DatasetError(MindseyeError, RuntimeError):

@@ -39,6 +39,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from mindseye.config.collect import EventConfig, FetchSceneConfig, ICubToolSceneConfig, PCMapConfig, SortingConfig
+from mindseye.errors import DatasetError
 from mindseye.geometry import Cylinder, ToolShape, closest_approach
 from mindseye.perception.camera import CameraModel
 from mindseye.perception.objects import Sighting, ToyShape, hidden_at, locate_toy
@@ -112,6 +113,7 @@ def observe(
     pc: PCMapConfig,
     cfg: EventConfig,
     felt_distance: float | None = None,
+    sightings: dict[int, Sighting | None] | None = None,
 ) -> Situation:
     """What the robot perceives of a rollout from its camera frames (and its arm's joints).
 
@@ -125,7 +127,7 @@ def observe(
     nudged, or the tool's and the toy's masks touch in a frame where the toy is mostly visible
     (when the tool hides the toy their masks touch at the occlusion boundary, which is no evidence).
     """
-    sightings: dict[int, Sighting | None] = {}
+    sightings = {} if sightings is None else sightings  # frame index -> where the toy was seen (a cache)
 
     def sighting(k: int) -> Sighting | None:
         if k not in sightings:
@@ -238,10 +240,9 @@ class ICubJudgement(NamedTuple):
     toy_in_reach: bool  # physics: the toy ended on the table in the reachable area
 
 
-def felt_distance(rec: ICubRecord, scene: ICubSceneInfo, pc: PCMapConfig, cfg: EventConfig) -> float | None:
+def felt_distance(rec: ICubRecord, scene: ICubSceneInfo, sighting: Sighting | None, cfg: EventConfig) -> float | None:
     """Closest approach of the tool (where the arm's joints put it) to the toy where the first frame
-    showed it; None when the first frame does not show enough of the toy to place it."""
-    sighting = locate_toy(rec.frames[0], rec.camera, scene.toy, pc, cfg)
+    showed it (``sighting``); None when that frame does not show enough of the toy to place it."""
     if sighting is None or sighting.visible < cfg.min_visible:
         return None
     t = scene.toy
@@ -262,8 +263,9 @@ def judge_icub(rec: ICubRecord, scene: ICubSceneInfo, cfg: EventConfig, pc: PCMa
     min_distance = float(moving.min()) if moving.size else FELT_DISTANCE_CAP
     contact = bool((moving <= cfg.contact_distance).any())
     truth = Situation(toy0[:2], toy1[:2] if on_table else None, contact)
-    felt = felt_distance(rec, scene, pc, cfg)
-    seen = observe(rec.frames, rec.camera, scene.toy, pc, cfg, felt)
+    sightings = {0: locate_toy(rec.frames[0], rec.camera, scene.toy, pc, cfg)}
+    felt = felt_distance(rec, scene, sightings[0], cfg)
+    seen = observe(rec.frames, rec.camera, scene.toy, pc, cfg, felt, sightings)
     reward = progress(rec.target, truth.before, truth.after, min_distance, contact, area, cfg) if rec.target else 0.0
     in_reach = bool(on_table and area.on_table(toy1[:2]) and area.in_reach(toy1[:2]))
     return ICubJudgement(
@@ -306,7 +308,9 @@ def icub_record(episode: Any) -> ICubRecord:
     tool, toy = episode.poses.get("tool_tip"), episode.poses.get("toy")
     evidence = episode.record("evidence") or {}
     if not failed and (tool is None or toy is None or not evidence or episode.camera is None or not len(episode.images)):
-        raise ValueError(f"episode {meta['episode_id']}: incomplete record (poses, evidence, camera or frames missing)")
+        raise DatasetError(
+            f"{meta['file']}: episode {meta['episode_id']}: incomplete record (poses, evidence, camera or frames missing)"
+        )
     empty = np.zeros((0, 3))
     return ICubRecord(
         frames=list(episode.images),

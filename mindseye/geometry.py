@@ -130,7 +130,7 @@ def box_cylinder_distance(
     c: Cylinder,
     start: np.ndarray | None = None,
     tol: float = 1e-6,
-    max_iterations: int = 5000,
+    max_iterations: int = 500,
 ) -> np.ndarray:
     """Distance (T,) from boxes (centres (T, 3), rotations (T, 3, 3), half extents (3,)) to the cylinder.
 
@@ -138,8 +138,10 @@ def box_cylinder_distance(
     a projected-gradient step of length 1 is ``P_box(P_C(p))`` (alternating projections), and
     Nesterov's momentum (FISTA, restarted when the distance grows) speeds it up. Each box stops once
     the distance found is within ``tol`` of the separating-plane lower bound, a certificate of
-    accuracy, or when the shapes overlap (distance 0). ``start`` (T, 3): points of the boxes to start
-    from (default: the boxes' points nearest the cylinder's centre).
+    accuracy, or when the shapes overlap (distance 0). A box whose face is nearly parallel to the
+    cylinder's top converges slowly; if ``max_iterations`` run out, its entry is the distance found
+    so far, an upper bound (a few micrometres off in the worst case seen). ``start`` (T, 3): points of
+    the boxes to start from (default: the boxes' points nearest the cylinder's centre).
     """
     center, rotation = np.atleast_2d(center).astype(float), np.asarray(rotation, float).reshape(-1, 3, 3)
     half = np.asarray(half, float)

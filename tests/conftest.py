@@ -1,4 +1,4 @@
-"""Shared fixtures: a small-image iCub scene (built once per session) and config-file helpers."""
+"""Shared fixtures: the iCub scene at two image sizes (built once per session) and a config writer."""
 
 from __future__ import annotations
 
@@ -6,10 +6,9 @@ from pathlib import Path
 
 import pytest
 import yaml
+from support import REPO
 
 import mindseye  # noqa: F401  (defaults MUJOCO_GL to egl before any test imports mujoco)
-
-REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="session")
@@ -52,16 +51,3 @@ def write_config(tmp_path):
         return path
 
     return write
-
-
-def run_collect(tmp: Path, *overrides: str) -> list[Path]:
-    """Run the collect stage from a copy of the repository's pipeline.yaml with ``overrides``,
-    writing under ``tmp / "data"``; returns the dataset folders."""
-    from mindseye.collect.run import collect
-    from mindseye.config.pipeline import load_pipeline
-
-    path = tmp / "pipeline.yaml"
-    path.write_text((REPO / "pipeline.yaml").read_text())
-    loaded = load_pipeline(path, overrides=[f"data_dir={tmp / 'data'}", *overrides])
-    cfg = loaded.config
-    return collect(cfg.collect, seed=cfg.seed, data_dir=loaded.data_dir, resolved_config=loaded.to_yaml())

@@ -1,7 +1,7 @@
 """The eight basic actions of experiment 2 as inverse-kinematics reaches (paper section 5.3).
 
 Each action of Table 1 brings a point of the gripper to a target given relative to the object's
-position ``[x, y, z]`` in the robot frame (x forward, y left, z up; see :mod:`collect.fetch_scene`):
+position ``[x, y, z]`` in the robot frame (x forward, y left, z up; see :mod:`mindseye.collect.sim.fetch_sort`):
 
 ======  ==================================  ===================================================
 action  target                              meaning
@@ -47,7 +47,7 @@ import mujoco
 import numpy as np
 
 from mindseye.collect.sim.fetch_sort import ARM_JOINTS
-from mindseye.config.collect import ActionConfig
+from mindseye.config.collect import ActionConfig, control_substeps
 from mindseye.vocab import ACTIONS, belief_after
 
 if TYPE_CHECKING:
@@ -313,8 +313,8 @@ def execute_action(
     qpos = scene.data.qpos.copy()
     q_start = scene.data.ctrl[scene.arm_actuators].copy()  # the arm's current position targets
     qpos[scene.arm_qpos_adr] = q_start
-    n = max(1, round(cfg.duration / cfg.control_dt))
-    steps = max(1, round(cfg.control_dt / scene.model.opt.timestep))
+    n = control_substeps(cfg.duration, cfg.control_dt)  # control periods of the move
+    steps = control_substeps(cfg.control_dt, scene.model.opt.timestep)  # physics steps of one
 
     if cfg.path == "joint":
         ik = solve_ik(scene.model, qpos, target, cfg)

@@ -59,5 +59,6 @@ def shard_writer(
         EPISODES_PER_TASK,
         tick,
         camera=camera,
+        validate=cfg.validate_messages,
         **common,
     )

@@ -234,6 +234,12 @@ class ActionConfig:
     def __post_init__(self) -> None:
         if self.control_dt > self.duration:
             raise ValueError(f"control_dt: {self.control_dt} is longer than the duration {self.duration}")
+        try:
+            control_substeps(self.duration, self.control_dt)
+        except ValueError:
+            raise ValueError(
+                f"duration: {self.duration} s is not a whole number of control periods of {self.control_dt} s"
+            ) from None
 
 
 @dataclass(frozen=True)
@@ -265,6 +271,7 @@ class CollectConfig:
     workers: int = param(2, ge=1, le=64)  # worker processes; one infant or robot is one task
     shard_episodes: int = param(200, ge=1)  # episodes per MCAP shard
     image_format: Literal["png", "raw"] = "png"
+    validate_messages: bool = False  # check every JSON message against its schema while writing (debugging)
     icub_tool: ICubToolSceneConfig = field(default_factory=ICubToolSceneConfig)
     infants: InfantsConfig = field(default_factory=InfantsConfig)
     dmp: DMPConfig = field(default_factory=DMPConfig)

@@ -109,6 +109,8 @@ def _convert(tp: Any, value: Any, key: str, bounds: Mapping[str, float]) -> Any:
         ktp, vtp = get_args(tp)
         return {str(k): _convert(vtp, v, f"{key}.{k}", bounds) for k, v in value.items()}
     if dataclasses.is_dataclass(tp):
+        if value is None:  # an empty section (every key commented out) keeps the defaults
+            value = {}
         if not isinstance(value, Mapping):
             raise _fail(key, tp, bounds, value)
         return from_mapping(tp, value, prefix=key)

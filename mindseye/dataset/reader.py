@@ -250,10 +250,14 @@ class Dataset:
         camera = None
         if calib is not None and CAMERA_FRAME in tracks:
             pose = tracks[CAMERA_FRAME]
-            camera = from_calibration(
-                Calibration(
-                    calib.width, calib.height, np.asarray(calib.K), np.asarray(calib.P), pose.position[0], pose.quaternion[0]
-                )
+            logged = Calibration(
+                calib.width, calib.height, np.asarray(calib.K), np.asarray(calib.P), pose.position[0], pose.quaternion[0]
             )
+            try:
+                camera = from_calibration(logged)
+            except ValueError as exc:
+                raise DatasetError(
+                    f"{self.root / row['file']}: episode {row['episode_id']}: unusable camera calibration ({exc})"
+                ) from None
         stacked = np.stack(images) if images else np.zeros((0, 0, 0, 3), np.uint8)
         return Episode(dict(row), np.asarray(image_t), stacked, joint_arrays, tracks, records, camera)

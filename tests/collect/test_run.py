@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from support import run_collect
 
 from mindseye.collect.experiments.base import EPISODES_PER_TASK
 from mindseye.collect.run import collect
@@ -11,7 +12,6 @@ from mindseye.config.pipeline import load_pipeline
 from mindseye.dataset import Dataset
 from mindseye.errors import SimulationError
 from mindseye.vocab import LABELS
-from tests.conftest import run_collect
 
 pytestmark = pytest.mark.slow
 

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from support import run_collect
 
 from mindseye.dataset import Dataset
 from mindseye.events import fetch_outcome as outcome_label
 from mindseye.vocab import ACTIONS, BELIEFS, OUTCOMES
-from tests.conftest import run_collect
 
 
 @pytest.mark.parametrize(

@@ -74,3 +74,12 @@ def test_imports_point_one_way():
                 if target in STAGES and target != owner:
                     assert target in allowed[owner], f"{path}: imports {name}"
             assert name.split(".")[0] not in STAGES, f"{path}: imports {name} (use mindseye.{name})"
+
+
+def test_the_stage_folders_do_not_shadow_other_packages_under_pytest():
+    """Only tests/ is put on sys.path, so a bare ``import evaluate`` is not our folder here."""
+    import importlib.util
+
+    for name in STAGES:
+        spec = importlib.util.find_spec(name)
+        assert spec is None or ROOT.parent not in Path(spec.origin or "").parents, f"{name} resolves to our folder"

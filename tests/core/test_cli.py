@@ -40,7 +40,7 @@ def test_help_at_every_level(command, capsys):
     assert exit_.value.code == 0
     out = capsys.readouterr().out
     assert out.startswith("usage: mindseye")
-    if command is not None:
+    if command not in (None, "inspect"):
         assert "--config PATH" in out and "--profile NAME" in out and "--set KEY=VALUE" in out
 
 
@@ -128,7 +128,7 @@ def test_collect_then_inspect(write_config, tmp_path, capsys):
     path = str(write_config({"data_dir": str(tmp_path / "data")}))
     assert main(["collect", "--config", path, *TINY]) == 0
     capsys.readouterr()
-    assert main(["inspect", str(tmp_path / "data" / "icub_tool"), "--config", path]) == 0
+    assert main(["inspect", str(tmp_path / "data" / "icub_tool")]) == 0
     out = capsys.readouterr().out
     assert "icub_tool, format 2, 3 episodes in 1 files" in out
     for topic, schema in [
@@ -162,7 +162,7 @@ def test_inspect_a_damaged_dataset_is_one_line_exit_1(write_config, tmp_path, ca
     (root / "info.json").write_text(json.dumps(info))
     shard = root / "infant-000-0000.mcap"
     shard.write_bytes(shard.read_bytes()[:1000])
-    assert main(["inspect", str(root), "--config", path]) == 1
+    assert main(["inspect", str(root)]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith(f"mindseye: {shard}: corrupt or truncated MCAP file")
-    assert main(["inspect", str(tmp_path / "missing"), "--config", path]) == 1
+    assert main(["inspect", str(tmp_path / "missing")]) == 1

@@ -11,7 +11,7 @@ from mindseye.errors import ConfigError
 
 
 def test_repository_config_loads_both_profiles():
-    from tests.conftest import REPO
+    from support import REPO
 
     quick = load_pipeline(REPO / "pipeline.yaml")
     paper = load_pipeline(REPO / "pipeline.yaml", "paper")
@@ -27,7 +27,7 @@ def test_repository_config_loads_both_profiles():
         (
             {"collect.workerz": 2},
             "collect.workerz: unknown key (expected one of: dmp, events, exploration, fetch_sort, icub_tool, "
-            "image_format, infants, pc_map, pibb, scenes, shard_episodes, workers)",
+            "image_format, infants, pc_map, pibb, scenes, shard_episodes, validate_messages, workers)",
         ),
         ({"collect.workers": "two"}, "collect.workers: expected an integer >= 1 and <= 64, got 'two'"),
         ({"collect.workers": 0}, "collect.workers: expected an integer >= 1 and <= 64, got 0"),
@@ -94,6 +94,20 @@ def test_a_partial_file_inherits_the_defaults(write_config):
         load_pipeline(write_config(text="default_profile: quick\n"))
 
 
+def test_an_empty_section_keeps_its_defaults(write_config):
+    from mindseye.config.pipeline import PipelineConfig
+
+    loaded = load_pipeline(write_config(text="collect:\n  # workers: 1\nprofiles:\n  quick:\n    learn:\n"), "quick")
+    assert loaded.config == PipelineConfig()
+
+
+def test_a_config_error_survives_a_trip_to_a_worker_process():
+    import pickle
+
+    err = pickle.loads(pickle.dumps(ConfigError("collect.workers", "expected an integer >= 1, got 0")))
+    assert str(err) == "collect.workers: expected an integer >= 1, got 0" and err.key == "collect.workers"
+
+
 def test_unknown_keys_are_reported_first_wherever_they_are(write_config):
     # An unknown section beats the (also unknown) default profile and a bad value elsewhere.
     path = write_config(text="default_profile: huge\ncollect: {workers: 0}\nlearnn: {}\n")
@@ -109,10 +123,10 @@ def test_unknown_keys_are_reported_first_wherever_they_are(write_config):
 def test_pipeline_yaml_lists_exactly_the_defaults():
     """The dataclasses are the one source of defaults; pipeline.yaml shows them and must agree."""
     import yaml
+    from support import REPO
 
     from mindseye.config.params import to_mapping
     from mindseye.config.pipeline import PipelineConfig
-    from tests.conftest import REPO
 
     tree = yaml.safe_load((REPO / "pipeline.yaml").read_text())
     for key in ("profiles", "default_profile"):

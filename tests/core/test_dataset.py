@@ -97,6 +97,23 @@ def test_the_camera_round_trips_through_its_calibration(tmp_path):
     assert set(ep.poses) == {"toy", "hand", "camera"} and len(ep.poses["camera"].time) == 1
 
 
+def test_the_calibration_follows_the_ros_convention():
+    """Projecting with the logged K and optical-frame pose, as ROS and Foxglove do, lands on the same
+    pixel as our model, half a pixel up and left (their pixel centres are at integers)."""
+    from mindseye.perception.camera import calibration
+
+    camera = _camera()
+    cal = calibration(camera)
+    k = cal.K.reshape(3, 3)
+    optical = quat_to_matrix(cal.quaternion)  # optical axes in the world: x right, y down, z forward
+    local = np.array([[0.05, 0.02, -0.5], [-0.1, -0.03, -0.8]])  # in MuJoCo's camera frame: in front is -z
+    points = camera.position + local @ camera.rotation.T  # (N, 3) world
+    in_camera = (points - cal.position) @ optical  # (N, 3) in the optical frame
+    assert (in_camera[:, 2] > 0).all()
+    pixels = (in_camera @ k.T)[:, :2] / in_camera[:, 2:]
+    np.testing.assert_allclose(pixels, camera.project(points) - 0.5, atol=1e-9)
+
+
 def test_quaternion_conversion_round_trips():
     rng = np.random.default_rng(6)
     for q in _unit(rng.normal(size=(50, 4))):

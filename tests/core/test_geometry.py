@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 import pytest
 
@@ -46,6 +45,7 @@ def test_closed_forms():
 
 
 def test_agrees_with_mujoco_on_random_poses():
+    mujoco = pytest.importorskip("mujoco")  # the reference only: the module under test needs no simulator
     model = mujoco.MjModel.from_xml_string(MJCF)
     data = mujoco.MjData(model)
     rng = np.random.default_rng(0)
@@ -73,6 +73,13 @@ def test_agrees_with_mujoco_on_random_poses():
     assert (got[~apart] < 1e-9).all()  # overlapping: 0 (MuJoCo gives the negative depth)
 
 
-def test_far_poses_are_capped_without_work():
+def test_far_poses_are_capped_without_work(monkeypatch):
+    import mindseye.geometry as geometry
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("an exact distance was computed for a pose its bounds rule out")
+
+    monkeypatch.setattr(geometry, "box_cylinder_distance", no_work)
+    monkeypatch.setattr(geometry, "segment_cylinder_distance", no_work)
     far = np.array([[2.0, 2.0, 2.0]])
     assert closest_approach(far, np.array([[1.0, 0, 0, 0]]), TOOL, TOY, cap=0.2) == 0.2

@@ -6,8 +6,9 @@ import os
 import re
 from pathlib import Path
 
+from support import REPO
+
 from mindseye.dataset.format import CHANNELS, COMMON_COLUMNS, FETCH_COLUMNS, ICUB_COLUMNS
-from tests.conftest import REPO
 
 README = (REPO / "README.md").read_text()
 
