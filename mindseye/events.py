@@ -64,6 +64,7 @@ __all__ = [
     "observe",
     "progress",
     "relabel",
+    "toy_in_reach",
 ]
 
 FELT_DISTANCE_CAP = 0.2  # m: distances are measured up to this (farther is "far")
@@ -250,6 +251,12 @@ def felt_distance(rec: ICubRecord, scene: ICubSceneInfo, sighting: Sighting | No
     return closest_approach(rec.tool_position, rec.tool_quaternion, scene.tool, belief, cap=FELT_DISTANCE_CAP)
 
 
+def toy_in_reach(position: np.ndarray, scene: ICubSceneInfo) -> bool:
+    """Retrieval success (section 4.2): the toy (its centre, (3,)) is on the table in the reachable area."""
+    xy = position[:2]
+    return bool(position[2] > scene.toy.table_top and scene.area.on_table(xy) and scene.area.in_reach(xy))
+
+
 def judge_icub(rec: ICubRecord, scene: ICubSceneInfo, cfg: EventConfig, pc: PCMapConfig) -> ICubJudgement:
     """Label and reward one rollout from its record (the judgement collection logs, and relabels)."""
     if rec.failed:
@@ -267,9 +274,15 @@ def judge_icub(rec: ICubRecord, scene: ICubSceneInfo, cfg: EventConfig, pc: PCMa
     felt = felt_distance(rec, scene, sightings[0], cfg)
     seen = observe(rec.frames, rec.camera, scene.toy, pc, cfg, felt, sightings)
     reward = progress(rec.target, truth.before, truth.after, min_distance, contact, area, cfg) if rec.target else 0.0
-    in_reach = bool(on_table and area.on_table(toy1[:2]) and area.in_reach(toy1[:2]))
     return ICubJudgement(
-        classify(seen, area, cfg), classify(truth, area, cfg), reward, seen, felt, contact, min_distance, in_reach
+        classify(seen, area, cfg),
+        classify(truth, area, cfg),
+        reward,
+        seen,
+        felt,
+        contact,
+        min_distance,
+        toy_in_reach(toy1, scene),
     )
 
 

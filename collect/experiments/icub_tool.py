@@ -143,7 +143,8 @@ def rollout(ctx: RolloutContext, theta: np.ndarray, image_rate: float, target: s
     rec = ctx.begin(**meta, target_event=target or "", dmp_params=[float(v) for v in theta], dmp_clipped=traj.clipped)
     rec.record("action", 0.0, {"kind": "dmp", "theta": theta, "y0": y0, "duration": ctx.dmp.duration})
     t0 = scene.time
-    times, tool_pos, tool_quat, toy_pos, distance = (np.zeros((steps + 1, n)) for n in (1, 3, 4, 3, 1))
+    times, distance = np.zeros(steps + 1), np.zeros(steps + 1)  # s, m per control step
+    tool_pos, tool_quat, toy_pos = np.zeros((steps + 1, 3)), np.zeros((steps + 1, 4)), np.zeros((steps + 1, 3))
     frames: list[np.ndarray] = []
     error = ""
     k = 0
@@ -166,10 +167,10 @@ def rollout(ctx: RolloutContext, theta: np.ndarray, image_rate: float, target: s
         error = str(exc)
     n = k + 1  # control steps recorded
     record = ICubRecord(
-        frames, scene.camera_model(), tool_pos[:n], tool_quat[:n], toy_pos[:n], distance[:n, 0], target or "", bool(error)
+        frames, scene.camera_model(), tool_pos[:n], tool_quat[:n], toy_pos[:n], distance[:n], target or "", bool(error)
     )
-    t_end = float(times[n - 1, 0])
-    rec.record("evidence", t_end, {"step_time": times[:n, 0], "tool_toy_distance": distance[:n, 0]})
+    t_end = float(times[n - 1])
+    rec.record("evidence", t_end, {"step_time": times[:n], "tool_toy_distance": distance[:n]})
     judged = judge_icub(record, ctx.info, ctx.events, ctx.pc_map)
     columns = judgement_columns(judged, record)
     if error:

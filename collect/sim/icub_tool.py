@@ -31,7 +31,7 @@ import numpy as np
 from mindseye.collect.sim.arena import Table, add_arena, add_pairs, luminance, repaint, start_spec
 from mindseye.collect.sim.base import ArmScene, Pose, register_scene
 from mindseye.config.collect import ICubToolSceneConfig
-from mindseye.events import TableArea, icub_scene_info
+from mindseye.events import TableArea, icub_scene_info, toy_in_reach
 
 __all__ = ["ARM_JOINTS", "POSTURES", "ICubToolScene", "build_icub_tool_spec"]
 
@@ -258,6 +258,4 @@ class ICubToolScene(ArmScene):
 
     def toy_in_reach(self) -> bool:
         """Whether the toy is on the table in the reachable area (retrieval success, section 4.2)."""
-        position = self.toy_pose().position
-        area = self.table_area()
-        return position[2] > self.cfg.table_top and area.on_table(position[:2]) and area.in_reach(position[:2])
+        return toy_in_reach(self.toy_pose().position, icub_scene_info(self.cfg))

@@ -38,6 +38,7 @@ __all__ = [
     "INFO_PATH",
     "PRODUCERS",
     "ROWS_SUFFIX",
+    "SCENE_CHANNELS",
     "SIDE_TABLES",
     "WORLD_FRAME",
     "CAMERA_FRAME",
@@ -229,6 +230,13 @@ CHANNELS: dict[str, Channel] = {
         ),
         "what the simulator measured that no other channel carries (iCub: tool-toy distance per step)",
     ),
+}
+
+
+# The channels each scene's datasets hold (the image channel is image_png or image_raw, per dataset).
+SCENE_CHANNELS: dict[str, tuple[str, ...]] = {
+    "icub_tool": ("episode", "calibration", "tf", "joint_states", "action", "evidence", "outcome"),
+    "fetch_sort": ("episode", "calibration", "tf", "joint_states", "action", "outcome"),
 }
 
 

@@ -44,6 +44,7 @@ from mindseye.dataset.format import (
     INFO_PATH,
     PRODUCERS,
     ROWS_SUFFIX,
+    SCENE_CHANNELS,
     SIDE_TABLES,
     WORLD_FRAME,
     index_schema,
@@ -427,10 +428,7 @@ def write_info(root: Path, scene: str, image_format: ImageFormat, side_tables: t
     """Write ``info.json``: the format version and what the dataset holds (its own description)."""
     from mindseye import __version__
 
-    image = "image_png" if image_format == "png" else "image_raw"
-    kinds = ["episode", image, "calibration", "tf", "joint_states", "action", "outcome"]
-    if scene == "icub_tool":
-        kinds.append("evidence")
+    kinds = ("image_png" if image_format == "png" else "image_raw", *SCENE_CHANNELS[scene])
     info = {
         "format_version": FORMAT_VERSION,
         "codebase_version": __version__,
