@@ -33,8 +33,9 @@ collect:
     reach_x: 0.33            # reachable area: x < reach_x ...
     reach_half_width: 0.30   # ... and |y| below this: in front of the robot, where either hand reaches
     friction: 0.8
-  infants:
-    n_events: [2, 6]         # one infant per entry: how many events it can detect (hypothesis 1)
+  infants:                   # hypothesis 1: an infant's age is the number of events it can detect
+    explored: 2              # infants explored in the simulator, each detecting max(n_events) events ...
+    n_events: [2, 3, 4, 5, 6]   # ... and each giving one infant per group (pull, touch, n - 2 of its moves)
   dmp:                       # equations 4-6
     n_basis: 4               # 4 shape parameters per joint: 7 goals + 28 shapes
     alpha_y: 25.0
@@ -48,12 +49,13 @@ collect:
     eliteness: 10.0          # h
     decay: 0.9               # exploration shrinks by this per update
     max_updates: 6
+    sample_success: 0.5      # done when the mean succeeds and this fraction of its K samples did too
   exploration:
     n_neurons: 10            # PMC
-    babbling_rollouts: 1000  # budget per infant
+    babbling_rollouts: 3000  # budget per infant (it stops once it owns every event it detects)
     goal_std: 0.5            # rad, babbling goals around the start posture
-    weight_std: 300.0
-    pibb_goal_std: 0.1
+    weight_std: 100.0        # the shape term about the size of the spring term (alpha_y beta_y = 156)
+    pibb_goal_std: 0.0       # PI^BB keeps the babbling DMP's goals and refines its shapes (section 4.4)
     pibb_weight_std: 30.0
     success_margin: 1.2      # reward the refined mean must reach (1 = the event's threshold)
     experience_repeats: 1
@@ -83,6 +85,7 @@ collect:
     map_height: 24
     red_hue_max: 8           # OpenCV hue, 0-179
     green_hue: [40, 85]
+    blue_hue: [100, 130]     # the Fetch's blue object (it renders at 116)
     min_saturation: 120
     min_value: 25
   fetch_sort:                # experiment 2: object classification on the Fetch (section 5)
@@ -119,16 +122,24 @@ collect:
       path: cartesian        # cartesian (straight gripper path) | joint
       duration: 2.0          # s per action
       turn: 0.5
-      clearance: 0.1         # m: moves out of Init pass this high over their target
+      clearance: 0.1         # m: all but ML/MR (and all out of Init) pass this high over start and target
       settle: 0.5            # s
+      retreat: 0.15          # m: after ML/MR the gripper backs off this far, out of the camera's view
+      retreat_duration: 1.0  # s
       control_dt: 0.02       # s
       gripper_opening: 0.1   # m
     robots: 1                # simulated robots (seeds)
-    random_positions: 2      # test positions per colour, besides the centre
-    exhaustive_depth: 2      # every action sequence up to this length from Init
-    random_sequences: 4      # per colour and position
+    exhaustive_depth: 2      # training at the centre: every action sequence up to this length from Init
+    random_sequences: 4      # training: random sequences per colour
     random_length: 3
-    moved_threshold: 0.05    # m sideways; less is "not moved"
+    test_positions: 10       # test tasks per robot (section 5.5), colours alternating red, blue
+    test_depth: 1            # at a test task: every sequence up to this length from Init
+    placement_noise: 0.005   # m: std of the object's placement around the centre, per trial
+    motor_noise: 0.003       # m: std per axis of the target the arm is sent to
+    moved_threshold: 0.05    # m; less along x and y is "not moved"
+    min_object_pixels: 6     # fewer red or blue pixels: no object seen
+    occlusion_fraction: 0.8  # a blob below this part of the object's silhouette is partly hidden
+    locate_tolerance: 0.02   # m: a perceived position this close to the true one locates the object
     goals: {red: left, blue: right}   # the users' goals: colour -> side
 
 learn:
@@ -146,17 +157,27 @@ bench:
 
 profiles:
   quick: {}
-  paper:
+  medium:                    # a third of the paper's population: 10 infants per group, 20 robots (~45 min here)
     collect:
       infants:
-        n_events: [2, 3, 4, 5, 6, 2, 3, 4, 5, 6]
+        explored: 10
       pibb:
         max_updates: 10
       exploration:
-        babbling_rollouts: 2000
         experience_repeats: 3
       fetch_sort:
-        robots: 4
-        random_positions: 4
-        exhaustive_depth: 3
+        robots: 20
         random_sequences: 10
+        random_length: 4
+  paper:
+    collect:
+      infants:
+        explored: 30         # 30 infants per group (section 4.6); hypothesis 2 uses the 6-event ones
+      pibb:
+        max_updates: 10
+      exploration:
+        experience_repeats: 3
+      fetch_sort:
+        robots: 100          # section 5.5
+        random_sequences: 10
+        random_length: 4

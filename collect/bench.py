@@ -226,7 +226,7 @@ def bench_scaling(cfg: PipelineConfig, b: BenchConfig) -> list[tuple[int, int, f
             c,
             scenes=("icub_tool",),
             workers=workers,
-            infants=replace(c.infants, n_events=(6,) * infants),
+            infants=replace(c.infants, explored=infants, n_events=(6,)),
             exploration=replace(c.exploration, babbling_rollouts=b.scaling_rollouts, experience_depth=1),
         )
         with tempfile.TemporaryDirectory() as tmp:

@@ -60,6 +60,10 @@ def _run(cfg: CollectConfig, exp: Experiment, items: Sequence, folder: Path, des
         raise error
 
 
+def _side_order(row: dict[str, Any]) -> tuple:
+    return tuple(row.get(k, 0) for k in ("infant", "individual", "neuron"))
+
+
 def _collect_scene(cfg: CollectConfig, scene: str, seed: int, data_dir: Path, resolved_config: str) -> Path:
     exp = EXPERIMENTS[scene]
     final = Path(data_dir) / scene
@@ -80,8 +84,10 @@ def _collect_scene(cfg: CollectConfig, scene: str, seed: int, data_dir: Path, re
         # Whatever happened, every shard that was closed gets into the index, which is written last;
         # the per-task row files it is gathered from go once it is written.
         for name in exp.side_tables:
-            write_table(partial, name, sorted(side.get(name, []), key=lambda r: (r["individual"], r.get("neuron", 0))))
+            write_table(partial, name, sorted(side.get(name, []), key=_side_order))
         rows = gather_rows(partial)
+        if exp.annotate is not None:
+            exp.annotate(rows, side)
         write_index(partial, rows, scene)
         for path in partial.glob(f"*{ROWS_SUFFIX}"):
             path.unlink()

@@ -28,7 +28,10 @@ table or the view). The same :func:`classify` labels two kinds of evidence of an
 The reward that drives PI^BB (:func:`progress`) is graded: 1 means the target event's threshold
 was just reached, more is better, and it grows with how far toward the target the toy moved.
 
-**Fetch (experiment 2).** :func:`fetch_outcome` labels an action by the object's displacement.
+**Fetch (experiment 2).** :func:`fetch_outcome` labels an action by the object's displacement
+(physics); :func:`perceive_fetch` is what the robot sees of it: the object's colour in the image
+before the action (the object-information units, section 5.2) and where the image after it shows
+the object.
 """
 
 from __future__ import annotations
@@ -42,12 +45,14 @@ from mindseye.config.collect import EventConfig, FetchSceneConfig, ICubToolScene
 from mindseye.errors import DatasetError
 from mindseye.geometry import Cylinder, ToolShape, closest_approach
 from mindseye.perception.camera import CameraModel
+from mindseye.perception.fetch_object import locate_object, object_shape
 from mindseye.perception.objects import Sighting, ToyShape, hidden_at, locate_toy
-from mindseye.perception.pc_map import color_masks, masks_touch
+from mindseye.perception.pc_map import color_masks, detect_color, masks_touch
 
 __all__ = [
     "FELT_DISTANCE_CAP",
     "FetchJudgement",
+    "FetchPerception",
     "ICubJudgement",
     "ICubRecord",
     "ICubSceneInfo",
@@ -62,6 +67,7 @@ __all__ = [
     "judgement_columns",
     "object_on_table",
     "observe",
+    "perceive_fetch",
     "progress",
     "relabel",
     "toy_in_reach",
@@ -239,6 +245,7 @@ class ICubJudgement(NamedTuple):
     contact: bool  # physics: within contact_distance during the movement
     min_distance: float  # physics: closest tool-toy distance during the movement [m]
     toy_in_reach: bool  # physics: the toy ended on the table in the reachable area
+    final: Sighting | None  # the toy as the final frame alone shows it (None: not enough of it visible to place it)
 
 
 def felt_distance(rec: ICubRecord, scene: ICubSceneInfo, sighting: Sighting | None, cfg: EventConfig) -> float | None:
@@ -261,7 +268,7 @@ def judge_icub(rec: ICubRecord, scene: ICubSceneInfo, cfg: EventConfig, pc: PCMa
     """Label and reward one rollout from its record (the judgement collection logs, and relabels)."""
     if rec.failed:
         reward = cfg.lost_reward if rec.target else 0.0
-        return ICubJudgement("lost", "lost", reward, Situation(None, None, False), None, False, float("nan"), False)
+        return ICubJudgement("lost", "lost", reward, Situation(None, None, False), None, False, float("nan"), False, None)
     area = scene.area
     toy0, toy1 = rec.toy_position[0], rec.toy_position[-1]
     on_table = toy1[2] > scene.toy.table_top
@@ -274,6 +281,8 @@ def judge_icub(rec: ICubRecord, scene: ICubSceneInfo, cfg: EventConfig, pc: PCMa
     felt = felt_distance(rec, scene, sightings[0], cfg)
     seen = observe(rec.frames, rec.camera, scene.toy, pc, cfg, felt, sightings)
     reward = progress(rec.target, truth.before, truth.after, min_distance, contact, area, cfg) if rec.target else 0.0
+    last = len(rec.frames) - 1
+    final = sightings[last] if last in sightings else locate_toy(rec.frames[last], rec.camera, scene.toy, pc, cfg)
     return ICubJudgement(
         classify(seen, area, cfg),
         classify(truth, area, cfg),
@@ -283,6 +292,7 @@ def judge_icub(rec: ICubRecord, scene: ICubSceneInfo, cfg: EventConfig, pc: PCMa
         contact,
         min_distance,
         toy_in_reach(toy1, scene),
+        final if final is not None and final.visible >= cfg.min_visible else None,
     )
 
 
@@ -301,6 +311,8 @@ def judgement_columns(j: ICubJudgement, rec: ICubRecord) -> dict[str, Any]:
         "reward": float(j.reward),
         "toy_dx": float(d[0]),
         "toy_dy": float(d[1]),
+        "toy_end_x": float(rec.toy_position[-1][0]),
+        "toy_end_y": float(rec.toy_position[-1][1]),
         "toy_end_z": float(rec.toy_position[-1][2]),
         "contact": j.contact,
         "min_tool_toy_distance": j.min_distance,
@@ -311,6 +323,8 @@ def judgement_columns(j: ICubJudgement, rec: ICubRecord) -> dict[str, Any]:
         "seen_after_x": coord(j.seen.after, 0),
         "seen_after_y": coord(j.seen.after, 1),
         "seen_contact": bool(j.seen.contact),
+        "final_seen_x": coord(None if j.final is None else j.final.xy, 0),
+        "final_seen_y": coord(None if j.final is None else j.final.xy, 1),
     }
 
 
@@ -360,6 +374,24 @@ class FetchJudgement(NamedTuple):
     goal_reached: bool  # the object went to the side the users want for its colour
 
 
+class FetchPerception(NamedTuple):
+    """What the robot sees of one action: the object information and where the object went."""
+
+    color: str  # detected in the image before the action (section 5.2), "" if no object is seen there
+    after: Sighting | None  # the object located in the image after it, None if not seen
+
+
+def perceive_fetch(
+    before: np.ndarray, after: np.ndarray, camera: CameraModel, cfg: SortingConfig, pc: PCMapConfig
+) -> FetchPerception:
+    """Colour detection on the image ``before`` an action and the object's place in the image
+    ``after`` it ((H, W, 3) uint8 RGB each): at collection or on a logged episode alike."""
+    return FetchPerception(
+        detect_color(before, pc, cfg.min_object_pixels),
+        locate_object(after, camera, object_shape(cfg.scene), pc, cfg.min_object_pixels, cfg.occlusion_fraction),
+    )
+
+
 def object_on_table(position: np.ndarray, scene: FetchSceneConfig) -> bool:
     """Whether the object (its centre, (3,)) still rests on the table top: not pushed off, not lifted."""
     x, y, z = position
@@ -369,13 +401,20 @@ def object_on_table(position: np.ndarray, scene: FetchSceneConfig) -> bool:
 
 
 def fetch_outcome(before: np.ndarray, after: np.ndarray, on_table: bool, threshold: float) -> str:
-    """What an action did to the object: moved left (+y) or right, not moved, or knocked off."""
+    """What an action did to the object (positions (3,) before and after, physics), one of OUTCOMES.
+
+    ``knocked_off`` if it left the table; ``not_moved`` if it moved less than ``threshold`` along
+    both x and y; otherwise named by the axis it moved most along: ``moved_left`` (+y) or
+    ``moved_right`` sideways, ``pushed_forward`` (+x, away from the robot) or ``pushed_back``.
+    """
     if not on_table:
         return "knocked_off"
-    dy = after[1] - before[1]
-    if abs(dy) < threshold:
+    dx, dy = after[0] - before[0], after[1] - before[1]
+    if max(abs(dx), abs(dy)) < threshold:
         return "not_moved"
-    return "moved_left" if dy > 0 else "moved_right"
+    if abs(dy) >= abs(dx):
+        return "moved_left" if dy > 0 else "moved_right"
+    return "pushed_forward" if dx > 0 else "pushed_back"
 
 
 def judge_fetch(before: np.ndarray, after: np.ndarray, goal: str, cfg: SortingConfig) -> FetchJudgement:

@@ -6,6 +6,8 @@ from collections import Counter, defaultdict
 from pathlib import Path
 
 from mindseye.dataset.reader import Dataset
+from mindseye.possible import dataset_figures
+from mindseye.sorting import format_sorting_figures
 
 __all__ = ["summarize"]
 
@@ -54,8 +56,11 @@ def summarize(root: str | Path) -> str:
     for group in sorted(by_group):
         lines.append(f"  {group}: {_counts(by_group[group].elements())}")
     lines += _skills(ds)
+    lines += dataset_figures(ds)
     lines += _agreement(ds.rows)
     lines += _sequences(ds.rows)
+    if ds.scene == "fetch_sort":
+        lines += format_sorting_figures(ds.rows, ds.config.collect.fetch_sort)
     failed = [r for r in ds.rows if r["failed"]]
     if failed:
         lines.append(f"failed episodes: {len(failed)}")
@@ -107,18 +112,23 @@ def _agreement(rows: list[dict]) -> list[str]:
 
 
 def _sequences(rows: list[dict]) -> list[str]:
-    """Fetch datasets: which action sequences moved the object to each side, per colour and position."""
+    """Fetch datasets: which action sequences moved the object to each side, per colour and task
+    (training at the centre, each test task), over the robots."""
     if not rows or "sequence" not in rows[0]:
         return []
-    lines = ["sequences that moved the object (colour at position: side <- sequences; * = the user's goal):"]
-    places = sorted({(r["color"], round(r["object_x"], 3), round(r["object_y"], 3)) for r in rows})
-    for color, x, y in places:
-        here = [r for r in rows if (r["color"], round(r["object_x"], 3), round(r["object_y"], 3)) == (color, x, y)]
+    lines = ["sequences that moved the object (colour, task: side <- sequences; * = the user's goal):"]
+
+    def task(r: dict) -> tuple:
+        return (r["color"], r["split"], r["test_task"])
+
+    for color, split, test_task in sorted({task(r) for r in rows}):
+        here = [r for r in rows if task(r) == (color, split, test_task)]
         parts = []
         for side in ("left", "right"):
             seqs = sorted({r["sequence"] for r in here if r["outcome"] == f"moved_{side}"}, key=lambda q: (len(q), q))
             star = "*" if here[0]["goal"] == side else ""
             shown = ", ".join(seqs[:8]) + (f" (+{len(seqs) - 8})" if len(seqs) > 8 else "")
             parts.append(f"{side}{star} <- {shown or 'none'}")
-        lines.append(f"  {color} at ({x:.3f}, {y:.3f}), {len(here)} steps: " + "; ".join(parts))
+        name = "centre" if split == "train" else f"test task {test_task}"
+        lines.append(f"  {color}, {name}, {len(here)} steps: " + "; ".join(parts))
     return lines

@@ -53,7 +53,9 @@ NOT_APPLICABLE = "N/A"
 BELIEFS: tuple[str, ...] = (INIT, "PC", "PL", "PR", "AC", "AL", "AR", NOT_APPLICABLE)
 COLORS: tuple[str, ...] = ("red", "blue")  # the object-information units (section 5.2)
 SIDES: tuple[str, ...] = ("left", "right")  # the users' goals: where an object of a colour belongs
-OUTCOMES: tuple[str, ...] = ("moved_left", "moved_right", "not_moved", "knocked_off")
+# What an action did to the object, by its displacement on the table (mindseye.events.fetch_outcome):
+# sideways to the left (+y) or right, forward (away from the robot, +x) or back, not moved, or off.
+OUTCOMES: tuple[str, ...] = ("moved_left", "moved_right", "pushed_forward", "pushed_back", "not_moved", "knocked_off")
 FETCH_PHASES: tuple[str, ...] = ("exhaustive", "random")
 
 

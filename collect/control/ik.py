@@ -30,7 +30,14 @@ prepare target (x - 0.3) the fingers are 16 cm behind the object, so ML or MR ri
 sweeps past it; from an approach target (x - 0.15) the fingers reach it, so AR -> ML (AL -> MR)
 pushes it 0.39 m left (right) with the leading finger, and AC -> ML/MR drags it 0.27 m between the
 fingers; AL -> ML and AR -> MR move away from it. ML and MR straight after Init keep the stow
-pose's x and z, which are unreachable (reached=False).
+pose's x and z, which are unreachable (reached=False). Only ML and MR sweep: every other action
+lifts the gripper over its start and its target (:func:`action_path`), so that no other action
+moves the object (section 5.3: ML and MR "are the only actions that can lead the model to achieve
+the users' goals"); straight paths swept it 7-19 cm sideways between neighbouring approach and
+prepare targets (AL -> AR, PR -> AL). After ML and MR the gripper backs off out of the head
+camera's view of the object (:func:`execute_action`). At AC the hand stands over the object and
+hides it from the head camera whatever the gripper's pitch: that occlusion is the paper's too
+(Fig. 9c; the beliefs "help the model to differentiate" such cases, section 5.2).
 
 Beliefs (Table 2): the robot's state is its last action, with ``N/A`` after ML or MR
 (:func:`mindseye.vocab.belief_after`).
@@ -48,7 +55,7 @@ import numpy as np
 
 from mindseye.collect.sim.fetch_sort import ARM_JOINTS
 from mindseye.config.collect import ActionConfig, control_substeps
-from mindseye.vocab import ACTIONS, belief_after
+from mindseye.vocab import ACTIONS, MOVE_ACTIONS, belief_after
 
 if TYPE_CHECKING:
     from mindseye.collect.sim.fetch_sort import FetchScene, Pose
@@ -57,6 +64,7 @@ __all__ = [
     "ActionOutcome",
     "IKResult",
     "READY_POSTURE",
+    "action_path",
     "action_target",
     "execute_action",
     "gripper_rotation",
@@ -116,7 +124,7 @@ class ActionOutcome(NamedTuple):
     target: np.ndarray  # (3,) gripper-point target, robot frame
     ik: IKResult  # the solve of the target (the arm's last position target)
     object_before: Pose
-    object_after: Pose
+    object_after: Pose  # at the end of the action (after ML and MR: after the retreat)
     belief: str  # the robot's state after the action (Table 2)
 
 
@@ -280,28 +288,66 @@ def polyline_waypoints(points: np.ndarray, n: int) -> np.ndarray:
     return np.stack([np.interp(arc, cum, pts[:, k]) for k in range(3)], axis=1)
 
 
+def action_path(
+    action: str, start: np.ndarray, target: np.ndarray, from_init: bool, cfg: ActionConfig = ActionConfig()
+) -> np.ndarray:
+    """Corner points (k, 3) of the gripper point's Cartesian path from ``start`` (3,) to ``target`` (3,).
+
+    * ML and MR (not out of Init) sweep straight to their target at the height they start from: the
+      sweep is what moves the object (section 5.3: "the only actions that can lead the model to
+      achieve the users' goals");
+    * every other action rises ``cfg.clearance`` above the higher of its start and target, travels
+      there and comes straight down onto its target: the fingers, about 1 cm above the table at the
+      approach targets, would otherwise sweep through an object 4.5 cm high on the way between two
+      of them (AL -> AR, PR -> AL);
+    * out of Init (and for ML and MR straight out of Init) the path goes through a point
+      ``cfg.clearance`` above the target: the straight line from the stow pose would drag the
+      fingertips over the table's edge.
+    """
+    start, target = np.asarray(start, dtype=float), np.asarray(target, dtype=float)
+    up = np.array([0.0, 0.0, cfg.clearance])
+    if from_init:
+        points = [start, target + up, target]
+    elif action in MOVE_ACTIONS:
+        points = [start, target]
+    else:
+        top = max(start[2], target[2]) + cfg.clearance
+        points = [start, np.array([start[0], start[1], top]), np.array([target[0], target[1], top]), target]
+    kept = [points[0]] + [b for a, b in zip(points, points[1:]) if np.linalg.norm(b - a) > 1e-9]
+    return np.array(kept)
+
+
 def execute_action(
     scene: FetchScene,
     action: str,
     previous_target: np.ndarray | None = None,
     cfg: ActionConfig = ActionConfig(),
+    motor_noise: np.ndarray | None = None,
 ) -> ActionOutcome:
     """Perform ``action`` in the physics; the object moves only if the gripper pushes it.
 
     ``previous_target`` is the previous action's target (ML and MR keep its x and z); ``None`` means
-    the robot is in Init, and then ML and MR use the gripper point's current (stow) position. The
-    arm's position targets are streamed every ``cfg.control_dt`` over ``cfg.duration``, then the IK
-    solution of the target is held for ``cfg.settle``:
+    the robot is in Init, and then ML and MR use the gripper point's current (stow) position.
+    ``motor_noise`` (3,) is added to the target the arm is sent to (the robot's execution error,
+    section 5.4); the returned ``target`` is Table 1's, the one the next ML or MR takes x and z from.
+    The arm's position targets are streamed every ``cfg.control_dt`` over ``cfg.duration``, then
+    the IK solution of the target is held for ``cfg.settle``:
 
-    * ``path="cartesian"`` (default): the gripper point follows a straight segment to the target,
-      timed by a minimum-jerk profile, while the gripper turns to its fixed rotation in the first
-      ``cfg.turn`` of the time; each waypoint is solved by IK from the previous one. A sideways move
-      then sweeps at constant height, as "move the object left" means. Out of Init the segment
-      goes through a point ``cfg.clearance`` above the target: the straight line from the stow pose
-      would drag the fingertips, 1 cm above the table at the target, over the table's edge;
+    * ``path="cartesian"`` (default): the gripper point follows the polyline of :func:`action_path`,
+      timed by a minimum-jerk profile of its length, while the gripper turns to its fixed rotation in
+      the first ``cfg.turn`` of the time; each waypoint is solved by IK from the previous one. A
+      sideways move then sweeps at constant height, as "move the object left" means;
     * ``path="joint"``: the joints go straight (minimum-jerk) from the current ones to the IK
       solution and the gripper strays from the straight line: 4 cm forward during AR -> ML, and out
-      of Init, with no clearance, its fingers hit the object on the way to AC or AR (8-10 cm push).
+      of Init its fingers hit the object on the way to AC or AR (8-10 cm push).
+
+    After ML and MR the gripper then retreats ``cfg.retreat`` straight back (-x) over
+    ``cfg.retreat_duration`` and holds there for ``cfg.settle``: at the end of a push the hand stands
+    between the head camera and the object (the occlusion during the action, Fig. 9c), and the image
+    after the action must show where the object went. The retreat leaves the hand at the prepare
+    distance of Table 1 (x - 0.3 from where it pushed), where PC, PL and PR leave the object in
+    view; the next action starts from there, and a following ML or MR still takes x and z from this
+    move's target.
 
     If IK does not reach the target, the arm still goes to the closest joints found.
     """
@@ -309,37 +355,57 @@ def execute_action(
     start = scene.site_pose(cfg.point)
     from_init = previous_target is None
     target = action_target(action, before.position, start.position if from_init else previous_target)
+    sent = target if motor_noise is None else target + np.asarray(motor_noise, dtype=float)
     scene.set_gripper(cfg.gripper_opening)
     qpos = scene.data.qpos.copy()
     q_start = scene.data.ctrl[scene.arm_actuators].copy()  # the arm's current position targets
     qpos[scene.arm_qpos_adr] = q_start
     n = control_substeps(cfg.duration, cfg.control_dt)  # control periods of the move
     steps = control_substeps(cfg.control_dt, scene.model.opt.timestep)  # physics steps of one
+    settle = max(0, round(cfg.settle / scene.model.opt.timestep))
 
     if cfg.path == "joint":
-        ik = solve_ik(scene.model, qpos, target, cfg)
+        ik = solve_ik(scene.model, qpos, sent, cfg)
         for i in range(1, n + 1):
             speed = _min_jerk_rate(i / n) / cfg.duration  # d(blend)/dt, 1/s
             scene.set_arm_target(q_start + _min_jerk(i / n) * (ik.q - q_start), speed * (ik.q - q_start))
             scene.step(steps)
+        qpos[scene.arm_qpos_adr] = ik.q
     else:
-        via = [target + np.array([0.0, 0.0, cfg.clearance])] if from_init else []
-        waypoints = polyline_waypoints(np.array([start.position, *via, target]), n)  # (n, 3)
-        s = _prepare(scene.model, qpos, cfg, ARM_JOINTS, READY_POSTURE)
-        rot0 = mink.SO3.from_matrix(_site_rotation(s, qpos))
-        rot1 = mink.SO3.from_matrix(gripper_rotation(cfg.pitch))
-        q_prev = q_start
-        for i, waypoint in enumerate(waypoints, start=1):
-            turned = _min_jerk(min(1.0, i / (n * cfg.turn)))
-            step = _iterate(s, qpos, waypoint, rot0.interpolate(rot1, turned).as_matrix(), cfg, cfg.waypoint_iterations)
-            qpos[scene.arm_qpos_adr] = step.q
-            scene.set_arm_target(step.q, (step.q - q_prev) / cfg.control_dt)
-            q_prev = step.q
-            scene.step(steps)
-        ik = solve_ik(scene.model, qpos, target, cfg)  # polish the last waypoint into a full solve
+        qpos = _follow(scene, qpos, action_path(action, start.position, sent, from_init, cfg), n, steps, cfg)
+        ik = solve_ik(scene.model, qpos, sent, cfg)  # polish the last waypoint into a full solve
         scene.set_arm_target(ik.q)
-    scene.step(max(0, round(cfg.settle / scene.model.opt.timestep)))
-    return ActionOutcome(action, target, ik, before, scene.object_pose(), belief_after(action))
+        qpos[scene.arm_qpos_adr] = ik.q
+    scene.step(settle)
+    after = scene.object_pose()
+    if action in MOVE_ACTIONS and cfg.retreat > 0:
+        here = scene.site_pose(cfg.point).position
+        back = here - np.array([cfg.retreat, 0.0, 0.0])
+        m = control_substeps(cfg.retreat_duration, cfg.control_dt)
+        qpos = _follow(scene, qpos, np.array([here, back]), m, steps, cfg)
+        scene.set_arm_target(solve_ik(scene.model, qpos, back, cfg).q)
+        scene.step(settle)
+        after = scene.object_pose()
+    return ActionOutcome(action, target, ik, before, after, belief_after(action))
+
+
+def _follow(scene: FetchScene, qpos: np.ndarray, points: np.ndarray, n: int, steps: int, cfg: ActionConfig) -> np.ndarray:
+    """Stream the arm along the polyline ``points`` (k, 3) in ``n`` control periods of ``steps``
+    physics steps, turning the gripper to its fixed rotation in the first ``cfg.turn`` of them.
+    Returns ``qpos`` (nq,) with the last waypoint's arm joints."""
+    qpos = qpos.copy()
+    s = _prepare(scene.model, qpos, cfg, ARM_JOINTS, READY_POSTURE)
+    rot0 = mink.SO3.from_matrix(_site_rotation(s, qpos))
+    rot1 = mink.SO3.from_matrix(gripper_rotation(cfg.pitch))
+    q_prev = qpos[scene.arm_qpos_adr].copy()
+    for i, waypoint in enumerate(polyline_waypoints(points, n), start=1):
+        turned = _min_jerk(min(1.0, i / (n * cfg.turn)))
+        step = _iterate(s, qpos, waypoint, rot0.interpolate(rot1, turned).as_matrix(), cfg, cfg.waypoint_iterations)
+        qpos[scene.arm_qpos_adr] = step.q
+        scene.set_arm_target(step.q, (step.q - q_prev) / cfg.control_dt)
+        q_prev = step.q
+        scene.step(steps)
+    return qpos
 
 
 def _site_rotation(s: _Solver, qpos: np.ndarray) -> np.ndarray:

@@ -64,16 +64,20 @@ def optimize(
 ) -> tuple[SearchDistribution, list[PIBBRecord]]:
     """Run PI^BB updates.
 
-    ``evaluate(theta, update, sample)`` rolls ``theta`` out and returns (cost, done); ``sample`` is
-    the sample index, or -1 for the mean's own rollout after an update, whose ``done`` stops the
-    loop (the paper's "an action based on the new mean parameters gains enough reward").
+    ``evaluate(theta, update, sample)`` rolls ``theta`` out and returns (cost, success); ``sample``
+    is the sample index, or -1 for the mean's own rollout after an update. The loop stops when the
+    mean succeeds (the paper's "an action based on the new mean parameters gains enough reward") and
+    at least ``cfg.sample_success`` of the update's samples succeeded too: the movements around the
+    mean cause the event as well, so the skill does not sit at the edge of success.
     """
     history: list[PIBBRecord] = []
     for k in range(cfg.max_updates):
         thetas = sample(dist, cfg.n_samples, rng)
-        costs = np.array([evaluate(theta, k, i)[0] for i, theta in enumerate(thetas)])
+        results = [evaluate(theta, k, i) for i, theta in enumerate(thetas)]
+        costs = np.array([c for c, _ in results])
         dist = update(dist, thetas, costs, cfg)
-        mean_cost, done = evaluate(dist.mean, k, -1)
+        mean_cost, mean_ok = evaluate(dist.mean, k, -1)
+        done = bool(mean_ok and np.mean([ok for _, ok in results]) >= cfg.sample_success)
         history.append(PIBBRecord(k, thetas, costs, mean_cost, done))
         if done:
             break

@@ -28,6 +28,7 @@ class Experiment(NamedTuple):
     plan: Callable[[CollectConfig, int], Sequence[Any]]
     run: Callable[[CollectConfig, Any, Path, Callable[[], None] | None], dict[str, list[dict[str, Any]]]]
     side_tables: tuple[str, ...] = ()
+    annotate: Callable[[list[dict[str, Any]], dict[str, list[dict[str, Any]]]], None] | None = None  # (index rows, side rows)
 
 
 EXPERIMENTS: dict[str, Experiment] = {}

@@ -46,7 +46,7 @@ from mindseye.config.collect import (
 from mindseye.dataset.writer import EpisodeRecorder
 from mindseye.errors import SimulationError
 from mindseye.events import ICubRecord, ICubSceneInfo, icub_scene_info, judge_icub, judgement_columns
-from mindseye.vocab import MOVE_EVENTS
+from mindseye.vocab import EVENTS, MOVE_EVENTS
 
 __all__ = [
     "Infant",
@@ -68,24 +68,66 @@ log = logging.getLogger("mindseye")
 class Infant(NamedTuple):
     index: int
     events: tuple[str, ...]  # the events its HIP units detect
-    seed: np.random.SeedSequence
+    seed: np.random.SeedSequence  # its exploration: every random stream is keyed off this (see :func:`stream`)
+    groups: tuple[int, ...] = ()  # the n_events groups it gives infants to (:func:`derive_infants`)
+    derive_seed: np.random.SeedSequence | None = None
 
 
-def infant_events(n_events: int, rng: np.random.Generator) -> tuple[str, ...]:
-    """Pull and touch, plus ``n_events - 2`` of the four moves drawn at random (hypothesis 1)."""
-    moves = list(MOVE_EVENTS)
-    extra = rng.choice(moves, size=n_events - 2, replace=False) if n_events > 2 else []
+def infant_events(n_events: int, rng: np.random.Generator, moves: tuple[str, ...] = MOVE_EVENTS) -> tuple[str, ...]:
+    """Pull and touch, plus ``n_events - 2`` of ``moves`` drawn at random (hypothesis 1)."""
+    extra = rng.choice(list(moves), size=n_events - 2, replace=False) if n_events > 2 else []
     return ("pull", "touch", *sorted(str(e) for e in extra))
 
 
 def plan_infants(cfg: CollectConfig, seed: int) -> list[Infant]:
-    """The infants of the run, each with its detectable events and its own seed sequence."""
-    seeds = np.random.SeedSequence(seed).spawn(len(cfg.infants.n_events))
+    """The infants explored in the simulator, each detecting ``max(n_events)`` events, with its own
+    seed sequence."""
+    groups = tuple(cfg.infants.n_events)
+    seeds = np.random.SeedSequence(seed).spawn(cfg.infants.explored)
     infants = []
-    for i, (n, s) in enumerate(zip(cfg.infants.n_events, seeds)):
-        events_seed, explore_seed = s.spawn(2)
-        infants.append(Infant(i, infant_events(n, np.random.default_rng(events_seed)), explore_seed))
+    for i, s in enumerate(seeds):
+        events_seed, explore_seed, derive_seed = s.spawn(3)
+        events = infant_events(max(groups), np.random.default_rng(events_seed))
+        infants.append(Infant(i, events, explore_seed, groups, derive_seed))
     return infants
+
+
+def stream(seed: np.random.SeedSequence, *key: int) -> np.random.Generator:
+    """The random stream of one step of an infant's exploration, keyed by what the step is (not by how
+    many draws came before it), so that an infant detecting fewer events draws the same numbers for
+    the same steps."""
+    return np.random.default_rng(np.random.SeedSequence(seed.entropy, spawn_key=(*seed.spawn_key, *key)))
+
+
+# Keys of the streams: a babbling rollout, the PI^BB refinement it starts, an experience rollout.
+_BABBLE, _REFINE, _EXPERIENCE = 0, 1, 2
+
+
+def derive_infants(infant: Infant, skills: list[Skill], first_id: int) -> list[dict[str, Any]]:
+    """The rows of the ``infants`` side table that ``infant`` (explored) gives: one infant per group.
+
+    The infant of group ``n`` detects pull, touch and ``n - 2`` of the explored infant's moves (drawn
+    with the infant's own stream) and keeps the skills bound to those events. Because every random
+    draw of the exploration is keyed by its step (:func:`stream`), a refinement binds only its target
+    event, and the experience phase's noise is keyed by the skills' events, an ``n``-event infant with
+    the same seed, explored on its own, would have found exactly these skills and logged exactly the
+    experience episodes among them (``tests/collect/test_derived.py`` checks this).
+    """
+    moves = tuple(e for e in infant.events if e in MOVE_EVENTS)
+    rows = []
+    for g, n in enumerate(infant.groups):
+        keep_all = n == len(infant.events) or infant.derive_seed is None
+        events = infant.events if keep_all else infant_events(n, stream(infant.derive_seed, n), moves)
+        rows.append(
+            {
+                "infant": first_id + g,
+                "individual": infant.index,
+                "n_events": n,
+                "infant_events": ",".join(events),
+                "neurons": [s.neuron for s in skills if s.event in events],
+            }
+        )
+    return rows
 
 
 class RolloutResult(NamedTuple):
@@ -105,6 +147,7 @@ class Skill(NamedTuple):
     updates: int  # PI^BB updates used
     reward: float  # the mean's final reward toward ``target``
     converged: bool
+    babbling: int = -1  # the babbling rollout whose DMP the refinement started from (its PI^BB episodes carry it)
 
 
 @dataclass
@@ -217,12 +260,15 @@ def refine(
 
 
 def bind(skill: Skill, events: tuple[str, ...], skills: list[Skill]) -> Skill | None:
-    """Bind a refined skill to the next free PMC neuron if its mean caused a detectable event.
+    """Bind a refined skill to the next free PMC neuron if its mean caused the event it was refined
+    toward (and the infant detects it); otherwise nothing is bound and babbling goes on.
 
-    A refinement whose mean ends on another detectable event binds that event (several neurons may
-    then serve one event, section 4.4); one ending on none (or an undetectable event) binds nothing.
+    A refinement whose mean ends on another event binds nothing (the paper's "normalized goal and shape
+    parameters correspond to one specific skill or a movement that causes an interesting event",
+    section 4.4): one skill per event, found the same way whatever else the infant can detect, which is
+    what lets an infant with fewer events be derived from one with more (:func:`derive_infants`).
     """
-    if skill.event not in events:
+    if skill.event != skill.target or skill.event not in events or any(s.event == skill.event for s in skills):
         return None
     return skill._replace(neuron=len(skills))
 
@@ -230,14 +276,15 @@ def bind(skill: Skill, events: tuple[str, ...], skills: list[Skill]) -> Skill | 
 def explore_infant(ctx: RolloutContext, pibb: PIBBConfig) -> list[Skill]:
     """Babbling and PI^BB refinement, then the experience phase; returns ``ctx.infant``'s skills."""
     scene, ex, infant = ctx.scene, ctx.exploration, ctx.infant
-    rng = np.random.default_rng(infant.seed)
     postures = list(POSTURES)
     skills: list[Skill] = []
     owned: set[str] = set()
     n = len(ARM_JOINTS)
+    refinements = 0
     for b in range(ex.babbling_rollouts):
         if set(infant.events) <= owned or len(skills) >= ex.n_neurons:
             break
+        rng = stream(infant.seed, _BABBLE, b)
         posture = postures[int(rng.integers(len(postures)))]
         scene.reset(posture)
         y0 = scene.arm_qpos()
@@ -247,41 +294,44 @@ def explore_infant(ctx: RolloutContext, pibb: PIBBConfig) -> list[Skill]:
         if res.seen in infant.events and res.seen not in owned:
             log.info("infant %d: babbling rollout %d caused %s; refining with PI^BB", infant.index, b, res.seen)
 
-            def roll(theta: np.ndarray, target: str, meta: dict[str, Any], posture: str = posture) -> RolloutResult:
+            def roll(theta: np.ndarray, target: str, meta: dict[str, Any], posture: str = posture, b: int = b) -> RolloutResult:
                 scene.reset(posture)
-                return rollout(ctx, theta, ex.search_image_rate, target, meta)
+                return rollout(ctx, theta, ex.search_image_rate, target, {**meta, "babbling": b})
 
-            skill = bind(refine(roll, theta, res.seen, posture, pibb, ex, rng), infant.events, skills)
-            if skill is not None:
-                skills.append(skill)
-                owned.add(skill.event)
-                log.info(
-                    "infant %d: neuron %d <- %s (target %s, %d updates, reward %.2f)",
-                    infant.index,
-                    skill.neuron,
-                    skill.event,
-                    _target_name(skill),
-                    skill.updates,
-                    skill.reward,
-                )
-    _experience(ctx, skills, rng)
+            refined = refine(roll, theta, res.seen, posture, pibb, ex, stream(infant.seed, _REFINE, b))
+            refinements += 1
+            skill = bind(refined._replace(babbling=b), infant.events, skills)
+            if skill is None:
+                log.info("infant %d: refinement of babbling %d ended on %s: not bound", infant.index, b, refined.event)
+                continue
+            skills.append(skill)
+            owned.add(skill.event)
+            log.info(
+                "infant %d: neuron %d <- %s (%d updates, reward %.2f)",
+                infant.index,
+                skill.neuron,
+                skill.event,
+                skill.updates,
+                skill.reward,
+            )
+    _experience(ctx, skills)
     return skills
 
 
-def _target_name(skill: Skill) -> str:
-    return skill.target if skill.target == skill.event else f"{skill.target}, caused {skill.event}"
-
-
-def _experience(ctx: RolloutContext, skills: list[Skill], rng: np.random.Generator) -> None:
+def _experience(ctx: RolloutContext, skills: list[Skill]) -> None:
     scene, ex = ctx.scene, ctx.exploration
     n = len(ARM_JOINTS)
 
-    def noisy(skill: Skill) -> np.ndarray:
+    def noisy(skill: Skill, *key: int) -> np.ndarray:
+        rng = stream(ctx.infant.seed, _EXPERIENCE, *key)
         noise = np.r_[rng.normal(0.0, ex.motor_noise_goal, n), rng.normal(0.0, ex.motor_noise_weight, skill.theta.size - n)]
         return skill.theta + noise
 
+    def code(skill: Skill) -> int:  # noise is keyed by the skills' events, not by their neuron numbers
+        return EVENTS.index(skill.event)
+
     for repeat in range(ex.experience_repeats):
-        for posture in POSTURES:
+        for p, posture in enumerate(POSTURES):
             for skill in skills:
                 scene.reset(posture)
                 meta = {
@@ -292,7 +342,7 @@ def _experience(ctx: RolloutContext, skills: list[Skill], rng: np.random.Generat
                     "repeat": repeat,
                     "chain_parent": -1,
                 }
-                first = rollout(ctx, noisy(skill), ex.experience_image_rate, None, meta)
+                first = rollout(ctx, noisy(skill, repeat, p, code(skill), 0), ex.experience_image_rate, None, meta)
                 if ex.experience_depth < 2 or first.failed or first.true == "lost":
                     continue  # a toy that left the table is no situation to act from
                 # A pushed toy may still be rolling: the next skill starts once it is at rest.
@@ -316,7 +366,7 @@ def _experience(ctx: RolloutContext, skills: list[Skill], rng: np.random.Generat
                         "skill_event": second.event,
                         "chain_parent": first.episode_id,
                     }
-                    rollout(ctx, noisy(second), ex.experience_image_rate, None, meta2)
+                    rollout(ctx, noisy(second, repeat, p, code(skill), 1 + code(second)), ex.experience_image_rate, None, meta2)
 
 
 # --- the worker task -------------------------------------------------------------------------------
@@ -333,6 +383,7 @@ def skill_rows(infant: Infant, skills: list[Skill]) -> list[dict[str, Any]]:
             "pibb_updates": s.updates,
             "reward": s.reward,
             "converged": s.converged,
+            "babbling": s.babbling,
             "dmp_params": [float(v) for v in s.theta],
         }
         for s in skills
@@ -353,7 +404,18 @@ def run_infant(cfg: CollectConfig, infant: Infant, folder: Path, tick: Callable[
     finally:
         writer.close()
         scene.close()
-    return {"skills": skill_rows(infant, skills)}
+    first = infant.index * len(infant.groups)
+    return {"skills": skill_rows(infant, skills), "infants": derive_infants(infant, skills, first)}
 
 
-register_experiment(Experiment("icub_tool", "infants", plan_infants, run_infant, side_tables=("skills",)))
+def annotate_rows(rows: list[dict[str, Any]], side: dict[str, list[dict[str, Any]]]) -> None:
+    """Give every PI^BB episode the neuron its refinement was bound to (-1: none), once all are known."""
+    bound = {(s["individual"], s["babbling"]): s["neuron"] for s in side.get("skills", [])}
+    for r in rows:
+        if r["phase"] == "pibb":
+            r["neuron"] = bound.get((r["individual"], r["babbling"]), -1)
+
+
+register_experiment(
+    Experiment("icub_tool", "infants", plan_infants, run_infant, side_tables=("skills", "infants"), annotate=annotate_rows)
+)

@@ -46,16 +46,21 @@ ARM_JOINTS: tuple[str, ...] = (
 )
 
 # The four initial postures of section 4.2 (radians, in ARM_JOINTS order). They were found once by
-# solving IK (mink + daqp) for tool-tip targets around the default toy position and are checked by
-# tests/collect/test_icub_scene.py: the tip-to-toy distance grows in this order.
-# Tip targets (x, y) were: behind (0.49, -0.15) (the handle passes beside the toy, the blade covers
-# it), small gap (0.40, -0.195), large gap (0.39, -0.25), larger gap (0.36, -0.315), each 2.5 cm
-# above the table, with the toy at (0.42, -0.10).
+# solving IK (mink + daqp) for tool-tip targets around the default toy position (0.42, -0.10) and are
+# checked by tests/collect/test_icub_scene.py: the tip-to-toy distance grows in this order. The tip
+# (the blade's centre, 2.5 cm above the table) rests at:
+# * tool_behind_toy (0.488, -0.05): the blade behind the toy, covering 4 of its 6 cm, the handle
+#   passing 1.2 cm to the toy's left, so the blade can drag it back or sideways either way;
+# * small_gap (0.407, -0.196) and large_gap (0.393, -0.25): the blade beside the toy at its depth,
+#   to its right;
+# * larger_gap (0.498, -0.325), "tool far from toy": the blade level with the toy's back and 15 cm
+#   to its right, so a straight or diagonal pull from there passes beside the toy.
+# See the README's model notes for why.
 POSTURES: dict[str, tuple[float, ...]] = {
-    "tool_behind_toy": (-0.233, 0.192, -0.237, 1.101, -0.009, 0.259, -0.349),
+    "tool_behind_toy": (-0.255, 0.0, 0.173, 1.159, -0.01, -0.191, -0.331),
     "small_gap": (0.174, 0.0, -0.518, 1.546, -0.07, 0.436, -0.349),
     "large_gap": (0.174, 0.0, -0.645, 1.534, -0.074, 0.436, -0.349),
-    "larger_gap": (0.174, 0.0, -0.646, 1.511, -0.168, 0.212, -0.349),
+    "larger_gap": (-0.685, 0.781, -0.237, 0.287, -0.014, 0.41, -0.349),
 }
 
 _WAIST_HEIGHT = 0.63  # m, root_link above the floor: the feet of iCubGazeboV2_5 then touch it

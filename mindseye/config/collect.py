@@ -45,15 +45,29 @@ def control_substeps(control_dt: float, timestep: float) -> int:
 # --- perception ---------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class PCMapConfig:
-    """Resolution of the PC map and the HSV bands of the two colours (OpenCV ranges: H 0-179)."""
+    """Resolution of the PC map and the HSV bands of its colours (OpenCV ranges: H 0-179): the iCub's
+    green tool and red toy, the Fetch's red or blue object."""
 
     map_width: int = param(32, ge=1, le=4096)
     map_height: int = param(24, ge=1, le=4096)
     # Red wraps around hue 0: a pixel is red when H <= red_hue_max or H >= 180 - red_hue_max.
     red_hue_max: int = param(8, ge=0, le=89)
     green_hue: tuple[int, int] = param((40, 85), ge=0, le=179)
+    blue_hue: tuple[int, int] = param((100, 130), ge=0, le=179)  # the Fetch's blue object renders at H 116
     min_saturation: int = param(120, ge=0, le=255)
     min_value: int = param(25, ge=0, le=255)
+
+    def __post_init__(self) -> None:
+        for key, (lo, hi) in (("green_hue", self.green_hue), ("blue_hue", self.blue_hue)):
+            if lo > hi:
+                raise ValueError(f"{key}: expected [low, high], got {[lo, hi]}")
+        red = (self.red_hue_max, 180 - self.red_hue_max)  # red is outside this open interval
+        if (
+            self.blue_hue[0] <= red[0]
+            or self.blue_hue[1] >= red[1]
+            or not (self.blue_hue[0] > self.green_hue[1] or self.blue_hue[1] < self.green_hue[0])
+        ):
+            raise ValueError(f"blue_hue: {list(self.blue_hue)} overlaps the red or the green band")
 
 
 @dataclass(frozen=True)
@@ -107,13 +121,21 @@ class ICubToolSceneConfig:
 
 @dataclass(frozen=True)
 class InfantsConfig:
-    """The simulated infants: one per entry of ``n_events``, the number of events it can detect."""
+    """The simulated infants of hypothesis 1: one group per entry of ``n_events``, the number of
+    events an infant can detect (its age).
 
-    n_events: tuple[int, ...] = param((2, 6), ge=2, le=6)
+    ``explored`` infants are explored in the simulator, each detecting ``max(n_events)`` events; every
+    one of them gives one infant per group by keeping the skills of pull, touch and ``n - 2`` of its
+    moves drawn at random (exactly the skills and experience an ``n``-event infant with the same seed
+    would have found: see the README's model notes and ``collect.experiments.icub_tool``).
+    """
+
+    explored: int = param(2, ge=1)
+    n_events: tuple[int, ...] = param((2, 3, 4, 5, 6), ge=2, le=6)
 
     def __post_init__(self) -> None:
-        if not self.n_events:
-            raise ValueError("n_events: at least one infant is needed")
+        if not self.n_events or len(set(self.n_events)) != len(self.n_events):
+            raise ValueError(f"n_events: expected distinct group sizes, got {list(self.n_events)}")
 
 
 @dataclass(frozen=True)
@@ -137,6 +159,9 @@ class PIBBConfig:
     eliteness: float = param(10.0, gt=0.0)  # h
     decay: float = param(0.9, gt=0.0, le=1.0)  # exploration std is multiplied by this after each update
     max_updates: int = param(6, ge=1)
+    # The mean is done when its own rollout succeeds and at least this fraction of the update's K
+    # samples did too (0: the mean alone decides, the paper's literal criterion).
+    sample_success: float = param(0.5, ge=0.0, le=1.0)
 
 
 @dataclass(frozen=True)
@@ -144,10 +169,10 @@ class ExplorationConfig:
     """Budgets and noise of the three phases of an infant (babbling, PI^BB, experience)."""
 
     n_neurons: int = param(10, ge=1)  # PMC neurons (section 4.3)
-    babbling_rollouts: int = param(1000, ge=1)  # budget per infant
+    babbling_rollouts: int = param(3000, ge=1)  # budget per infant
     goal_std: float = param(0.5, ge=0.0)  # rad: babbling goals around the start posture
-    weight_std: float = param(300.0, ge=0.0)  # babbling shape weights
-    pibb_goal_std: float = param(0.1, ge=0.0)  # initial PI^BB exploration of the goals (rad) ...
+    weight_std: float = param(100.0, ge=0.0)  # babbling shape weights
+    pibb_goal_std: float = param(0.0, ge=0.0)  # initial PI^BB exploration of the goals (rad; 0: kept, section 4.4) ...
     pibb_weight_std: float = param(30.0, ge=0.0)  # ... and of the shape weights
     success_margin: float = param(1.2, gt=0.0)  # reward the mean must reach (1 = event threshold)
     experience_repeats: int = param(1, ge=1)
@@ -226,34 +251,48 @@ class ActionConfig:
     path: Literal["cartesian", "joint"] = "cartesian"  # how the arm gets there; see execute_action
     duration: float = param(2.0, gt=0.0)  # s: time to move from the current pose to the target
     turn: float = param(0.5, gt=0.0, le=1.0)  # fraction of a Cartesian move over which the gripper turns
-    clearance: float = param(0.1, ge=0.0)  # m: a move out of Init passes this high over its target
+    clearance: float = param(0.1, ge=0.0)  # m: non-move actions (and all out of Init) pass this high over start and target
     settle: float = param(0.5, ge=0.0)  # s: holding the solution afterwards, so the object comes to rest
+    retreat: float = param(0.15, ge=0.0)  # m: after ML and MR the gripper backs off this far (-x), out of the camera's view
+    retreat_duration: float = param(1.0, gt=0.0)  # s: time of that retreat
     control_dt: float = param(0.02, gt=0.0)  # s between interpolated position targets
     gripper_opening: float = param(0.1, ge=0.0, le=0.1)  # m between the fingers while acting
 
     def __post_init__(self) -> None:
         if self.control_dt > self.duration:
             raise ValueError(f"control_dt: {self.control_dt} is longer than the duration {self.duration}")
-        try:
-            control_substeps(self.duration, self.control_dt)
-        except ValueError:
-            raise ValueError(
-                f"duration: {self.duration} s is not a whole number of control periods of {self.control_dt} s"
-            ) from None
+        for key, duration in (("duration", self.duration), ("retreat_duration", self.retreat_duration)):
+            try:
+                control_substeps(duration, self.control_dt)
+            except ValueError:
+                raise ValueError(f"{key}: {duration} s is not a whole number of control periods of {self.control_dt} s") from None
 
 
 @dataclass(frozen=True)
 class SortingConfig:
-    """The Fetch experiment: scene, actions, what the robots try, and the users' goals."""
+    """The Fetch experiment: scene, actions, what the robots try, how they see, and the users' goals.
+
+    Every robot explores at the placement centre, where the paper trains (section 5.5), with its own
+    seed: the object is placed there with ``placement_noise`` and every action is executed with
+    ``motor_noise``, so two robots have different experience (section 5.4). Its ``test_positions``
+    test tasks are drawn uniformly in the placement area, the colours alternating red, blue, ...
+    (section 5.5: 10 tests per robot, half of them per colour).
+    """
 
     scene: FetchSceneConfig = field(default_factory=FetchSceneConfig)
     actions: ActionConfig = field(default_factory=ActionConfig)
     robots: int = param(1, ge=1)
-    random_positions: int = param(2, ge=0)  # test positions per colour, besides the centre
-    exhaustive_depth: int = param(2, ge=0, le=4)  # every sequence up to this length from Init
-    random_sequences: int = param(4, ge=0)  # per colour and position
+    exhaustive_depth: int = param(2, ge=0, le=4)  # training: every sequence up to this length from Init, per colour
+    random_sequences: int = param(4, ge=0)  # training: random sequences per colour
     random_length: int = param(3, ge=1)
-    moved_threshold: float = param(0.05, gt=0.0)  # m sideways: less is "not moved"
+    test_positions: int = param(10, ge=0)  # test tasks per robot (a position and a colour each)
+    test_depth: int = param(1, ge=0, le=4)  # at a test task: every sequence up to this length from Init
+    placement_noise: float = param(0.005, ge=0.0)  # m: std of the object's placement around the centre, per trial
+    motor_noise: float = param(0.003, ge=0.0)  # m: std (per axis) of the error of the gripper-point target the arm is sent to
+    moved_threshold: float = param(0.05, gt=0.0)  # m: a shorter displacement is "not moved"
+    min_object_pixels: int = param(6, ge=1)  # fewer red or blue pixels than this: no object seen
+    occlusion_fraction: float = param(0.8, gt=0.0, le=1.0)  # an object blob below this part of its silhouette is partly hidden
+    locate_tolerance: float = param(0.02, gt=0.0)  # m: a perceived position this close to the true one locates the object
     goals: dict[str, Literal["left", "right"]] = field(default_factory=lambda: {"red": "left", "blue": "right"})
 
     def __post_init__(self) -> None:

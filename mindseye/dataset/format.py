@@ -268,13 +268,13 @@ COMMON_COLUMNS: tuple[Column, ...] = (
 ICUB_COLUMNS: tuple[Column, ...] = (
     Column("infant_events", _S, f"comma-separated events the infant detects (of {', '.join(EVENTS)})"),
     Column("posture", _S, "initial posture, or after:<episode id> for a second skill"),
-    Column("babbling", _I, "babbling rollout number"),
+    Column("babbling", _I, "babbling rollout number (pibb: the babbling rollout the refinement started from)"),
     Column("pibb_update", _I, "PI^BB update number"),
     Column("pibb_sample", _I, "sample of the update, -1 for the mean's own rollout"),
     Column("target_event", _S, "the event PI^BB refines toward"),
     Column("dmp_params", pa.list_(_F), "35 DMP parameters as commanded"),
     Column("dmp_clipped", _I, "control steps at which the trajectory was clipped to the joint limits"),
-    Column("neuron", _I, "experience: the PMC neuron of the skill played"),
+    Column("neuron", _I, "experience: the PMC neuron of the skill played; pibb: the neuron its refinement was bound to (-1)"),
     Column("skill_event", _S, "experience: the event the skill was bound to"),
     Column("repeat", _I, "experience repeat"),
     Column("chain_parent", _I, "experience: the episode whose end state this one starts from, -1 if none"),
@@ -283,6 +283,8 @@ ICUB_COLUMNS: tuple[Column, ...] = (
     Column("reward", _F, "PI^BB progress toward target_event"),
     Column("toy_dx", _F, "m, physics"),
     Column("toy_dy", _F, "m, physics"),
+    Column("toy_end_x", _F, "m, physics: where the toy came to rest"),
+    Column("toy_end_y", _F, "m, physics"),
     Column("toy_end_z", _F, "m, physics"),
     Column("contact", _B, "physics: the tool came within contact_distance of the toy"),
     Column("min_tool_toy_distance", _F, "m, physics"),
@@ -292,11 +294,16 @@ ICUB_COLUMNS: tuple[Column, ...] = (
     Column("seen_after_x", _F, "m: toy position perceived after (NaN if unseen)"),
     Column("seen_after_y", _F, "m"),
     Column("seen_contact", _B, "contact as perceived"),
+    Column("final_seen_x", _F, "m: toy position perceived in the final frame alone (NaN if it does not place the toy)"),
+    Column("final_seen_y", _F, "m"),
     Column("toy_in_reach", _B, "physics: the toy ended on the table in the reachable area"),
 )
 
 FETCH_COLUMNS: tuple[Column, ...] = (
-    Column("color", _S, f"the object's colour ({', '.join(COLORS)})"),
+    Column("split", _S, "train (at the placement centre, section 5.5) or test (a robot's test task)"),
+    Column("test_task", _I, "the robot's test task (0 .. test_positions - 1), -1 in training"),
+    Column("color", _S, f"the object's colour ({', '.join(COLORS)}), the scene's truth"),
+    Column("detected_color", _S, "colour detected in the image before the action, empty if no object is seen there"),
     Column("object_x", _F, "m: where the object was placed"),
     Column("object_y", _F, "m"),
     Column("belief", _S, "Table 2 state before the action"),
@@ -310,6 +317,10 @@ FETCH_COLUMNS: tuple[Column, ...] = (
     Column("position_error", _F, "m, IK"),
     Column("object_dx", _F, "m, physics"),
     Column("object_dy", _F, "m, physics"),
+    Column("object_after_x", _F, "m, physics: where the object ended"),
+    Column("object_after_y", _F, "m"),
+    Column("seen_after_x", _F, "m: where the image after the action shows the object (NaN if unseen)"),
+    Column("seen_after_y", _F, "m"),
     Column("goal_reached", _B, "the action moved the object to the goal side"),
 )
 
@@ -340,7 +351,18 @@ SIDE_TABLES: dict[str, tuple[str, tuple[Column, ...]]] = {
             Column("pibb_updates", _I, "PI^BB updates used"),
             Column("reward", _F, "the mean's final reward toward target_event"),
             Column("converged", _B, "the mean reached the success criterion"),
+            Column("babbling", _I, "the babbling rollout the refinement started from (its pibb episodes carry it)"),
             Column("dmp_params", pa.list_(_F), "35 DMP parameters of the skill"),
+        ),
+    ),
+    "infants": (
+        "infants.parquet",
+        (
+            Column("infant", _I, "the infant (hypothesis 1: one per n_events group and explored individual)"),
+            Column("individual", _I, "the explored individual whose skills and experience episodes it has"),
+            Column("n_events", _I, "how many events it detects (its age)"),
+            Column("infant_events", _S, "the events it detects"),
+            Column("neurons", pa.list_(_I), "the individual's PMC neurons it keeps (its skills), in order"),
         ),
     ),
 }

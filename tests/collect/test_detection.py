@@ -18,16 +18,21 @@ from mindseye.dataset.writer import RotatingShardWriter
 
 pytestmark = pytest.mark.slow
 
-YAW = (0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0)
+YAW = (0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0)  # shoulder yaw: the blade swings to the robot's left
+RIGHT = (0.0, 0.0, -0.3, 0.0, 0.0, 0.0, 0.0)  # ... and to its right
+ELBOW = (0.0, 0.0, 0.0, 0.4, 0.0, 0.0, 0.0)  # the elbow bends: the blade comes back toward the robot
+PITCH = (0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # the shoulder lowers the arm
 STILL = (0.0,) * 7
 CASES = [
-    ("tool_behind_toy", "tool_behind_toy", YAW, "west"),
     ("small_gap", "small_gap", YAW, "west"),
     ("large_gap", "large_gap", YAW, "west"),
-    ("larger_gap", "large_gap", YAW, "west"),
-    ("tool_behind_toy", "large_gap", YAW, "south"),  # the blade, behind the toy, comes back across it
-    ("tool_behind_toy", "small_gap", STILL, "touch"),
-    ("small_gap", "tool_behind_toy", STILL, "touch"),
+    ("larger_gap", "small_gap", YAW, "west"),  # the far posture's blade sweeps in beside the toy
+    ("tool_behind_toy", "tool_behind_toy", RIGHT, "east"),  # the handle, left of the toy, pushes it
+    ("tool_behind_toy", "small_gap", YAW, "south"),  # the blade, behind the toy, drags it back a little
+    ("tool_behind_toy", "large_gap", ELBOW, "pull"),  # ... and into reach
+    ("tool_behind_toy", "larger_gap", ELBOW, "north"),
+    ("tool_behind_toy", "small_gap", ELBOW, "touch"),
+    ("small_gap", "tool_behind_toy", PITCH, "touch"),
     ("larger_gap", "larger_gap", STILL, "none"),
     ("large_gap", "larger_gap", STILL, "none"),
 ]

@@ -148,3 +148,50 @@ def test_cylinder_object():
     s.step(500)
     assert s.object_on_table()
     np.testing.assert_allclose(s.object_pose().position[:2], s.cfg.placement_center, atol=1e-4)
+
+
+# -- what the head camera shows: the object channel, colour detection, the object's place ---------
+
+
+@pytest.fixture(scope="module")
+def seen_scene():
+    s = FetchScene(FetchSceneConfig(image_width=160, image_height=120))
+    yield s
+    s.close()
+
+
+def test_the_object_channel_sees_a_red_and_a_blue_object_at_the_same_place_alike(seen_scene):
+    from mindseye.perception.pc_map import OBJECT, TOY, centroid, object_map, pc_map
+
+    cfg = PCMapConfig(map_width=40, map_height=30)
+    maps = {}
+    for color in ("red", "blue"):
+        seen_scene.reset(color, (0.84, 0.06))
+        maps[color] = object_map(seen_scene.render(), cfg)[OBJECT]
+    assert maps["red"].sum() > 2.0  # a few cells' worth of object
+    # The same cells, centred alike; the blue's rim, mixed with the brown table, is greyer than the
+    # red's and passes the saturation filter less often, so it fills them a little less.
+    np.testing.assert_array_equal(maps["red"] > 0.5, maps["blue"] > 0.5)
+    np.testing.assert_allclose(centroid(maps["blue"]), centroid(maps["red"]), atol=0.2)
+    assert 0.7 * maps["red"].sum() < maps["blue"].sum() <= maps["red"].sum()
+    assert pc_map(seen_scene.render(), cfg)[TOY].sum() == 0.0  # the iCub's red channel misses the blue one
+
+
+@pytest.mark.parametrize("color", ["red", "blue"])
+def test_colour_detection_and_the_object_place_on_rendered_frames(seen_scene, color):
+    from mindseye.config.collect import SortingConfig
+    from mindseye.perception.fetch_object import locate_object, object_shape
+    from mindseye.perception.pc_map import detect_color
+
+    so, pc = SortingConfig(), PCMapConfig()
+    rng = np.random.default_rng(5)
+    camera, shape = seen_scene.camera_model(), object_shape(seen_scene.cfg)
+    for _ in range(4):
+        xy = seen_scene.sample_position(rng)
+        seen_scene.reset(color, xy)
+        image = seen_scene.render()
+        assert detect_color(image, pc, so.min_object_pixels) == color
+        found = locate_object(image, camera, shape, pc, so.min_object_pixels, so.occlusion_fraction)
+        assert np.linalg.norm(found.xy - xy) < 0.01 and found.visible > 0.8
+    seen_scene.reset(color, (0.3, 0.0))  # fallen in front of the table, under the camera's view
+    assert detect_color(seen_scene.render(), pc, so.min_object_pixels) == ""

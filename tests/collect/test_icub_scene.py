@@ -84,6 +84,32 @@ def test_postures_order_the_tip_to_toy_gap(small_scene):
     assert tip[0] > toy[0] + small_scene.cfg.toy_radius  # the tip is beyond the toy, as seen from the robot
 
 
+# Where collect/sim/icub_tool.py says each posture puts the blade's centre (x, y), m.
+TIPS = {
+    "tool_behind_toy": (0.488, -0.05),
+    "small_gap": (0.407, -0.196),
+    "large_gap": (0.393, -0.25),
+    "larger_gap": (0.498, -0.325),
+}
+
+
+@pytest.mark.parametrize("posture", list(POSTURES))
+def test_each_posture_puts_the_blade_where_documented(small_scene, posture):
+    small_scene.reset(posture)
+    small_scene.step(500)
+    np.testing.assert_allclose(small_scene.tool_tip_pose().position[:2], TIPS[posture], atol=0.01)
+    assert small_scene.tool_toy_distance() > 0.005  # the tool clears the toy at rest (small gap: 6 mm)
+
+
+def test_tool_far_from_toy_has_the_blade_level_with_the_toys_back_beside_it(small_scene):
+    small_scene.reset("larger_gap")
+    small_scene.step(500)
+    tip, toy = small_scene.tool_tip_pose().position, small_scene.toy_pose().position
+    blade_front = tip[0] - small_scene.cfg.tool_tip_size[0]
+    assert blade_front >= toy[0] + small_scene.cfg.toy_radius - 0.005  # no straight pull catches the toy ...
+    assert toy[1] - tip[1] - small_scene.cfg.tool_tip_size[1] - small_scene.cfg.toy_radius > 0.10  # ... 10 cm beside it
+
+
 def test_toy_starts_out_of_reach_and_counts_as_retrieved_near_the_robot(small_scene):
     s = small_scene
     s.reset("tool_behind_toy")

@@ -8,6 +8,7 @@ import pytest
 
 from mindseye.collect.control.ik import (
     READY_POSTURE,
+    action_path,
     action_target,
     execute_action,
     gripper_rotation,
@@ -294,3 +295,67 @@ def test_long_random_action_sequences_stay_finite(scene):
             assert np.isfinite(scene.data.qpos).all()
         lo, hi = scene.arm_range[:, 0] - 0.05, scene.arm_range[:, 1] + 0.05
         assert ((scene.arm_qpos() >= lo) & (scene.arm_qpos() <= hi)).all()
+
+
+# -- paths that keep clear of the object, and an after-image that shows it -------------------
+
+
+def test_non_move_paths_rise_over_start_and_target_and_moves_sweep_straight():
+    start, target = np.array([0.65, -0.1, 0.52]), np.array([0.65, 0.1, 0.53])
+    up = CFG.clearance + 0.53  # above the higher of the two
+    np.testing.assert_allclose(
+        action_path("AL", start, target, False), [start, [0.65, -0.1, up], [0.65, 0.1, up], target], atol=1e-12
+    )
+    np.testing.assert_allclose(action_path("ML", start, target, False), [start, target])
+    # Out of Init every action goes through a point above its target; repeated corners are dropped.
+    np.testing.assert_allclose(action_path("ML", start, target, True), [start, target + [0, 0, CFG.clearance], target])
+    np.testing.assert_allclose(action_path("PC", start, start, False), [start, start + [0, 0, CFG.clearance], start])
+
+
+# The pairs whose straight path swept the object before the paths were raised (8-19 cm sideways).
+SWEPT = [["AL", "AR"], ["AR", "AL"], ["AC", "AL"], ["AC", "AR"], ["AL", "PR"], ["AR", "PL"], ["PR", "AL"], ["PL", "AR"]]
+
+
+@pytest.mark.parametrize("actions", SWEPT, ids=[">".join(a) for a in SWEPT])
+def test_a_non_move_action_next_to_the_object_leaves_it_in_place(scene, actions):
+    start, outcomes = _run(scene, actions)
+    assert all(o.ik.reached for o in outcomes)
+    assert np.linalg.norm(scene.object_pose().position - start) < 0.005
+    assert np.linalg.norm(scene.site_pose(CFG.point).position - outcomes[-1].target) < 0.003  # and it got there
+
+
+def test_motor_noise_shifts_where_the_arm_goes_not_the_target_of_table_1(scene):
+    scene.reset("red")
+    noise = np.array([0.004, -0.003, 0.002])
+    outcome = execute_action(scene, "PC", None, CFG, noise)
+    np.testing.assert_allclose(outcome.target, action_target("PC", outcome.object_before.position))
+    assert np.linalg.norm(scene.site_pose(CFG.point).position - (outcome.target + noise)) < 0.003
+
+
+@pytest.fixture(scope="module")
+def seen_scene():
+    """The Fetch scene at 160x120 pixels: enough to place the object from the image."""
+    s = FetchScene(FetchSceneConfig(image_width=160, image_height=120))
+    yield s
+    s.close()
+
+
+@pytest.mark.parametrize("actions", [["AR", "ML"], ["AC", "ML"], ["AL", "MR"]])
+def test_the_image_after_a_move_shows_the_object(seen_scene, actions):
+    """At the end of the push the hand is in front of the object; the retreat clears the view."""
+    from mindseye.config.collect import PCMapConfig, SortingConfig
+    from mindseye.perception.fetch_object import locate_object, object_shape
+
+    s, so = seen_scene, SortingConfig()
+
+    def seen_after(cfg: ActionConfig) -> tuple[np.ndarray, object]:
+        _, outcomes = _run(s, actions, cfg=cfg)
+        assert abs(outcomes[-1].object_after.position[1] - outcomes[0].object_before.position[1]) > 0.2  # it was pushed
+        found = locate_object(s.render(), s.camera_model(), object_shape(s.cfg), PCMapConfig(), so.min_object_pixels, 0.8)
+        return s.object_pose().position, found
+
+    where, found = seen_after(CFG)
+    assert found is not None and np.linalg.norm(found.xy - where[:2]) < so.locate_tolerance
+    assert found.visible > 0.8
+    _, hidden = seen_after(ActionConfig(retreat=0.0))  # without the retreat the hand covers it
+    assert hidden is None or hidden.visible < 0.3

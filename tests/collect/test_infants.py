@@ -5,19 +5,51 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mindseye.collect.experiments.icub_tool import RolloutResult, Skill, bind, frame_schedule, plan_infants, refine
+from mindseye.collect.experiments.icub_tool import (
+    RolloutResult,
+    Skill,
+    bind,
+    derive_infants,
+    frame_schedule,
+    plan_infants,
+    refine,
+    stream,
+)
 from mindseye.config.collect import CollectConfig, ExplorationConfig, InfantsConfig, PIBBConfig
 from mindseye.vocab import EVENTS
 
 
-def test_infants_always_detect_pull_and_touch():
-    infants = plan_infants(CollectConfig(infants=InfantsConfig(n_events=(2, 3, 4, 5, 6, 6))), seed=0)
-    for infant, n in zip(infants, (2, 3, 4, 5, 6, 6)):
-        assert len(infant.events) == n and infant.events[:2] == ("pull", "touch")
-        assert set(infant.events) <= set(EVENTS)
-    assert infants[4].events == infants[5].events  # all six either way
-    again = plan_infants(CollectConfig(infants=InfantsConfig(n_events=(2, 3, 4, 5, 6, 6))), seed=0)
-    assert [i.events for i in again] == [i.events for i in infants]
+def test_explored_infants_detect_the_largest_group_and_derive_one_infant_per_group():
+    cfg = CollectConfig(infants=InfantsConfig(explored=3, n_events=(2, 3, 4, 5, 6)))
+    infants = plan_infants(cfg, seed=0)
+    assert [i.index for i in infants] == [0, 1, 2]
+    assert all(i.events[:2] == ("pull", "touch") and sorted(i.events) == sorted(EVENTS) for i in infants)
+    skills = [Skill(n, e, e, np.zeros(35), "small_gap", 1, 1.5, True) for n, e in enumerate(("touch", "west", "pull", "north"))]
+    rows = derive_infants(infants[1], skills, first_id=5)
+    assert [r["infant"] for r in rows] == [5, 6, 7, 8, 9] and {r["individual"] for r in rows} == {1}
+    for r, n in zip(rows, (2, 3, 4, 5, 6)):
+        events = r["infant_events"].split(",")
+        assert r["n_events"] == n == len(events) and events[:2] == ["pull", "touch"] and set(events) <= set(EVENTS)
+        assert r["neurons"] == [s.neuron for s in skills if s.event in events]  # its skills, in the order found
+    assert rows[0]["neurons"] == [0, 2] and rows[-1]["neurons"] == [0, 1, 2, 3]
+    groups = [tuple(r["infant_events"] for r in derive_infants(i, skills, 0)) for i in infants]
+    assert len(set(groups)) > 1  # each explored infant draws its own moves
+    again = plan_infants(cfg, seed=0)
+    assert [derive_infants(i, skills, 0) for i in again] == [derive_infants(i, skills, 0) for i in infants]
+
+
+def test_a_smaller_largest_group_explores_fewer_events():
+    (infant,) = plan_infants(CollectConfig(infants=InfantsConfig(explored=1, n_events=(2, 3))), seed=4)
+    assert len(infant.events) == 3 and infant.events[:2] == ("pull", "touch")
+    rows = derive_infants(infant, [], 0)
+    assert [r["infant_events"] for r in rows] == ["pull,touch", ",".join(infant.events)]
+
+
+def test_streams_are_keyed_by_step_not_by_draws_before():
+    seed = np.random.SeedSequence(7).spawn(2)[1]
+    a = stream(seed, 0, 5).normal(size=3)
+    np.testing.assert_array_equal(a, stream(seed, 0, 5).normal(size=3))
+    assert not np.allclose(a, stream(seed, 0, 6).normal(size=3)) and not np.allclose(a, stream(seed, 1, 5).normal(size=3))
 
 
 @pytest.mark.parametrize(
@@ -45,7 +77,7 @@ class ScriptedRolls:
         return RolloutResult(len(self.thetas), "none", "none", -float(np.sum(theta**2)), False)
 
 
-PIBB = PIBBConfig(n_samples=4, max_updates=3)
+PIBB = PIBBConfig(n_samples=4, max_updates=3, sample_success=0.0)  # the mean alone decides
 EX = ExplorationConfig()
 
 
@@ -58,12 +90,18 @@ def test_the_bound_skill_is_the_final_pibb_mean():
     assert bound.neuron == 0 and bound.theta is skill.theta
 
 
-def test_a_refinement_ending_on_another_event_binds_that_event():
-    rolls = ScriptedRolls([("none", 0.2), ("none", 0.4), ("touch", 0.9)])  # out of updates, mean touches
+def test_a_refinement_ending_on_another_event_binds_nothing():
+    rolls = ScriptedRolls([("none", 0.2), ("none", 0.4), ("touch", 0.9)])  # out of updates, the mean touches
     skill = refine(rolls, np.ones(35), "pull", "small_gap", PIBB, EX, np.random.default_rng(0))
     assert not skill.converged and skill.target == "pull" and skill.event == "touch" and skill.updates == 3
-    earlier = [Skill(0, "pull", "pull", np.zeros(35), "small_gap", 1, 1.5, True)]
+    assert bind(skill, ("pull", "touch"), []) is None
+
+
+def test_an_owned_event_is_not_bound_twice():
+    skill = Skill(-1, "pull", "pull", np.ones(35), "small_gap", 2, 1.5, True)
+    earlier = [Skill(0, "touch", "touch", np.zeros(35), "small_gap", 1, 1.5, True)]
     assert bind(skill, ("pull", "touch"), earlier).neuron == 1
+    assert bind(skill, ("pull", "touch"), [*earlier, skill._replace(neuron=1)]) is None
 
 
 @pytest.mark.parametrize("last", ["none", "lost", "west"])  # nothing, or an event this infant cannot detect

@@ -54,11 +54,25 @@ def test_stops_when_the_mean_is_good_enough():
 
     def evaluate(theta, k, i):
         cost = float(np.sum((theta - target) ** 2))
-        return cost, i < 0 and cost < 0.05
+        return cost, cost < 0.05
 
     dist, history = optimize(
         evaluate, SearchDistribution(np.zeros(2), np.full(2, 0.5)), PIBBConfig(max_updates=50), np.random.default_rng(1)
     )
     assert history[-1].done and len(history) < 50
     assert history[-1].mean_cost < 0.05 and all(not h.done for h in history[:-1])
+    assert np.mean(history[-1].costs < 0.05) >= 0.5  # half the samples around the final mean succeed too
     assert history[0].samples.shape == (10, 2) and history[0].costs.shape == (10,)
+
+
+@pytest.mark.parametrize(("sample_success", "updates"), [(0.0, 1), (0.5, 3), (1.0, 4)])
+def test_the_samples_must_succeed_as_well_as_the_mean(sample_success, updates):
+    """Scripted successes: the mean always succeeds; 2, 4, 6 then 10 of the 10 samples do per update."""
+    succeeding = {0: 2, 1: 4, 2: 6, 3: 10}
+
+    def evaluate(theta, k, i):
+        return 0.0, i < 0 or i < succeeding[k]
+
+    cfg = PIBBConfig(max_updates=4, sample_success=sample_success)
+    _, history = optimize(evaluate, SearchDistribution(np.zeros(2), np.ones(2)), cfg, np.random.default_rng(0))
+    assert len(history) == updates and history[-1].done

@@ -12,7 +12,7 @@ from mindseye.vocab import SCENES as SCENE_NAMES
 
 def test_every_scene_has_a_scene_class_and_an_experiment():
     assert set(SCENES) == set(EXPERIMENTS) == set(SCENE_NAMES)
-    assert EXPERIMENTS["icub_tool"].side_tables == ("skills",) and EXPERIMENTS["fetch_sort"].side_tables == ()
+    assert EXPERIMENTS["icub_tool"].side_tables == ("skills", "infants") and EXPERIMENTS["fetch_sort"].side_tables == ()
     cfg = CollectConfig()
     assert [i.index for i in EXPERIMENTS["icub_tool"].plan(cfg, 0)] == [0, 1]
     assert [r.index for r in EXPERIMENTS["fetch_sort"].plan(cfg, 0)] == [0]

@@ -19,6 +19,7 @@ SMALL = [
     "collect.scenes=[icub_tool]",
     "collect.icub_tool.image_width=96",
     "collect.icub_tool.image_height=72",
+    "collect.infants.explored=1",
     "collect.infants.n_events=[2]",
     "collect.exploration.babbling_rollouts=60",
     "collect.pibb.n_samples=3",
@@ -46,8 +47,8 @@ def small_run(tmp_path_factory):
 def test_collect_writes_a_readable_dataset(small_run):
     root, loaded = small_run
     names = sorted(p.name for p in root.iterdir())
-    assert names[:2] == ["config.yaml", "index.parquet"] and names[-2:] == ["info.json", "skills.parquet"]
-    assert all(n.startswith("infant-000-") and n.endswith(".mcap") for n in names[2:-2])
+    assert names[:2] == ["config.yaml", "index.parquet"] and names[-3:] == ["infants.parquet", "info.json", "skills.parquet"]
+    assert all(n.startswith("infant-000-") and n.endswith(".mcap") for n in names[2:-3])
     assert not (root.parent / "icub_tool.partial").exists()
     assert (root / "config.yaml").read_text() == loaded.to_yaml()
     ds = Dataset(root)
@@ -77,6 +78,14 @@ def test_skills_are_bound_and_replayed(small_run):
     # Every skill seeded by a babbling rollout that caused its target event, then refined by PI^BB.
     pibb = [r for r in rows if r["phase"] == "pibb"]
     assert {r["pibb_sample"] for r in pibb} == {-1, 0, 1, 2}
+    # Each PI^BB episode names its refinement (the babbling rollout it started from) and its neuron.
+    bound = {s["babbling"]: s["neuron"] for s in skills}
+    seeds = {r["babbling"] for r in rows if r["phase"] == "babbling"}
+    assert {r["babbling"] for r in pibb} <= seeds and set(bound) <= {r["babbling"] for r in pibb}
+    assert all(r["neuron"] == bound.get(r["babbling"], -1) for r in pibb)
+    # The infants table: the one explored infant gives the one group (2 events), with all its skills.
+    (infant,) = Dataset(root).table("infants")
+    assert infant["individual"] == 0 and infant["n_events"] == 2 and infant["neurons"] == [s["neuron"] for s in skills]
     # Experience: every skill from every posture, then every skill after it (unless the toy was lost).
     first = [r for r in rows if r["phase"] == "experience" and r["chain_parent"] == -1]
     assert len(first) == 4 * len(skills)
@@ -95,7 +104,8 @@ def _same(a: dict, b: dict) -> bool:
 
 def test_data_do_not_depend_on_the_number_of_workers(write_config, tmp_path):
     extra = [
-        "collect.infants.n_events=[2, 2]",
+        "collect.infants.explored=2",
+        "collect.infants.n_events=[2]",
         "collect.exploration.babbling_rollouts=25",
         "collect.exploration.experience_depth=1",
     ]
@@ -135,7 +145,8 @@ def test_rerun_replaces_the_dataset_only_when_finished(write_config, tmp_path, m
         "collect.workers=1",
         "collect.exploration.babbling_rollouts=6",
         "collect.shard_episodes=2",
-        "collect.infants.n_events=[2, 2]",
+        "collect.infants.explored=2",
+        "collect.infants.n_events=[2]",
     ]
     root, _ = _run(write_config, tmp_path, *extra)
     before = Dataset(root).rows
@@ -152,14 +163,16 @@ def test_rerun_replaces_the_dataset_only_when_finished(write_config, tmp_path, m
     monkeypatch.setattr(skills, "explore_infant", dies)
     with pytest.raises(KeyboardInterrupt):
         _run(write_config, tmp_path, *extra, "seed=1")
-    assert Dataset(root).rows == before  # the finished dataset is untouched
+    after = Dataset(root).rows  # the finished dataset is untouched
+    assert len(after) == len(before) and all(_same(a, b) for a, b in zip(after, before))
     partial = Dataset(root.with_name("icub_tool.partial"))  # the interrupted one has an index of its shards
     assert {r["individual"] for r in partial.rows} == {0} and len(partial.rows) >= 6
     assert sorted({r["file"] for r in partial.rows}) == sorted(p.name for p in partial.root.glob("*.mcap"))
     assert not list(partial.root.glob("*.rows.parquet"))
     monkeypatch.undo()
     root2, _ = _run(write_config, tmp_path, *extra, "seed=1")
-    assert root2 == root and Dataset(root).rows != before
+    again = Dataset(root).rows
+    assert root2 == root and (len(again) != len(before) or not all(_same(a, b) for a, b in zip(again, before)))
     assert not root.with_name("icub_tool.partial").exists() and not root.with_name("icub_tool.old").exists()
 
 

@@ -10,6 +10,7 @@ import pytest
 
 from mindseye import cli
 from mindseye.cli import main
+from mindseye.dataset import Dataset
 from mindseye.errors import DatasetError, SimulationError
 
 COMMANDS = ["collect", "learn", "evaluate", "run", "inspect", "bench"]
@@ -22,6 +23,8 @@ TINY = [
     "collect.icub_tool.image_height=36",
     "--set",
     "collect.infants.n_events=[2]",
+    "--set",
+    "collect.infants.explored=1",
     "--set",
     "collect.exploration.babbling_rollouts=3",
     "--set",
@@ -67,7 +70,7 @@ def test_bad_override_and_profile_exit_2(write_config, capsys):
     assert main(["collect", "--config", path, "--set", "collect.workers=-1"]) == 2
     assert capsys.readouterr().err.endswith("collect.workers: expected an integer >= 1 and <= 64, got -1\n")
     assert main(["run", "--config", path, "--profile", "huge"]) == 2
-    assert "profile: unknown profile 'huge' (expected one of: quick, paper)" in capsys.readouterr().err
+    assert "profile: unknown profile 'huge' (expected one of: quick, medium, paper)" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(
@@ -130,7 +133,8 @@ def test_collect_then_inspect(write_config, tmp_path, capsys):
     capsys.readouterr()
     assert main(["inspect", str(tmp_path / "data" / "icub_tool")]) == 0
     out = capsys.readouterr().out
-    assert "icub_tool, format 2, 3 episodes in 1 files" in out
+    n = len(Dataset(tmp_path / "data" / "icub_tool"))
+    assert n >= 3 and f"icub_tool, format 2, {n} episodes in 1 files" in out
     for topic, schema in [
         ("/camera/image", "foxglove.CompressedImage"),
         ("/camera/calibration", "foxglove.CameraCalibration"),
@@ -142,7 +146,7 @@ def test_collect_then_inspect(write_config, tmp_path, capsys):
         ("/evidence", "mindseye.Evidence"),
     ]:
         assert any(line.split()[:2] == [topic, schema] for line in out.splitlines()), topic
-    assert "/joint_states        mindseye.JointState               303" in out  # 3 episodes x 101 control steps
+    assert f"{'/joint_states':<20} {'mindseye.JointState':<28} {n * 101:>8}" in out  # n episodes x 101 control steps
     assert "time span:" in out and "episode length: 2.00-2.00 s" in out
     assert "icub_tool individual 0 babbling:" in out
     assert "individual 0 detects [pull,touch]:" in out

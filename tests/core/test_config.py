@@ -17,7 +17,7 @@ def test_repository_config_loads_both_profiles():
     paper = load_pipeline(REPO / "pipeline.yaml", "paper")
     assert quick.profile == "quick" and paper.profile == "paper"
     assert quick.config.collect.icub_tool.image_width == 320
-    assert len(paper.config.collect.infants.n_events) > len(quick.config.collect.infants.n_events)
+    assert paper.config.collect.infants.explored == 30 > quick.config.collect.infants.explored
     assert paper.config.collect.pibb.n_samples == 10  # K of the paper
 
 
@@ -48,7 +48,9 @@ def test_repository_config_loads_both_profiles():
         ),
         ({"collect.fetch_sort.goals": {"red": "up"}}, "collect.fetch_sort.goals.red: expected one of 'left', 'right', got 'up'"),
         ({"collect.infants.n_events": [2, 7]}, "collect.infants.n_events[1]: expected an integer >= 2 and <= 6, got 7"),
-        ({"collect.infants.n_events": []}, "collect.infants.n_events: at least one infant is needed"),
+        ({"collect.infants.n_events": []}, "collect.infants.n_events: expected distinct group sizes, got []"),
+        ({"collect.infants.n_events": [2, 2]}, "collect.infants.n_events: expected distinct group sizes, got [2, 2]"),
+        ({"collect.infants.explored": 0}, "collect.infants.explored: expected an integer >= 1, got 0"),
         ({"collect.pibb.decay": 1.5}, "collect.pibb.decay: expected a number > 0 and <= 1, got 1.5"),
         (
             {"collect.exploration.control_dt": 0.021},

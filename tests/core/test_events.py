@@ -112,12 +112,13 @@ def test_silhouette_matches_the_rendered_toy(full_scene):
 
 # Toy positions that the arm or the tool hides in part (found by scanning the table).
 HIDDEN = [
-    ("tool_behind_toy", 0.30, -0.20),
-    ("tool_behind_toy", 0.36, -0.20),
+    ("tool_behind_toy", 0.54, -0.08),  # behind the blade, partly under it
+    ("tool_behind_toy", 0.54, -0.02),
     ("small_gap", 0.46, -0.20),
     ("small_gap", 0.46, -0.18),
     ("large_gap", 0.44, -0.28),
-    ("larger_gap", 0.42, -0.34),
+    ("larger_gap", 0.30, -0.30),  # under the forearm
+    ("larger_gap", 0.56, -0.38),  # beyond the blade
 ]
 
 

@@ -1,0 +1,103 @@
+"""Figures of the Fetch world (experiment 2) from the index rows of a ``fetch_sort`` dataset.
+
+What the learn and evaluate stages rely on the collected world to give (no simulator, no files):
+
+* **colour detection** (section 5.2, the object-information units): of the images before an action
+  that show the object, the fraction whose detected colour (``detected_color``) is the scene's
+  (``color``); the images that show no object (the hand covers it after AC) are counted apart;
+* **only ML and MR move the object sideways** (section 5.3: they "are the only actions that can lead
+  the model to achieve the users' goals"): the fraction of the other actions that moved it at least
+  ``moved_threshold`` along y (``object_dy``), knocked off or not;
+* **the image after an action shows the object**: of the actions that leave it on the table, the
+  fraction whose after-image locates it (``seen_after_x, seen_after_y`` within ``locate_tolerance``
+  of ``object_after_x, object_after_y``), for ML and MR and for the other actions, and per action.
+
+Failed episodes are left out of every figure.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from typing import Any, NamedTuple
+
+from mindseye.config.collect import SortingConfig
+from mindseye.vocab import ACTIONS, MOVE_ACTIONS
+
+__all__ = ["Rate", "SortingFigures", "format_sorting_figures", "locates", "sorting_figures"]
+
+Row = Mapping[str, Any]
+
+
+class Rate(NamedTuple):
+    count: int
+    total: int
+
+    @property
+    def fraction(self) -> float:
+        return self.count / self.total if self.total else math.nan
+
+    def __str__(self) -> str:
+        return f"{self.count}/{self.total} = {100 * self.fraction:.1f} %" if self.total else "0/0"
+
+
+class SortingFigures(NamedTuple):
+    color_agreement: Rate  # before-images showing the object whose detected colour is the scene's
+    color_unseen: int  # before-images showing no object
+    nonmove_sideways: Rate  # non-move actions that moved the object sideways past the threshold
+    visible_moves: Rate  # ML and MR leaving the object on the table whose after-image locates it
+    visible_others: Rate  # the same for the other actions
+    visible_by_action: dict[str, Rate]  # the same per action, in ACTIONS order
+
+
+def _rate(flags: Iterable[bool]) -> Rate:
+    flags = list(flags)
+    return Rate(sum(flags), len(flags))
+
+
+def _number(value: Any) -> float:
+    return math.nan if value is None else float(value)
+
+
+def locates(row: Row, tolerance: float) -> bool:
+    """Whether the episode's after-image places the object within ``tolerance`` (m) of where it is."""
+    dx = _number(row["seen_after_x"]) - _number(row["object_after_x"])
+    dy = _number(row["seen_after_y"]) - _number(row["object_after_y"])
+    return bool(math.hypot(dx, dy) <= tolerance)  # NaN (not seen) compares False
+
+
+def sorting_figures(rows: Iterable[Row], moved_threshold: float = 0.05, locate_tolerance: float = 0.02) -> SortingFigures:
+    """The figures of a ``fetch_sort`` index (rows as :attr:`mindseye.dataset.Dataset.rows` gives them)."""
+    done = [r for r in rows if not r["failed"]]
+    seen = [r for r in done if r["detected_color"]]
+    others = [r for r in done if r["action"] not in MOVE_ACTIONS]
+    on_table = [r for r in done if r["outcome"] != "knocked_off"]
+    by_action = {a: _rate(locates(r, locate_tolerance) for r in on_table if r["action"] == a) for a in ACTIONS}
+    return SortingFigures(
+        color_agreement=_rate(r["detected_color"] == r["color"] for r in seen),
+        color_unseen=len(done) - len(seen),
+        nonmove_sideways=_rate(abs(r["object_dy"]) >= moved_threshold for r in others),
+        visible_moves=_rate(locates(r, locate_tolerance) for r in on_table if r["action"] in MOVE_ACTIONS),
+        visible_others=_rate(locates(r, locate_tolerance) for r in on_table if r["action"] not in MOVE_ACTIONS),
+        visible_by_action=by_action,
+    )
+
+
+def format_sorting_figures(rows: Iterable[Row], cfg: SortingConfig | None = None) -> list[str]:
+    """The figures as lines for ``mindseye inspect``; ``cfg`` is the dataset's (its thresholds),
+    the defaults without it. No lines for rows of another scene."""
+    rows = [r for r in rows if r.get("scene") == "fetch_sort"]
+    if not rows:
+        return []
+    cfg = cfg or SortingConfig()
+    f = sorting_figures(rows, cfg.moved_threshold, cfg.locate_tolerance)
+    per_action = ", ".join(f"{a} {100 * r.fraction:.0f} %" for a, r in f.visible_by_action.items() if r.total)
+    return [
+        "Fetch world:",
+        f"  colour detection agrees with the scene: {f.color_agreement} of the before-images that show the object "
+        f"({f.color_unseen} show none)",
+        f"  non-move actions that moved the object sideways >= {cfg.moved_threshold:g} m: {f.nonmove_sideways}",
+        f"  after-images that locate the object within {cfg.locate_tolerance:g} m (object on the table): "
+        f"ML/MR {f.visible_moves}; other actions {f.visible_others}",
+        f"  per action: {per_action}",
+    ]

@@ -1,0 +1,111 @@
+"""The world figures of ``mindseye inspect`` (A1-A3, skills owned, visibility) on a hand-built index."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from mindseye.possible import figures, format_figures, infant_table, retrievals
+
+FAR, BEHIND = "larger_gap", "tool_behind_toy"
+
+
+def _episode(rows, individual, posture, neuron, reached, parent=-1, seen=None, end=(0.3, -0.1), lost=False):
+    eid = len(rows)
+    seen_xy = end if seen is None else seen
+    rows.append(
+        {
+            "episode_id": eid,
+            "individual": individual,
+            "phase": "experience",
+            "failed": False,
+            "posture": posture if parent == -1 else f"after:{parent}",
+            "neuron": neuron,
+            "chain_parent": parent,
+            "toy_in_reach": reached,
+            "true_event": "lost" if lost else "none",
+            "toy_end_x": end[0],
+            "toy_end_y": end[1],
+            "final_seen_x": seen_xy[0],
+            "final_seen_y": seen_xy[1],
+        }
+    )
+    return eid
+
+
+SKILLS = [
+    {"individual": 0, "neuron": 0, "event": "pull"},
+    {"individual": 0, "neuron": 1, "event": "touch"},
+    {"individual": 0, "neuron": 2, "event": "west"},
+    {"individual": 1, "neuron": 0, "event": "touch"},  # individual 1 never found pull
+    {"individual": 1, "neuron": 1, "event": "north"},
+]
+INFANTS = [
+    {"infant": 0, "individual": 0, "n_events": 2, "infant_events": "pull,touch", "neurons": [0, 1]},
+    {"infant": 1, "individual": 0, "n_events": 3, "infant_events": "pull,touch,west", "neurons": [0, 1, 2]},
+    {"infant": 2, "individual": 1, "n_events": 2, "infant_events": "pull,touch", "neurons": [0]},
+    {"infant": 3, "individual": 1, "n_events": 3, "infant_events": "pull,touch,north", "neurons": [0, 1]},
+]
+
+
+def _index():
+    rows: list[dict] = []
+    # individual 0: pull retrieves from behind in 2 of 3 repeats (a majority), not from far.
+    for reached in (True, True, False):
+        _episode(rows, 0, BEHIND, 0, reached)
+    far_west = []
+    for _ in range(2):
+        _episode(rows, 0, FAR, 0, False, end=(0.42, -0.1))
+        _episode(rows, 0, FAR, 1, False, end=(0.42, -0.1))
+        far_west.append(_episode(rows, 0, FAR, 2, False, end=(0.42, -0.05), seen=(math.nan, math.nan)))
+    # west then pull from far: retrieves after the first repeat's west only; the second west lost the
+    # toy and has no second skill, which counts as a failure -> 1 of 2, no majority ...
+    _episode(rows, 0, "", 0, True, parent=far_west[0])
+    # ... so add a third repeat where it works: 2 of 3.
+    far_west.append(_episode(rows, 0, FAR, 2, False, end=(0.42, -0.05)))
+    _episode(rows, 0, "", 0, True, parent=far_west[2], seen=(0.45, -0.1))  # the camera puts it out of reach
+    # individual 1: touch retrieves from far alone (a world where A2 fails); north then touch too.
+    _episode(rows, 1, FAR, 0, True)
+    north = _episode(rows, 1, FAR, 1, False, end=(0.5, -0.1))
+    _episode(rows, 1, "", 0, True, parent=north)
+    # a failed episode and a babbling one never count
+    rows.append({**rows[0], "episode_id": len(rows), "failed": True})
+    rows.append({**rows[1], "episode_id": len(rows), "phase": "babbling"})
+    return rows
+
+
+def test_retrievals_take_the_majority_of_repeats_and_keep_each_infants_skills():
+    worlds = {w.infant: w for w in retrievals(_index(), SKILLS, INFANTS)}
+    assert worlds[0].single == {BEHIND: {0}} and worlds[0].pairs == {}  # west is not one of its skills
+    assert worlds[1].pairs == {FAR: {(2, 0)}}
+    assert worlds[2].single == {FAR: {0}} and worlds[2].pairs == {}  # north is not one of its skills
+    assert worlds[3].pairs == {FAR: {(1, 0)}}
+    assert worlds[1].pull_retrieves() and not worlds[1].single_retrieves() and worlds[1].then_pull_retrieves()
+    assert not worlds[3].then_pull_retrieves()  # north then touch: no pull
+    assert worlds[1].possible(FAR, 2) and not worlds[1].possible(FAR, 1)
+    assert worlds[0].owns_all_events() and not worlds[2].owns_all_events()
+
+
+def test_group_figures():
+    rows = _index()
+    f = figures(retrievals(rows, SKILLS, INFANTS), rows)
+    by_n = {g.n_events: g for g in f.groups}
+    assert (by_n[2].infants, by_n[2].a1, by_n[2].a2, by_n[2].a3, by_n[2].owns_all) == (2, 0.5, 0.5, 0.0, 0.5)
+    assert (by_n[3].a1, by_n[3].a2, by_n[3].a3, by_n[3].owns_all) == (0.5, 0.5, 0.5, 0.5)
+    # visibility: 15 experience episodes (failed and babbling excluded), 2 without a final sighting
+    # (the first two wests from far: NaN) and 1 seen 15 cm from where the toy is.
+    assert f.visibility_n == 15 and f.visibility == pytest.approx(12 / 15)
+    targets = f.targets()
+    assert not targets["A1 >= 0.80 in every group"] and targets["A3 never 10 points below the group before"]
+    text = "\n".join(format_figures(f) + infant_table(retrievals(rows, SKILLS, INFANTS)))
+    assert "2 events, 2 infants: A1 0.50" in text and "NOT met: 95 % visibility" in text and "2:west>0:pull" in text
+
+
+def test_the_cameras_judgement_reads_the_final_frame():
+    rows = _index()
+    worlds = {w.infant: w for w in retrievals(rows, SKILLS, INFANTS, judge="camera", reach=(0.33, 0.3))}
+    assert worlds[1].pairs == {}  # the camera saw the toy out of reach after the third west>pull
+    assert worlds[0].single == {BEHIND: {0}}
+    with pytest.raises(ValueError, match="reach"):
+        retrievals(rows, SKILLS, INFANTS, judge="camera")
