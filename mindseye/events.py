@@ -194,8 +194,12 @@ def progress(
         # In contact: best when the toy stays put, below 1 once it is moved rather than touched.
         return 2.0 - moved / cfg.move_threshold
     if target == "pull":
+        # How far inside the reachable area the toy ended (negative: outside), in units of the
+        # distance it had to go: 0 where it started, 1 on the area's edge, more the deeper inside,
+        # on every side of the area (a toy dragged to its lateral edge is barely retrieved).
         to_go = max(before[0] - area.reach_x, 1e-6)
-        return float((before[0] - after[0]) / to_go)
+        inside = min(area.reach_x - after[0], after[1] - area.reach_y[0], area.reach_y[1] - after[1])
+        return float(1.0 + inside / to_go)
     axis, sign = {"north": (0, 1.0), "south": (0, -1.0), "west": (1, 1.0), "east": (1, -1.0)}[target]
     return float(sign * d[axis] / cfg.move_threshold)
 

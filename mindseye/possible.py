@@ -69,8 +69,10 @@ class InfantWorld:
         return bool(self.single.get(posture))
 
     def then_pull_retrieves(self, posture: str = TOOL_FAR_FROM_TOY) -> bool:
-        """A3: some skill X followed by one of its pull skills retrieves the toy from ``posture``."""
-        return any(second in self.pulls() for _, second in self.pairs.get(posture, set()))
+        """A3: some skill X other than a pull, followed by one of its pull skills, retrieves the toy
+        from ``posture`` (pull then pull is pulling alone, which A2 covers)."""
+        pulls = self.pulls()
+        return any(first not in pulls and second in pulls for first, second in self.pairs.get(posture, set()))
 
     def possible(self, posture: str, max_steps: int) -> bool:
         """Whether any sequence of at most ``max_steps`` skills retrieved the toy from ``posture`` (the

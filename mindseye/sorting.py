@@ -4,10 +4,13 @@ What the learn and evaluate stages rely on the collected world to give (no simul
 
 * **colour detection** (section 5.2, the object-information units): of the images before an action
   that show the object, the fraction whose detected colour (``detected_color``) is the scene's
-  (``color``); the images that show no object (the hand covers it after AC) are counted apart;
+  (``color``); the images that show no object (the hand covers it after AC) are counted apart. The
+  units keep the colour last detected along the sequence (:func:`object_units`), and their agreement
+  over every action is reported too;
 * **only ML and MR move the object sideways** (section 5.3: they "are the only actions that can lead
   the model to achieve the users' goals"): the fraction of the other actions that moved it at least
-  ``moved_threshold`` along y (``object_dy``), knocked off or not;
+  ``moved_threshold`` along y (``object_dy``), knocked off or not, and the fraction whose outcome is
+  anything but ``not_moved``;
 * **the image after an action shows the object**: of the actions that leave it on the table, the
   fraction whose after-image locates it (``seen_after_x, seen_after_y`` within ``locate_tolerance``
   of ``object_after_x, object_after_y``), for ML and MR and for the other actions, and per action.
@@ -24,7 +27,7 @@ from typing import Any, NamedTuple
 from mindseye.config.collect import SortingConfig
 from mindseye.vocab import ACTIONS, MOVE_ACTIONS
 
-__all__ = ["Rate", "SortingFigures", "format_sorting_figures", "locates", "sorting_figures"]
+__all__ = ["Rate", "SortingFigures", "format_sorting_figures", "locates", "object_units", "sorting_figures"]
 
 Row = Mapping[str, Any]
 
@@ -44,7 +47,9 @@ class Rate(NamedTuple):
 class SortingFigures(NamedTuple):
     color_agreement: Rate  # before-images showing the object whose detected colour is the scene's
     color_unseen: int  # before-images showing no object
+    units_agreement: Rate  # every action: the object-information units (colour carried along) agree
     nonmove_sideways: Rate  # non-move actions that moved the object sideways past the threshold
+    nonmove_moved: Rate  # non-move actions whose outcome is not not_moved (pushed, knocked off)
     visible_moves: Rate  # ML and MR leaving the object on the table whose after-image locates it
     visible_others: Rate  # the same for the other actions
     visible_by_action: dict[str, Rate]  # the same per action, in ACTIONS order
@@ -66,8 +71,33 @@ def locates(row: Row, tolerance: float) -> bool:
     return bool(math.hypot(dx, dy) <= tolerance)  # NaN (not seen) compares False
 
 
+def object_units(rows: Iterable[Row]) -> dict[int, str]:
+    """The colour in the object-information units before each action (episode id -> colour, "" if
+    none yet): the colour detected in the episode's before-image, or, where the hand hides the object,
+    the one detected last along its sequence (the ``parent_episode`` chain)."""
+    by_id = {r["episode_id"]: r for r in rows}
+    units: dict[int, str] = {}
+
+    def unit(eid: int) -> str:
+        chain = []
+        while eid in by_id and eid not in units and not by_id[eid]["detected_color"]:
+            chain.append(eid)
+            eid = by_id[eid]["parent_episode"]
+        colour = units.get(eid, by_id[eid]["detected_color"] if eid in by_id else "")
+        for e in [*chain, eid]:
+            if e in by_id:
+                units.setdefault(e, colour)
+        return colour
+
+    for eid in by_id:
+        unit(eid)
+    return units
+
+
 def sorting_figures(rows: Iterable[Row], moved_threshold: float = 0.05, locate_tolerance: float = 0.02) -> SortingFigures:
     """The figures of a ``fetch_sort`` index (rows as :attr:`mindseye.dataset.Dataset.rows` gives them)."""
+    rows = list(rows)
+    units = object_units(rows)
     done = [r for r in rows if not r["failed"]]
     seen = [r for r in done if r["detected_color"]]
     others = [r for r in done if r["action"] not in MOVE_ACTIONS]
@@ -76,7 +106,9 @@ def sorting_figures(rows: Iterable[Row], moved_threshold: float = 0.05, locate_t
     return SortingFigures(
         color_agreement=_rate(r["detected_color"] == r["color"] for r in seen),
         color_unseen=len(done) - len(seen),
+        units_agreement=_rate(units[r["episode_id"]] == r["color"] for r in done),
         nonmove_sideways=_rate(abs(r["object_dy"]) >= moved_threshold for r in others),
+        nonmove_moved=_rate(r["outcome"] != "not_moved" for r in others),
         visible_moves=_rate(locates(r, locate_tolerance) for r in on_table if r["action"] in MOVE_ACTIONS),
         visible_others=_rate(locates(r, locate_tolerance) for r in on_table if r["action"] not in MOVE_ACTIONS),
         visible_by_action=by_action,
@@ -95,8 +127,10 @@ def format_sorting_figures(rows: Iterable[Row], cfg: SortingConfig | None = None
     return [
         "Fetch world:",
         f"  colour detection agrees with the scene: {f.color_agreement} of the before-images that show the object "
-        f"({f.color_unseen} show none)",
-        f"  non-move actions that moved the object sideways >= {cfg.moved_threshold:g} m: {f.nonmove_sideways}",
+        f"({f.color_unseen} show none); the object-information units (colour carried along the sequence) "
+        f"agree on {f.units_agreement} of all actions",
+        f"  non-move actions that moved the object sideways >= {cfg.moved_threshold:g} m: {f.nonmove_sideways}; "
+        f"that moved it at all (outcome other than not_moved): {f.nonmove_moved}",
         f"  after-images that locate the object within {cfg.locate_tolerance:g} m (object on the table): "
         f"ML/MR {f.visible_moves}; other actions {f.visible_others}",
         f"  per action: {per_action}",

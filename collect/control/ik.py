@@ -344,10 +344,12 @@ def execute_action(
     After ML and MR the gripper then retreats ``cfg.retreat`` straight back (-x) over
     ``cfg.retreat_duration`` and holds there for ``cfg.settle``: at the end of a push the hand stands
     between the head camera and the object (the occlusion during the action, Fig. 9c), and the image
-    after the action must show where the object went. The retreat leaves the hand at the prepare
-    distance of Table 1 (x - 0.3 from where it pushed), where PC, PL and PR leave the object in
-    view; the next action starts from there, and a following ML or MR still takes x and z from this
-    move's target.
+    after the action must show where the object went. The retreat is 15 cm back from wherever the
+    hand ended (after an approach A* that is the prepare distance of Table 1, x - 0.3 from where it
+    pushed, where PC, PL and PR leave the object in view; after P* > M* it is x - 0.45); its IK
+    result is not checked (an unreachable retreat, as after a move straight out of Init, leaves the
+    hand at the closest joints). The next action starts from there, and a following ML or MR still
+    takes x and z from this move's target, so it sweeps forward and sideways from the retreat.
 
     If IK does not reach the target, the arm still goes to the closest joints found.
     """

@@ -67,8 +67,9 @@ def optimize(
     ``evaluate(theta, update, sample)`` rolls ``theta`` out and returns (cost, success); ``sample``
     is the sample index, or -1 for the mean's own rollout after an update. The loop stops when the
     mean succeeds (the paper's "an action based on the new mean parameters gains enough reward") and
-    at least ``cfg.sample_success`` of the update's samples succeeded too: the movements around the
-    mean cause the event as well, so the skill does not sit at the edge of success.
+    at least ``cfg.sample_success`` of the update's samples succeeded too: most of the movements the
+    update averaged (drawn around the previous mean) caused the event as well, so the new mean does
+    not sit at the edge of success.
     """
     history: list[PIBBRecord] = []
     for k in range(cfg.max_updates):

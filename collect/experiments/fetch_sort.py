@@ -39,7 +39,7 @@ from typing import NamedTuple
 import numpy as np
 
 from mindseye.collect.control.ik import execute_action
-from mindseye.collect.experiments.base import Experiment, register_experiment, shard_writer
+from mindseye.collect.experiments.base import Experiment, keyed_rng, register_experiment, shard_writer
 from mindseye.collect.sim.fetch_sort import ARM_JOINTS, FetchScene
 from mindseye.config.collect import CollectConfig, PCMapConfig, SortingConfig
 from mindseye.dataset.writer import EpisodeRecorder
@@ -72,7 +72,7 @@ def robot_tasks(scene: FetchScene, cfg: SortingConfig, rng: np.random.Generator)
     return [Task(k, COLORS[k % len(COLORS)], scene.sample_position(rng)) for k in range(cfg.test_positions)]
 
 
-def centre_placement(scene: FetchScene, cfg: SortingConfig, rng: np.random.Generator) -> np.ndarray:
+def centre_placement(cfg: SortingConfig, rng: np.random.Generator) -> np.ndarray:
     """Where the object lands when it is put at the centre: ``placement_noise`` around it (2,),
     kept inside the placement area."""
     c, h = np.asarray(cfg.scene.placement_center, float), np.asarray(cfg.scene.placement_half_extents, float)
@@ -208,24 +208,20 @@ def explore_robot(
     cfg: SortingConfig,
     robot: Robot,
     begin: Callable[..., EpisodeRecorder],
-    pc: PCMapConfig | None = None,
+    pc: PCMapConfig,
 ) -> None:
     """All one robot tries: training at the centre for both colours, then its test tasks (``pc``:
-    the colour filter the robot sees with, the default one without it)."""
-    # Two child streams of the robot's seed (as SeedSequence.spawn makes them, but without its state,
-    # so exploring the same robot twice gives the same data).
-    seed = robot.seed
-    train_rng, test_rng = (
-        np.random.default_rng(np.random.SeedSequence(seed.entropy, spawn_key=(*seed.spawn_key, k))) for k in (0, 1)
-    )
-    explorer = _Explorer(scene, cfg, pc or PCMapConfig(), begin, train_rng)
+    the colour filter the robot sees with)."""
+    # Two keyed streams of the robot's seed, so exploring the same robot twice gives the same data.
+    train_rng, test_rng = keyed_rng(robot.seed, 0), keyed_rng(robot.seed, 1)
+    explorer = _Explorer(scene, cfg, pc, begin, train_rng)
     for color in COLORS:
-        position = centre_placement(scene, cfg, train_rng)
+        position = centre_placement(cfg, train_rng)
         log.info("robot %d: training, %s object at (%.3f, %.3f)", robot.index, color, *position)
         scene.reset(color, position)
         explorer.tree(color, position, cfg.exhaustive_depth)
         for _ in range(cfg.random_sequences):
-            position = centre_placement(scene, cfg, train_rng)
+            position = centre_placement(cfg, train_rng)
             scene.reset(color, position)
             explorer.random(color, position, train_rng)
     explorer.split, explorer.rng = TEST, test_rng

@@ -6,11 +6,12 @@ always including pull and touch). It explores in three phases, every rollout log
 
 1. **babbling** -- DMPs with random goal and shape parameters, each from one of the four initial
    postures (section 4.2), until a rollout causes a detectable event the infant does not own yet;
-2. **pibb** -- that DMP seeds a PI^BB refinement toward the event (K samples per update, graded
-   reward); when the mean's own rollout causes the event with reward at least ``success_margin``
-   (or the updates run out), the mean is bound to a free PMC neuron as a skill for the event its
-   rollout caused (so several neurons may serve one event, as the paper notes); babbling resumes
-   until every detectable event is owned, the 10 neurons are used, or the budget is spent;
+2. **pibb** -- that DMP seeds a PI^BB refinement of its shapes toward the event (K samples per
+   update, graded reward), which stops when the mean's own rollout causes the event with reward at
+   least ``success_margin`` and ``sample_success`` of the update's samples caused it too, or when
+   the updates run out; a mean that then causes its target event is bound to the next free PMC
+   neuron (one skill per event); babbling resumes until every detectable event is owned or the
+   budget is spent;
 3. **experience** -- every skill is played from every initial posture and, with ``depth = 2``,
    every skill again from each situation the first one led to; these transitions (image before,
    skill, image after, toy displacement, event) are what the learn stage trains on.
@@ -32,7 +33,7 @@ import numpy as np
 
 from mindseye.collect.control.dmp import integrate, n_params
 from mindseye.collect.control.pibb import SearchDistribution, optimize
-from mindseye.collect.experiments.base import Experiment, register_experiment, shard_writer
+from mindseye.collect.experiments.base import Experiment, keyed_rng, register_experiment, shard_writer
 from mindseye.collect.sim.icub_tool import ARM_JOINTS, POSTURES, ICubToolScene
 from mindseye.config.collect import (
     CollectConfig,
@@ -53,13 +54,16 @@ __all__ = [
     "RolloutContext",
     "RolloutResult",
     "Skill",
+    "annotate_rows",
     "bind",
+    "derive_infants",
     "explore_infant",
     "frame_schedule",
     "infant_events",
     "plan_infants",
     "refine",
     "rollout",
+    "skill_rows",
 ]
 
 log = logging.getLogger("mindseye")
@@ -68,7 +72,9 @@ log = logging.getLogger("mindseye")
 class Infant(NamedTuple):
     index: int
     events: tuple[str, ...]  # the events its HIP units detect
-    seed: np.random.SeedSequence  # its exploration: every random stream is keyed off this (see :func:`stream`)
+    seed: (
+        np.random.SeedSequence
+    )  # its exploration: every random stream is keyed off this (see :func:`~mindseye.collect.experiments.base.keyed_rng`)
     groups: tuple[int, ...] = ()  # the n_events groups it gives infants to (:func:`derive_infants`)
     derive_seed: np.random.SeedSequence | None = None
 
@@ -92,13 +98,6 @@ def plan_infants(cfg: CollectConfig, seed: int) -> list[Infant]:
     return infants
 
 
-def stream(seed: np.random.SeedSequence, *key: int) -> np.random.Generator:
-    """The random stream of one step of an infant's exploration, keyed by what the step is (not by how
-    many draws came before it), so that an infant detecting fewer events draws the same numbers for
-    the same steps."""
-    return np.random.default_rng(np.random.SeedSequence(seed.entropy, spawn_key=(*seed.spawn_key, *key)))
-
-
 # Keys of the streams: a babbling rollout, the PI^BB refinement it starts, an experience rollout.
 _BABBLE, _REFINE, _EXPERIENCE = 0, 1, 2
 
@@ -108,7 +107,7 @@ def derive_infants(infant: Infant, skills: list[Skill], first_id: int) -> list[d
 
     The infant of group ``n`` detects pull, touch and ``n - 2`` of the explored infant's moves (drawn
     with the infant's own stream) and keeps the skills bound to those events. Because every random
-    draw of the exploration is keyed by its step (:func:`stream`), a refinement binds only its target
+    draw of the exploration is keyed by its step (``keyed_rng``), a refinement binds only its target
     event, and the experience phase's noise is keyed by the skills' events, an ``n``-event infant with
     the same seed, explored on its own, would have found exactly these skills and logged exactly the
     experience episodes among them (``tests/collect/test_derived.py`` checks this).
@@ -117,7 +116,7 @@ def derive_infants(infant: Infant, skills: list[Skill], first_id: int) -> list[d
     rows = []
     for g, n in enumerate(infant.groups):
         keep_all = n == len(infant.events) or infant.derive_seed is None
-        events = infant.events if keep_all else infant_events(n, stream(infant.derive_seed, n), moves)
+        events = infant.events if keep_all else infant_events(n, keyed_rng(infant.derive_seed, n), moves)
         rows.append(
             {
                 "infant": first_id + g,
@@ -280,11 +279,10 @@ def explore_infant(ctx: RolloutContext, pibb: PIBBConfig) -> list[Skill]:
     skills: list[Skill] = []
     owned: set[str] = set()
     n = len(ARM_JOINTS)
-    refinements = 0
     for b in range(ex.babbling_rollouts):
         if set(infant.events) <= owned or len(skills) >= ex.n_neurons:
             break
-        rng = stream(infant.seed, _BABBLE, b)
+        rng = keyed_rng(infant.seed, _BABBLE, b)
         posture = postures[int(rng.integers(len(postures)))]
         scene.reset(posture)
         y0 = scene.arm_qpos()
@@ -298,8 +296,7 @@ def explore_infant(ctx: RolloutContext, pibb: PIBBConfig) -> list[Skill]:
                 scene.reset(posture)
                 return rollout(ctx, theta, ex.search_image_rate, target, {**meta, "babbling": b})
 
-            refined = refine(roll, theta, res.seen, posture, pibb, ex, stream(infant.seed, _REFINE, b))
-            refinements += 1
+            refined = refine(roll, theta, res.seen, posture, pibb, ex, keyed_rng(infant.seed, _REFINE, b))
             skill = bind(refined._replace(babbling=b), infant.events, skills)
             if skill is None:
                 log.info("infant %d: refinement of babbling %d ended on %s: not bound", infant.index, b, refined.event)
@@ -323,7 +320,7 @@ def _experience(ctx: RolloutContext, skills: list[Skill]) -> None:
     n = len(ARM_JOINTS)
 
     def noisy(skill: Skill, *key: int) -> np.ndarray:
-        rng = stream(ctx.infant.seed, _EXPERIENCE, *key)
+        rng = keyed_rng(ctx.infant.seed, _EXPERIENCE, *key)
         noise = np.r_[rng.normal(0.0, ex.motor_noise_goal, n), rng.normal(0.0, ex.motor_noise_weight, skill.theta.size - n)]
         return skill.theta + noise
 

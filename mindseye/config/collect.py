@@ -332,3 +332,10 @@ class CollectConfig:
                 control_substeps(dt, step)
             except ValueError as exc:
                 raise ValueError(f"{key}: {exc}") from None
+        # An explored infant needs a neuron for each event it detects: with fewer, it would stop
+        # before an infant detecting fewer events, and derived infants would differ from explored ones.
+        if self.exploration.n_neurons < max(self.infants.n_events):
+            raise ValueError(
+                f"exploration.n_neurons: {self.exploration.n_neurons} PMC neurons cannot bind the "
+                f"{max(self.infants.n_events)} events of infants.n_events"
+            )

@@ -50,7 +50,7 @@ __all__ = [
 ]
 
 # 1: the datasets written before the format was versioned (no info.json); 2: this declaration.
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 
 INFO_PATH = "info.json"
 CONFIG_PATH = "config.yaml"

@@ -1,9 +1,9 @@
 """An infant derived from one that detects more events is the infant explored on its own.
 
 The argument of the README's model notes, checked for real in the simulator: with the same seed, an
-infant that detects pull and touch only finds exactly the skills (same DMP parameters) and logs exactly
-the experience episodes (same toy displacements) that the six-event infant has among its pull and
-touch skills.
+infant that detects pull, touch and two of the moves finds exactly the skills (same DMP parameters)
+and logs exactly the experience episodes (same toy displacements) that the six-event infant has among
+its skills for those events.
 """
 
 from __future__ import annotations
@@ -70,19 +70,20 @@ def _experience(rows, skills):
             event[first["neuron"]] if first else "",
             event[r["neuron"]],
         )
-        out[key] = (r["toy_dx"], r["toy_dy"], r["true_event"])
+        out[key] = (round(r["toy_dx"], 12), round(r["toy_dy"], 12), r["true_event"])  # finite: the toy is simulated
     return out
 
 
-def test_a_two_event_infant_is_the_six_event_one_restricted_to_pull_and_touch(small_scene):
+def test_a_four_event_infant_is_the_six_event_one_restricted_to_its_events(small_scene):
     seed = np.random.SeedSequence(11).spawn(1)[0]
+    events = ("pull", "touch", "east", "west")
     six, rows6 = _explore(small_scene, ("pull", "touch", "east", "north", "south", "west"), seed)
-    two, rows2 = _explore(small_scene, ("pull", "touch"), seed)
-    assert two, "80 babbling rollouts should bind pull or touch"
-    kept = [s for s in six if s.event in ("pull", "touch")]
-    assert [(s.event, s.babbling) for s in two] == [(s.event, s.babbling) for s in kept]
-    for a, b in zip(two, kept):
+    four, rows4 = _explore(small_scene, events, seed)
+    assert len({s.event for s in four} & {"east", "west"}) >= 1, "80 babbling rollouts should bind a move"
+    kept = [s for s in six if s.event in events]
+    assert [(s.event, s.babbling) for s in four] == [(s.event, s.babbling) for s in kept]
+    for a, b in zip(four, kept):
         np.testing.assert_array_equal(a.theta, b.theta)
-    assert len(rows2) < len(rows6)
-    mine, derived = _experience(rows2, two), _experience(rows6, kept)
+    assert len(rows4) < len(rows6) and len(six) > len(four)  # the six-event infant owns more
+    mine, derived = _experience(rows4, four), _experience(rows6, kept)
     assert mine and mine == derived

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from mindseye.collect.experiments.base import keyed_rng
 from mindseye.collect.experiments.icub_tool import (
     RolloutResult,
     Skill,
@@ -13,7 +14,6 @@ from mindseye.collect.experiments.icub_tool import (
     frame_schedule,
     plan_infants,
     refine,
-    stream,
 )
 from mindseye.config.collect import CollectConfig, ExplorationConfig, InfantsConfig, PIBBConfig
 from mindseye.vocab import EVENTS
@@ -45,11 +45,11 @@ def test_a_smaller_largest_group_explores_fewer_events():
     assert [r["infant_events"] for r in rows] == ["pull,touch", ",".join(infant.events)]
 
 
-def test_streams_are_keyed_by_step_not_by_draws_before():
+def test_random_streams_are_keyed_by_step_not_by_draws_before():
     seed = np.random.SeedSequence(7).spawn(2)[1]
-    a = stream(seed, 0, 5).normal(size=3)
-    np.testing.assert_array_equal(a, stream(seed, 0, 5).normal(size=3))
-    assert not np.allclose(a, stream(seed, 0, 6).normal(size=3)) and not np.allclose(a, stream(seed, 1, 5).normal(size=3))
+    a = keyed_rng(seed, 0, 5).normal(size=3)
+    np.testing.assert_array_equal(a, keyed_rng(seed, 0, 5).normal(size=3))
+    assert not np.allclose(a, keyed_rng(seed, 0, 6).normal(size=3)) and not np.allclose(a, keyed_rng(seed, 1, 5).normal(size=3))
 
 
 @pytest.mark.parametrize(

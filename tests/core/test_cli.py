@@ -134,7 +134,7 @@ def test_collect_then_inspect(write_config, tmp_path, capsys):
     assert main(["inspect", str(tmp_path / "data" / "icub_tool")]) == 0
     out = capsys.readouterr().out
     n = len(Dataset(tmp_path / "data" / "icub_tool"))
-    assert n >= 3 and f"icub_tool, format 2, {n} episodes in 1 files" in out
+    assert n >= 3 and f"icub_tool, format 3, {n} episodes in 1 files" in out
     for topic, schema in [
         ("/camera/image", "foxglove.CompressedImage"),
         ("/camera/calibration", "foxglove.CameraCalibration"),
@@ -162,7 +162,7 @@ def test_inspect_a_damaged_dataset_is_one_line_exit_1(write_config, tmp_path, ca
     (root / "info.json").write_text(json.dumps(info | {"format_version": 99}))
     capsys.readouterr()
     assert main(["inspect", str(root)]) == 1
-    assert capsys.readouterr().err == f"mindseye: {root}: dataset format 99; this mindseye reads format 2\n"
+    assert capsys.readouterr().err == f"mindseye: {root}: dataset format 99; this mindseye reads format 3\n"
     (root / "info.json").write_text(json.dumps(info))
     shard = root / "infant-000-0000.mcap"
     shard.write_bytes(shard.read_bytes()[:1000])

@@ -51,6 +51,10 @@ def test_repository_config_loads_both_profiles():
         ({"collect.infants.n_events": []}, "collect.infants.n_events: expected distinct group sizes, got []"),
         ({"collect.infants.n_events": [2, 2]}, "collect.infants.n_events: expected distinct group sizes, got [2, 2]"),
         ({"collect.infants.explored": 0}, "collect.infants.explored: expected an integer >= 1, got 0"),
+        (
+            {"collect.exploration.n_neurons": 4},
+            "collect.exploration.n_neurons: 4 PMC neurons cannot bind the 6 events of infants.n_events",
+        ),
         ({"collect.pibb.decay": 1.5}, "collect.pibb.decay: expected a number > 0 and <= 1, got 1.5"),
         (
             {"collect.exploration.control_dt": 0.021},

@@ -45,6 +45,11 @@ def test_progress_is_graded_and_one_at_the_threshold():
     assert progress("east", START, START + (0, 2 * t), 0.0, True, AREA, CFG) == pytest.approx(-2.0)
     assert progress("pull", START, np.array([0.33, -0.1]), 0.0, True, AREA, CFG) == pytest.approx(1.0)
     assert progress("pull", START, np.array([0.375, -0.1]), 0.0, True, AREA, CFG) == pytest.approx(0.5)
+    # Inside the area the reward grows with the depth inside it, on every side: 3 cm past the reach
+    # line in the middle is 1 + 3/9; the same pull dragged to 1 cm from the area's lateral edge is 1 + 1/9.
+    reach_y = AREA.reach_y[0]
+    assert progress("pull", START, np.array([0.30, -0.1]), 0.0, True, AREA, CFG) == pytest.approx(1 + 0.03 / 0.09)
+    assert progress("pull", START, np.array([0.30, reach_y + 0.01]), 0.0, True, AREA, CFG) == pytest.approx(1 + 0.01 / 0.09)
     # touch: approaching helps, touching without moving is best, pushing away is worse
     far = progress("touch", START, START, 0.10, False, AREA, CFG)
     near = progress("touch", START, START, 0.01, False, AREA, CFG)

@@ -59,8 +59,8 @@ def _index():
         _episode(rows, 0, FAR, 0, False, end=(0.42, -0.1))
         _episode(rows, 0, FAR, 1, False, end=(0.42, -0.1))
         far_west.append(_episode(rows, 0, FAR, 2, False, end=(0.42, -0.05), seen=(math.nan, math.nan)))
-    # west then pull from far: retrieves after the first repeat's west only; the second west lost the
-    # toy and has no second skill, which counts as a failure -> 1 of 2, no majority ...
+    # west then pull from far: retrieves after the first repeat's west only; the second west has no
+    # second skill logged (as when it loses the toy), which counts as a failure -> 1 of 2, no majority ...
     _episode(rows, 0, "", 0, True, parent=far_west[0])
     # ... so add a third repeat where it works: 2 of 3.
     far_west.append(_episode(rows, 0, FAR, 2, False, end=(0.42, -0.05)))
@@ -109,3 +109,12 @@ def test_the_cameras_judgement_reads_the_final_frame():
     assert worlds[0].single == {BEHIND: {0}}
     with pytest.raises(ValueError, match="reach"):
         retrievals(rows, SKILLS, INFANTS, judge="camera")
+
+
+def test_pull_then_pull_is_not_a_sequence_that_transforms_the_situation():
+    from mindseye.possible import InfantWorld
+
+    w = InfantWorld(0, 0, ("pull", "touch"), {0: "pull", 1: "touch"}, pairs={FAR: {(0, 0)}})
+    assert not w.then_pull_retrieves()
+    w.pairs[FAR].add((1, 0))
+    assert w.then_pull_retrieves()
