@@ -118,6 +118,8 @@ def integrate(theta: np.ndarray, y0: np.ndarray, dt: float, cfg: DMPConfig, limi
     y0 = np.asarray(y0, dtype=float)
     n = y0.size
     g, w = split_params(theta, n, cfg)
+    if cfg.goal == "relative":
+        g = y0 + g
     steps = int(round((cfg.duration + cfg.settle) / dt))
     ts = np.arange(steps + 1) * dt
     f = forcing(ts[:-1] + dt / 2, g, y0, w, cfg)  # (steps, n)

@@ -287,6 +287,8 @@ def explore_infant(ctx: RolloutContext, pibb: PIBBConfig) -> list[Skill]:
         scene.reset(posture)
         y0 = scene.arm_qpos()
         goal = np.clip(y0 + rng.normal(0.0, ex.goal_std, n), scene.arm_range[:, 0], scene.arm_range[:, 1])
+        if ctx.dmp.goal == "relative":
+            goal = goal - y0  # the same movement, written as a displacement from the start
         theta = np.r_[goal, rng.normal(0.0, ex.weight_std, n_params(n, ctx.dmp) - n)]
         res = rollout(ctx, theta, ex.search_image_rate, None, {"phase": "babbling", "posture": posture, "babbling": b})
         if res.seen in infant.events and res.seen not in owned:

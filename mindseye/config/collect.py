@@ -149,6 +149,9 @@ class DMPConfig:
     duration: float = param(1.5, gt=0.0)  # s, tau
     settle: float = param(0.5, ge=0.0)  # s the rollout goes on after tau, holding the final target
     width_overlap: float = param(0.5, gt=0.0)  # neighbouring bases cross at this fraction of their peak
+    # What the 7 goal parameters are: absolute joint angles, or a displacement from the start
+    # (g = y0 + goal), so that a skill is the same movement from wherever it starts.
+    goal: Literal["absolute", "relative"] = "absolute"
 
 
 @dataclass(frozen=True)

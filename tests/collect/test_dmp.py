@@ -88,3 +88,18 @@ def test_basis_functions_cover_the_movement():
     assert c[0] == 1.0 and c[-1] == pytest.approx(np.exp(-CFG.alpha_x))
     psi = np.exp(-h[:-1] * (c[:-1] - c[1:]) ** 2 / 4)  # neighbours meet half-way at width_overlap
     np.testing.assert_allclose(psi, CFG.width_overlap)
+
+
+def test_a_relative_goal_is_the_same_movement_from_any_start():
+    rng = np.random.default_rng(3)
+    absolute, relative = DMPConfig(), DMPConfig(goal="relative")
+    y0, delta, w = rng.normal(0, 0.3, 7), rng.normal(0, 0.5, 7), rng.normal(0, 100, 28)
+    a = integrate(np.r_[y0 + delta, w], y0, 0.02, absolute)
+    r = integrate(np.r_[delta, w], y0, 0.02, relative)
+    np.testing.assert_allclose(r.position, a.position, atol=1e-12)  # the same DMP, written two ways
+    other = y0 + rng.normal(0, 0.3, 7)
+    moved = integrate(np.r_[delta, w], other, 0.02, relative)
+    np.testing.assert_allclose(moved.position - other, r.position - y0, atol=1e-12)  # displaced, not reshaped
+    np.testing.assert_allclose(moved.position[-1], other + delta, atol=0.02)
+    fixed = integrate(np.r_[y0 + delta, w], other, 0.02, absolute)
+    np.testing.assert_allclose(fixed.position[-1], y0 + delta, atol=0.02)  # an absolute goal is reached from anywhere
