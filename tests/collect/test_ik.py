@@ -359,3 +359,14 @@ def test_the_image_after_a_move_shows_the_object(seen_scene, actions):
     assert found.visible > 0.8
     _, hidden = seen_after(ActionConfig(retreat=0.0))  # without the retreat the hand covers it
     assert hidden is None or hidden.visible < 0.3
+
+
+@pytest.mark.parametrize(("actions", "direction"), [(["AR", "ML", "ML"], 1), (["AL", "MR", "MR"], -1)])
+def test_a_move_after_a_move_starts_from_the_retreat_and_leaves_the_object(scene, actions, direction):
+    """After ML/MR the hand backs off 15 cm; the next move sweeps forward and sideways from there to
+    x and z of the previous target, past the object the first move left beyond that target."""
+    start, outcomes = _run(scene, actions)
+    first = outcomes[1].object_after.position - start
+    assert direction * first[1] == pytest.approx(0.388, abs=0.02)
+    np.testing.assert_allclose(outcomes[2].object_after.position, outcomes[1].object_after.position, atol=0.01)
+    assert scene.object_on_table()
