@@ -45,6 +45,7 @@ collect:
     settle: 0.5              # s of holding the final target after tau
     width_overlap: 0.5
     goal: absolute           # absolute joint goals | relative: a displacement from the start (tried, see README)
+    scaling: amplitude       # forcing term times g - y0 | none: the same shape from any start (tried, see README)
   pibb:                      # section 3.4
     n_samples: 10            # K
     eliteness: 10.0          # h

@@ -9,7 +9,8 @@ For each joint, with time constant ``tau`` (the movement's duration)::
 
 The paper writes (4) and (6) without ``tau``; with ``tau = 1`` they are the same. The forcing term
 is normalised by the basis activations and scaled by ``x`` (so it fades out and the goal is
-reached) and by ``g - y0`` (so a shape is invariant to the movement's amplitude).
+reached) and by ``g - y0`` (so a shape is invariant to the movement's amplitude; with
+``scaling: none`` it is not, and the shape is the same acceleration profile from any start).
 
 A DMP of ``n`` joints with ``b`` basis functions has ``n`` goal and ``n * b`` shape parameters; the
 flat parameter vector used by PI^BB is ``[g (n), w (n*b, row-major per joint)]``: 7 + 28 = 35 for
@@ -80,7 +81,8 @@ def forcing(t: np.ndarray, g: np.ndarray, y0: np.ndarray, w: np.ndarray, cfg: DM
     c, h = basis_centres(cfg)
     x = canonical(t, cfg)[:, None]  # (T, 1)
     psi = np.exp(-h * (x - c) ** 2)  # (T, b)
-    return (psi @ w.T) / psi.sum(axis=1, keepdims=True) * x * (g - y0)
+    amplitude = (g - y0) if cfg.scaling == "amplitude" else 1.0
+    return (psi @ w.T) / psi.sum(axis=1, keepdims=True) * x * amplitude
 
 
 def _expm(m: np.ndarray) -> np.ndarray:

@@ -152,6 +152,9 @@ class DMPConfig:
     # What the 7 goal parameters are: absolute joint angles, or a displacement from the start
     # (g = y0 + goal), so that a skill is the same movement from wherever it starts.
     goal: Literal["absolute", "relative"] = "absolute"
+    # The forcing term is scaled by the movement's amplitude g - y0 (Ijspeert et al.) or not (the
+    # shape is then the same joint acceleration profile from wherever the movement starts).
+    scaling: Literal["amplitude", "none"] = "amplitude"
 
 
 @dataclass(frozen=True)

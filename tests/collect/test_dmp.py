@@ -103,3 +103,16 @@ def test_a_relative_goal_is_the_same_movement_from_any_start():
     np.testing.assert_allclose(moved.position[-1], other + delta, atol=0.02)
     fixed = integrate(np.r_[y0 + delta, w], other, 0.02, absolute)
     np.testing.assert_allclose(fixed.position[-1], y0 + delta, atol=0.02)  # an absolute goal is reached from anywhere
+
+
+def test_an_unscaled_forcing_term_does_not_depend_on_the_start():
+    from mindseye.collect.control.dmp import forcing
+
+    rng = np.random.default_rng(5)
+    t = np.linspace(0.0, 1.5, 20)
+    g, w = rng.normal(0, 0.5, 7), rng.normal(0, 40, (7, 4))
+    scaled, unscaled = DMPConfig(), DMPConfig(scaling="none")
+    y0, y1 = rng.normal(0, 0.3, 7), rng.normal(0, 0.3, 7)
+    np.testing.assert_allclose(forcing(t, g, y0, w, unscaled), forcing(t, g, y1, w, unscaled))
+    ratio = forcing(t, g, y0, w, scaled) / forcing(t, g, y0, w, unscaled)
+    np.testing.assert_allclose(ratio, np.broadcast_to(g - y0, ratio.shape))
