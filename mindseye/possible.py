@@ -23,6 +23,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from mindseye.events import TableArea, icub_scene_info
 from mindseye.vocab import TOOL_BEHIND_TOY, TOOL_FAR_FROM_TOY
 
 __all__ = [
@@ -82,15 +83,15 @@ class InfantWorld:
         return max_steps >= 2 and bool(self.pairs.get(posture))
 
 
-def _reached(row: Mapping[str, Any], judge: Judge, reach: tuple[float, float] | None) -> bool:
+def _reached(row: Mapping[str, Any], judge: Judge, area: TableArea | None) -> bool:
     if judge == "physics":
         return bool(row.get("toy_in_reach"))
-    if reach is None:
-        raise ValueError("judge='camera' needs reach=(reach_x, reach_half_width)")
+    if area is None:
+        raise ValueError("judge='camera' needs the scene's area (its reachable part)")
     x, y = row.get("final_seen_x"), row.get("final_seen_y")
     if x is None or y is None or not np.isfinite(x) or not np.isfinite(y):
         return False
-    return bool(x < reach[0] and abs(y) < reach[1])
+    return area.in_reach(np.array([x, y]))
 
 
 def _majority(outcomes: list[bool]) -> bool:
@@ -102,7 +103,7 @@ def retrievals(
     skills: Iterable[Mapping[str, Any]],
     infants: Iterable[Mapping[str, Any]],
     judge: Judge = "physics",
-    reach: tuple[float, float] | None = None,
+    area: TableArea | None = None,
 ) -> list[InfantWorld]:
     """Tabulate every infant's retrievals from an ``icub_tool`` dataset's tables.
 
@@ -110,32 +111,34 @@ def retrievals(
         rows: ``index.parquet`` rows (only ``experience`` rows are used).
         skills: the ``skills`` side table (neuron -> event per explored individual).
         infants: the ``infants`` side table (which of its individual's neurons each infant keeps).
-        judge: ``physics`` (``toy_in_reach``) or ``camera`` (``final_seen_x/y`` inside ``reach``).
-        reach: ``(reach_x, reach_half_width)`` of the scene, for the camera's judgement.
+        judge: ``physics`` (``toy_in_reach``) or ``camera`` (``final_seen_x/y`` in the reachable area).
+        area: the scene's table and reachable area (:func:`mindseye.events.icub_scene_info`), for the
+            camera's judgement.
     """
     event_of = {(s["individual"], int(s["neuron"])): s["event"] for s in skills}
     experience = [r for r in rows if r["phase"] == "experience" and not r["failed"]]
     by_id = {r["episode_id"]: r for r in experience}
-    single: dict[tuple[int, str, int], list[bool]] = defaultdict(list)
-    pairs: dict[tuple[int, str, int, int], list[bool]] = defaultdict(list)
+    # Per explored individual: (posture, neuron) and (posture, first, second) -> outcome per repeat.
+    single: dict[int, dict[tuple[str, int], list[bool]]] = defaultdict(lambda: defaultdict(list))
+    pairs: dict[int, dict[tuple[str, int, int], list[bool]]] = defaultdict(lambda: defaultdict(list))
     for r in experience:
         i = r["individual"]
         if r["chain_parent"] == -1:
-            single[(i, r["posture"], r["neuron"])].append(_reached(r, judge, reach))
+            single[i][(r["posture"], r["neuron"])].append(_reached(r, judge, area))
         elif (first := by_id.get(r["chain_parent"])) is not None:
-            pairs[(i, first["posture"], first["neuron"], r["neuron"])].append(_reached(r, judge, reach))
+            pairs[i][(first["posture"], first["neuron"], r["neuron"])].append(_reached(r, judge, area))
     worlds = []
     for inf in sorted(infants, key=lambda x: x["infant"]):
         i, mine = inf["individual"], [int(n) for n in inf["neurons"]]
         w = InfantWorld(inf["infant"], i, tuple(inf["infant_events"].split(",")), {n: event_of[(i, n)] for n in mine})
-        for (j, posture, n), outcomes in single.items():
-            if j == i and n in w.skills and _majority(outcomes):
+        for (posture, n), outcomes in single[i].items():
+            if n in w.skills and _majority(outcomes):
                 w.single.setdefault(posture, set()).add(n)
-        for (j, posture, n1, n2), outcomes in pairs.items():
-            if j != i or n1 not in w.skills or n2 not in w.skills:
+        for (posture, n1, n2), outcomes in pairs[i].items():
+            if n1 not in w.skills or n2 not in w.skills:
                 continue
             # A first skill that lost the toy has no second: a missing repeat counts as a failure.
-            repeats = len(single[(i, posture, n1)])
+            repeats = len(single[i][(posture, n1)])
             if _majority(outcomes + [False] * (repeats - len(outcomes))):
                 w.pairs.setdefault(posture, set()).add((n1, n2))
         worlds.append(w)
@@ -247,8 +250,7 @@ def dataset_figures(ds: Any) -> list[str]:
     if "infants" not in side or "skills" not in side:
         return []
     skills, infants = ds.table("skills"), ds.table("infants")
-    scene = ds.config.collect.icub_tool
-    reach = (scene.reach_x, scene.reach_half_width)
+    area = icub_scene_info(ds.config.collect.icub_tool).area
     physics = retrievals(ds.rows, skills, infants)
-    camera = retrievals(ds.rows, skills, infants, judge="camera", reach=reach)
+    camera = retrievals(ds.rows, skills, infants, judge="camera", area=area)
     return format_figures(figures(physics, ds.rows), figures(camera, ds.rows)) + infant_table(physics)

@@ -75,22 +75,11 @@ def object_units(rows: Iterable[Row]) -> dict[int, str]:
     """The colour in the object-information units before each action (episode id -> colour, "" if
     none yet): the colour detected in the episode's before-image, or, where the hand hides the object,
     the one detected last along its sequence (the ``parent_episode`` chain)."""
-    by_id = {r["episode_id"]: r for r in rows}
     units: dict[int, str] = {}
-
-    def unit(eid: int) -> str:
-        chain = []
-        while eid in by_id and eid not in units and not by_id[eid]["detected_color"]:
-            chain.append(eid)
-            eid = by_id[eid]["parent_episode"]
-        colour = units.get(eid, by_id[eid]["detected_color"] if eid in by_id else "")
-        for e in [*chain, eid]:
-            if e in by_id:
-                units.setdefault(e, colour)
-        return colour
-
-    for eid in by_id:
-        unit(eid)
+    # A step is logged after the step before it, so its parent has the smaller id: in id order every
+    # parent's units are known before its children's.
+    for r in sorted(rows, key=lambda r: r["episode_id"]):
+        units[r["episode_id"]] = r["detected_color"] or units.get(r["parent_episode"], "")
     return units
 
 

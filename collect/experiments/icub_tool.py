@@ -72,9 +72,7 @@ log = logging.getLogger("mindseye")
 class Infant(NamedTuple):
     index: int
     events: tuple[str, ...]  # the events its HIP units detect
-    seed: (
-        np.random.SeedSequence
-    )  # its exploration: every random stream is keyed off this (see :func:`~mindseye.collect.experiments.base.keyed_rng`)
+    seed: np.random.SeedSequence  # its exploration: every random stream is keyed off it (``keyed_rng``)
     groups: tuple[int, ...] = ()  # the n_events groups it gives infants to (:func:`derive_infants`)
     derive_seed: np.random.SeedSequence | None = None
 

@@ -18,14 +18,12 @@ import numpy as np
 
 from mindseye.config.collect import FetchSceneConfig, PCMapConfig
 from mindseye.perception.camera import CameraModel
-from mindseye.perception.objects import Sighting
+from mindseye.perception.objects import Sighting, blob_window, fit_position
 from mindseye.perception.pc_map import object_masks
 
 __all__ = ["ObjectShape", "Sighting", "locate_object", "object_shape", "object_silhouette", "silhouette_area"]
 
 _CORRECTIONS = 3  # fixed-point steps from the blob's centre to the object's
-_FIT_PAD = 40  # px around the blob searched by the occlusion-aware fit
-_FIT_STAGES = ((0.06, 0.01), (0.01, 0.002))  # (half width, step) of the coarse and the fine grid [m]
 
 
 class ObjectShape(NamedTuple):
@@ -124,11 +122,10 @@ def locate_object(
     visible = min(1.0, rows.size / max(silhouette_area(camera, xy, shape), 1.0))
     if visible >= occlusion_fraction:
         return Sighting(xy, visible)
-    r0, r1 = max(rows.min() - _FIT_PAD, 0), rows.max() + _FIT_PAD + 1
-    c0, c1 = max(cols.min() - _FIT_PAD, 0), cols.max() + _FIT_PAD + 1
+    r0, r1, c0, c1 = blob_window(rows, cols)
     robot = hsv[..., 1] < pc.min_saturation
     obj, free = seen[r0:r1, c0:c1], ~(seen | robot)[r0:r1, c0:c1]
-    window = (int(r0), int(c0))
+    window = (r0, c0)
 
     def cost(c: np.ndarray) -> int:
         s = object_silhouette(camera, c, shape, obj.shape, window)
@@ -136,12 +133,6 @@ def locate_object(
         # neither object-coloured nor behind the robot would have been seen.
         return int(np.count_nonzero(obj & ~s) + np.count_nonzero(s & free))
 
-    best = xy
-    for half, step in _FIT_STAGES:
-        offsets = np.arange(-half, half + 1e-9, step)
-        candidates = np.array([best + (dx, dy) for dx in offsets for dy in offsets])
-        costs = np.array([cost(c) for c in candidates])
-        # A pixel is about 1 cm on the table at 160 x 120: many candidates tie, and their middle is
-        # the estimate (the first of them would pull towards a corner of the grid).
-        best = candidates[costs == costs.min()].mean(axis=0)
-    return Sighting(best, visible)
+    # A pixel is about 1 cm on the table at 160 x 120: many candidates tie, and their middle is the
+    # estimate (the first of them would pull towards a corner of the grid).
+    return Sighting(fit_position(xy, cost, ties="mean"), visible)

@@ -9,7 +9,8 @@ logged image and a logged :class:`~mindseye.perception.camera.CameraModel`: no s
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import Literal, NamedTuple
 
 import cv2
 import numpy as np
@@ -18,7 +19,7 @@ from mindseye.config.collect import EventConfig, PCMapConfig
 from mindseye.perception.camera import CameraModel
 from mindseye.perception.pc_map import color_masks
 
-__all__ = ["Sighting", "ToyShape", "hidden_at", "locate_toy", "toy_silhouette"]
+__all__ = ["Sighting", "ToyShape", "blob_window", "fit_position", "hidden_at", "locate_toy", "toy_silhouette"]
 
 
 class ToyShape(NamedTuple):
@@ -92,18 +93,38 @@ def locate_toy(rgb: np.ndarray, camera: CameraModel, toy: ToyShape, pc: PCMapCon
         return Sighting(xy, visible)
     occluder = tool | (hsv[..., 1] < pc.min_saturation)  # the tool's green, the robot's white and grey
     # Fit inside a window around the blob: the toy cannot be seen where no part of it is.
-    pad = 40
-    r0, r1 = max(rows.min() - pad, 0), rows.max() + pad + 1
-    c0, c1 = max(cols.min() - pad, 0), cols.max() + pad + 1
+    r0, r1, c0, c1 = blob_window(rows, cols)
     red, free = red[r0:r1, c0:c1], ~(red | occluder)[r0:r1, c0:c1]
-    window = (int(r0), int(c0))
-    best = xy
-    for half, step in ((0.06, 0.01), (0.01, 0.002)):
-        offsets = np.arange(-half, half + 1e-9, step)
-        candidates = [best + (dx, dy) for dx in offsets for dy in offsets]
-        costs = [_fit_cost(c, red, free, camera, toy, window) for c in candidates]
-        best = candidates[int(np.argmin(costs))]
+    window = (r0, c0)
+    best = fit_position(xy, lambda c: _fit_cost(c, red, free, camera, toy, window))
     return Sighting(best, visible)
+
+
+FIT_PAD = 40  # px around the blob searched by the occlusion-aware fits
+FIT_STAGES = ((0.06, 0.01), (0.01, 0.002))  # (half width, step) of the coarse and the fine grid [m]
+
+
+def blob_window(rows: np.ndarray, cols: np.ndarray, pad: int = FIT_PAD) -> tuple[int, int, int, int]:
+    """Rows r0:r1 and columns c0:c1 of the window ``pad`` pixels around a blob's pixels."""
+    return int(max(rows.min() - pad, 0)), int(rows.max() + pad + 1), int(max(cols.min() - pad, 0)), int(cols.max() + pad + 1)
+
+
+def fit_position(
+    start: np.ndarray,
+    cost: Callable[[np.ndarray], int],
+    stages: tuple[tuple[float, float], ...] = FIT_STAGES,
+    ties: Literal["first", "mean"] = "first",
+) -> np.ndarray:
+    """Coarse-to-fine grid search of a table position (2,) around ``start`` minimising ``cost``
+    (each stage a square of ``half`` width at ``step``, centred on the best of the stage before).
+    Among equal costs the first candidate wins, or with ``ties="mean"`` their middle."""
+    best = np.asarray(start, float)
+    for half, step in stages:
+        offsets = np.arange(-half, half + 1e-9, step)
+        candidates = np.array([best + (dx, dy) for dx in offsets for dy in offsets])
+        costs = np.array([cost(c) for c in candidates])
+        best = candidates[int(np.argmin(costs))] if ties == "first" else candidates[costs == costs.min()].mean(axis=0)
+    return best
 
 
 def hidden_at(rgb: np.ndarray, xy: np.ndarray, camera: CameraModel, toy: ToyShape, pc: PCMapConfig, cfg: EventConfig) -> bool:

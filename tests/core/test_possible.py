@@ -6,9 +6,11 @@ import math
 
 import pytest
 
-from mindseye.possible import figures, format_figures, infant_table, retrievals
+from mindseye.events import TableArea
+from mindseye.possible import InfantWorld, figures, format_figures, infant_table, retrievals
 
 FAR, BEHIND = "larger_gap", "tool_behind_toy"
+AREA = TableArea((0.12, 0.72), (-0.48, 0.32), 0.33, (-0.3, 0.3))  # the default scene's table and reachable area
 
 
 def _episode(rows, individual, posture, neuron, reached, parent=-1, seen=None, end=(0.3, -0.1), lost=False):
@@ -104,7 +106,7 @@ def test_group_figures():
 
 def test_the_cameras_judgement_reads_the_final_frame():
     rows = _index()
-    worlds = {w.infant: w for w in retrievals(rows, SKILLS, INFANTS, judge="camera", reach=(0.33, 0.3))}
+    worlds = {w.infant: w for w in retrievals(rows, SKILLS, INFANTS, judge="camera", area=AREA)}
     assert worlds[1].pairs == {}  # the camera saw the toy out of reach after the third west>pull
     assert worlds[0].single == {BEHIND: {0}}
     with pytest.raises(ValueError, match="reach"):
@@ -112,8 +114,6 @@ def test_the_cameras_judgement_reads_the_final_frame():
 
 
 def test_pull_then_pull_is_not_a_sequence_that_transforms_the_situation():
-    from mindseye.possible import InfantWorld
-
     w = InfantWorld(0, 0, ("pull", "touch"), {0: "pull", 1: "touch"}, pairs={FAR: {(0, 0)}})
     assert not w.then_pull_retrieves()
     w.pairs[FAR].add((1, 0))
