@@ -11,7 +11,8 @@ collect:
   scenes: [icub_tool, fetch_sort]   # experiment 1 (section 4) and 2 (section 5), each to data_dir/<scene>
   workers: 2                 # worker processes; one simulated infant or robot is one task
   shard_episodes: 200        # episodes per MCAP shard
-  image_format: png          # png (foxglove.CompressedImage, lossless) | raw (foxglove.RawImage rgb8)
+  image_format: raw          # raw (foxglove.RawImage rgb8, in zstd chunks: 0.16 of raw RGB) | png (foxglove.CompressedImage)
+  mcap_library: foxglove_sdk # the Rust foxglove-sdk MCAP writer | mcap (the pure-Python writer): the same files
   validate_messages: false   # check every JSON message against its channel's schema while writing (debugging)
   icub_tool:
     image_width: 320         # V1 is 320x240 in the paper (section 3.1)
@@ -153,9 +154,8 @@ bench:
   repeats: 5
   physics_steps: 2000
   renders: 30
-  messages: 200
-  rollouts: 10               # DMP babbling rollouts per measurement
-  scaling_rollouts: 30       # babbling budget per infant in the collect-scaling runs (0: skip)
+  rollouts: 10               # DMP rollouts per measurement (babbling and experience)
+  scaling_rollouts: 30       # babbling budget per infant in the collect-scaling and memory runs (0: skip)
 
 profiles:
   quick: {}

@@ -2,17 +2,23 @@
 
 These machines are shared and noisy, so every figure is a ratio of two measurements taken
 alternately in the same run (A, B, A, B, ...), and the reported ratio is the median over repeats.
+Rates are per second of *CPU time* of the whole process (all its threads, ``time.process_time``), so
+moving work onto another thread or core is no gain: collection already keeps every core busy.
 
 * physics: :meth:`ICubToolScene.step` driven at the control rate (targets set every substep block,
   NaN check included) versus a bare ``mujoco.mj_step`` loop on the same compiled model;
-* render: :meth:`ICubToolScene.render` versus a bare ``mujoco.Renderer`` on the same model and camera;
-* MCAP write: the same serialized image messages through :class:`ShardWriter` (zstd chunks, index,
-  rename) versus ``write()`` of the same bytes to a plain file, both fsynced.
+* render: :meth:`ICubToolScene.render` versus a bare ``mujoco.Renderer`` on the same model, camera
+  and visualisation option (both skip the geoms the camera never sees);
+* babbling and experience rollouts: :func:`rollout` as collect runs it (DMP, physics, renders,
+  logging every joint state, pose and image, event detection) versus a bare loop of the same physics
+  steps and renders, with first and last frame (babbling) and at the experience image rate;
+* bytes per image: the shard bytes of an experience rollout's frames over their raw RGB bytes;
+* worker memory: the peak resident memory of a worker process collecting one infant, at 1x and 4x
+  the babbling budget.
 """
 
 from __future__ import annotations
 
-import os
 import statistics
 import tempfile
 import time
@@ -22,7 +28,6 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 
 from mindseye.collect.sim.base import make_renderer
 from mindseye.collect.sim.icub_tool import POSTURES, ICubToolScene
@@ -30,7 +35,7 @@ from mindseye.config.collect import control_substeps
 from mindseye.config.pipeline import BenchConfig, PipelineConfig
 from mindseye.dataset.writer import ShardWriter
 
-__all__ = ["BenchRow", "format_rows", "run_bench"]
+__all__ = ["BenchReport", "BenchRow", "format_rows", "run_bench"]
 
 
 @dataclass(frozen=True)
@@ -46,9 +51,10 @@ class BenchRow:
 
 
 def _rate(fn: Callable[[], int]) -> float:
-    t = time.perf_counter()
+    """Work done per second of the process's CPU time (every thread)."""
+    t = time.process_time()
     n = fn()
-    return n / (time.perf_counter() - t)
+    return n / (time.process_time() - t)
 
 
 def _side_by_side(name: str, unit: str, ours: Callable[[], int], bare: Callable[[], int], repeats: int) -> BenchRow:
@@ -94,9 +100,11 @@ def bench_icub(cfg: PipelineConfig, b: BenchConfig) -> list[BenchRow]:
             scene.render()
         return b.renders
 
+    option = scene.render_option
+
     def bare_render() -> int:
         for _ in range(b.renders):
-            renderer.update_scene(scene.data, camera=cam)
+            renderer.update_scene(scene.data, camera=cam, scene_option=option)
             renderer.render()
         return b.renders
 
@@ -113,40 +121,17 @@ def bench_icub(cfg: PipelineConfig, b: BenchConfig) -> list[BenchRow]:
     ]
     renderer.close()
 
-    # MCAP: serialized PNG image messages of the real scene, written both ways.
-    scene.reset(posture)
-    image = scene.render()
     scene.close()
-    import cv2
-
-    ok, png = cv2.imencode(".png", image[:, :, ::-1])
-    payload = CompressedImage(frame_id="camera", data=png.tobytes(), format="png").SerializeToString()
-    nbytes = len(payload) * b.messages
-    with tempfile.TemporaryDirectory() as tmp:
-        target = Path(tmp)
-
-        def ours_mcap() -> int:
-            shard = ShardWriter(target / "bench.mcap")
-            for i in range(b.messages):
-                shard.write_message("image_png", i * 1000 + 1, payload)
-            shard.close()
-            return nbytes
-
-        def bare_file() -> int:
-            with open(target / "bench.bin", "wb") as f:
-                for _ in range(b.messages):
-                    f.write(payload)
-                f.flush()
-                os.fsync(f.fileno())
-            return nbytes
-
-        rows.append(_side_by_side("MCAP write (PNG images)", "bytes/s", ours_mcap, bare_file, b.repeats))
     return rows
 
 
-def bench_dmp_rollouts(cfg: PipelineConfig, b: BenchConfig) -> BenchRow:
-    """Babbling rollouts as collect runs them (DMP, physics, renders, logging, event detection)
-    versus a bare loop of the same physics steps and renders."""
+def bench_rollouts(cfg: PipelineConfig, b: BenchConfig) -> tuple[list[BenchRow], dict[str, float]]:
+    """Babbling and experience rollouts as collect runs them (DMP, physics, renders, logging, event
+    detection) versus a bare loop of the same physics steps and renders; and the bytes per image.
+
+    Returns the two rows and ``{image_format: shard bytes per image / raw RGB bytes}`` for the frames
+    of one experience rollout.
+    """
     from mindseye.collect.control.dmp import integrate
     from mindseye.collect.experiments.icub_tool import Infant, RolloutContext, frame_schedule, rollout
     from mindseye.dataset.writer import RotatingShardWriter
@@ -167,50 +152,109 @@ def bench_dmp_rollouts(cfg: PipelineConfig, b: BenchConfig) -> BenchRow:
     substeps = control_substeps(c.exploration.control_dt, scene.model.opt.timestep)
     renderer = make_renderer(scene.model, c.icub_tool.image_height, c.icub_tool.image_width)
     cam = scene.model.camera("right_eye").id
+    option = scene.render_option
     data = mujoco.MjData(scene.model)
     trajectories = [integrate(t, y0, c.exploration.control_dt, c.dmp, scene.arm_range) for t in thetas]
-    take = frame_schedule(trajectories[0].time, c.exploration.search_image_rate)  # the frames babbling takes
+    rows = []
     with tempfile.TemporaryDirectory() as tmp:
         writer = RotatingShardWriter(
-            Path(tmp), "icub_tool", 0, c.image_format, 10**6, 0, 10**6, camera=scene.camera_model(), skill="dmp"
+            Path(tmp), "icub_tool", 0, c.image_format, 10**6, 0, 10**6, camera=scene.camera_model(), library=c.mcap_library
         )
-        ctx = RolloutContext(
-            scene,
-            c.dmp,
-            c.exploration,
-            c.events,
-            c.pc_map,
-            writer.begin_episode,
-            Infant(0, ("pull", "touch"), np.random.SeedSequence(0)),
-        )
+        infant = Infant(0, ("pull", "touch"), np.random.SeedSequence(0))
+        ctx = RolloutContext(scene, c.dmp, c.exploration, c.events, c.pc_map, writer.begin_episode, infant)
+        for phase, rate in (("babbling", c.exploration.search_image_rate), ("experience", c.exploration.experience_image_rate)):
+            take = frame_schedule(trajectories[0].time, rate)
 
-        def ours() -> int:
-            for theta in thetas:
-                scene.reset(posture)
-                rollout(ctx, theta, c.exploration.search_image_rate, None, {"phase": "babbling", "posture": posture})
-            return len(thetas)
+            def ours(phase=phase, rate=rate) -> int:
+                for theta in thetas:
+                    scene.reset(posture)
+                    rollout(ctx, theta, rate, None, {"phase": phase, "posture": posture})
+                return len(thetas)
 
-        def bare() -> int:
-            for traj in trajectories:
-                mujoco.mj_resetData(scene.model, data)
-                data.qpos[scene.arm_qpos_adr] = y0
-                data.ctrl[:] = y0
-                mujoco.mj_forward(scene.model, data)
-                last = len(traj.position) - 1
-                for k in range(last + 1):
-                    if take[k]:
-                        renderer.update_scene(data, camera=cam)
-                        renderer.render()
-                    if k < last:
-                        data.ctrl[:] = traj.position[k + 1]
-                        mujoco.mj_step(scene.model, data, nstep=substeps)
-            return len(trajectories)
+            def bare(take=take) -> int:
+                for traj in trajectories:
+                    mujoco.mj_resetData(scene.model, data)
+                    data.qpos[scene.arm_qpos_adr] = y0
+                    data.ctrl[:] = y0
+                    mujoco.mj_forward(scene.model, data)
+                    last = len(traj.position) - 1
+                    for k in range(last + 1):
+                        if take[k]:
+                            renderer.update_scene(data, camera=cam, scene_option=option)
+                            renderer.render()
+                        if k < last:
+                            data.ctrl[:] = traj.position[k + 1]
+                            mujoco.mj_step(scene.model, data, nstep=substeps)
+                return len(trajectories)
 
-        row = _side_by_side(f"DMP babbling rollouts ({int(take.sum())} frames)", "rollouts/s", ours, bare, b.repeats)
+            name = f"{phase} rollouts ({int(take.sum())} frames)"
+            rows.append(_side_by_side(name, "rollouts/s", ours, bare, b.repeats))
         writer.close()
     renderer.close()
+    # Bytes per image: one experience rollout's frames, written in each format.
+    frames = []
+    scene.reset(posture)
+    traj = trajectories[0]
+    take = frame_schedule(traj.time, c.exploration.experience_image_rate)
+    for k in range(len(traj.position)):
+        if take[k]:
+            frames.append(scene.render())
+        if k < len(traj.position) - 1:
+            scene.set_arm_target(traj.position[k + 1])
+            scene.step(substeps)
     scene.close()
-    return row
+    return rows, {fmt: _bytes_per_image(frames, fmt, c.mcap_library) for fmt in ("raw", "png")}
+
+
+def _bytes_per_image(frames: list[np.ndarray], image_format: str, library: str) -> float:
+    """Shard bytes per frame over raw RGB bytes per frame (an empty shard's bytes subtracted)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        sizes = []
+        for n in (0, len(frames)):
+            shard = ShardWriter(Path(tmp) / f"{n}.mcap", image_format, library=library)  # type: ignore[arg-type]
+            rec = shard.begin_episode(0)
+            for i, frame in enumerate(frames[:n]):
+                rec.image(0.1 * i, frame)
+            rec.end("none")
+            shard.close()
+            sizes.append((Path(tmp) / f"{n}.mcap").stat().st_size)
+    return (sizes[1] - sizes[0]) / (len(frames) * frames[0].nbytes)
+
+
+def _peak_worker(cfg: PipelineConfig, budget: int) -> tuple[float, int]:
+    """In a fresh process: collect one infant with babbling budget ``budget``; (peak RSS MiB, episodes)."""
+    import resource
+    from dataclasses import replace
+
+    from mindseye.collect.run import collect
+
+    c = cfg.collect
+    small = replace(
+        c,
+        scenes=("icub_tool",),
+        workers=1,
+        infants=replace(c.infants, explored=1, n_events=(6,)),
+        exploration=replace(c.exploration, babbling_rollouts=budget, experience_depth=1),
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        collect(small, seed=0, data_dir=Path(tmp), resolved_config="")
+        from mindseye.dataset.reader import Dataset
+
+        episodes = len(Dataset(Path(tmp) / "icub_tool"))
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, episodes
+
+
+def bench_memory(cfg: PipelineConfig, b: BenchConfig) -> list[tuple[int, float, int]]:
+    """(babbling budget, peak worker RSS MiB, episodes) at 1x and 4x ``b.scaling_rollouts``."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    out = []
+    for budget in (b.scaling_rollouts, 4 * b.scaling_rollouts):
+        with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+            rss, episodes = pool.submit(_peak_worker, cfg, budget).result()
+        out.append((budget, rss, episodes))
+    return out
 
 
 def bench_scaling(cfg: PipelineConfig, b: BenchConfig) -> list[tuple[int, int, float]]:
@@ -279,12 +323,54 @@ def bench_fetch(cfg: PipelineConfig, b: BenchConfig) -> tuple[BenchRow, dict[str
     return row, times
 
 
-def run_bench(cfg: PipelineConfig) -> tuple[list[BenchRow], list[tuple[int, int, float]], dict[str, float]]:
+@dataclass(frozen=True)
+class BenchReport:
+    rows: list[BenchRow]
+    scaling: list[tuple[int, int, float]]  # (infants, workers, wall seconds)
+    ik_ms: dict[str, float]
+    bytes_per_image: dict[str, float]  # image format -> shard bytes / raw RGB bytes
+    memory: list[tuple[int, float, int]]  # (babbling budget, peak worker RSS MiB, episodes)
+
+    def to_json(self) -> dict:
+        return {
+            "rows": [{"name": r.name, "unit": r.unit, "ours": r.ours, "bare": r.bare, "ratio": r.ratio} for r in self.rows],
+            "scaling": [{"infants": i, "workers": w, "seconds": t} for i, w, t in self.scaling],
+            "ik_ms": self.ik_ms,
+            "bytes_per_image": self.bytes_per_image,
+            "worker_memory": [{"babbling_budget": n, "peak_rss_mib": m, "episodes": e} for n, m, e in self.memory],
+        }
+
+    def format(self) -> str:
+        return (
+            format_rows(self.rows)
+            + format_images(self.bytes_per_image)
+            + format_memory(self.memory)
+            + (format_scaling(self.scaling) + format_ik(self.ik_ms))
+        )
+
+
+def run_bench(cfg: PipelineConfig) -> BenchReport:
     rows = bench_icub(cfg, cfg.bench)
-    rows.append(bench_dmp_rollouts(cfg, cfg.bench))
+    rollout_rows, per_image = bench_rollouts(cfg, cfg.bench)
+    rows += rollout_rows
     fetch_row, ik_ms = bench_fetch(cfg, cfg.bench)
     rows.append(fetch_row)
-    return rows, bench_scaling(cfg, cfg.bench) if cfg.bench.scaling_rollouts else [], ik_ms
+    more = bool(cfg.bench.scaling_rollouts)
+    return BenchReport(
+        rows, bench_scaling(cfg, cfg.bench) if more else [], ik_ms, per_image, bench_memory(cfg, cfg.bench) if more else []
+    )
+
+
+def format_images(per_image: dict[str, float]) -> str:
+    return "\n\nbytes per image / raw RGB (one experience rollout's frames): " + ", ".join(
+        f"{fmt} {r:.3f}" for fmt, r in per_image.items()
+    )
+
+
+def format_memory(memory: list[tuple[int, float, int]]) -> str:
+    if not memory:
+        return ""
+    return "\nworker peak memory (one infant): " + ", ".join(f"budget {n}: {m:,.0f} MiB ({e} episodes)" for n, m, e in memory)
 
 
 def format_ik(ik_ms: dict[str, float]) -> str:

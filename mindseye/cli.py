@@ -79,17 +79,12 @@ def _stage(name: str, loaded) -> None:
 
 
 def _bench(loaded, json_path: str | None) -> None:
-    from mindseye.collect.bench import format_ik, format_rows, format_scaling, run_bench
+    from mindseye.collect.bench import run_bench
 
-    rows, scaling, ik_ms = run_bench(loaded.config)
-    print(format_rows(rows) + format_scaling(scaling) + format_ik(ik_ms))
+    report = run_bench(loaded.config)
+    print(report.format())
     if json_path:
-        figures = {
-            "rows": [{"name": r.name, "unit": r.unit, "ours": r.ours, "bare": r.bare, "ratio": r.ratio} for r in rows],
-            "scaling": [{"infants": i, "workers": w, "seconds": t} for i, w, t in scaling],
-            "ik_ms": ik_ms,
-        }
-        Path(json_path).write_text(json.dumps(figures, indent=2))
+        Path(json_path).write_text(json.dumps(report.to_json(), indent=2))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -70,5 +70,6 @@ def shard_writer(
         tick,
         camera=camera,
         validate=cfg.validate_messages,
+        library=cfg.mcap_library,
         **common,
     )

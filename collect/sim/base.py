@@ -18,6 +18,7 @@ __all__ = [
     "Pose",
     "SimulationError",
     "get_state",
+    "hide_unseen_static",
     "make_renderer",
     "make_scene",
     "register_scene",
@@ -72,6 +73,43 @@ def make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Rend
     return renderer
 
 
+HIDDEN_GROUP = mujoco.mjNGROUP - 1  # the geom group of geoms the robot's camera can never see
+
+
+def hide_unseen_static(
+    model: mujoco.MjModel, data: mujoco.MjData, renderer: mujoco.Renderer, camera: int
+) -> tuple[mujoco.MjvOption, tuple[int, ...]]:
+    """Move the static geoms that a static ``camera`` can never see into :data:`HIDDEN_GROUP` and
+    return an option that skips that group, with the ids of the geoms moved.
+
+    The iCub's URDF brings 250k mesh faces of torso, legs and head, of which the eye sees a few
+    thousand; the software renderer still transforms and clips all of them. A static geom is never
+    seen if a segmentation render with every moving geom removed shows none of its pixels: static
+    geoms stay where they are, and moving ones can only hide more. Visual only: physics, contacts
+    and the model's geoms are unchanged. Nothing is hidden if the camera moves or the group is in use.
+    """
+    option = mujoco.MjvOption()
+    static = model.body_weldid[model.geom_bodyid] == 0
+    if model.body_weldid[model.cam_bodyid[camera]] != 0 or (model.geom_group == HIDDEN_GROUP).any():
+        return option, ()
+    group = model.geom_group.copy()
+    option.geomgroup[HIDDEN_GROUP] = 0
+    try:
+        model.geom_group[~static] = HIDDEN_GROUP
+        renderer.enable_segmentation_rendering()
+        renderer.update_scene(data, camera=camera, scene_option=option)
+        seg = renderer.render()
+    finally:
+        renderer.disable_segmentation_rendering()
+        model.geom_group[:] = group
+    seen = np.zeros(model.ngeom, bool)
+    ids = seg[..., 0][seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM]
+    seen[ids[ids >= 0]] = True
+    hidden = np.flatnonzero(static & ~seen)
+    model.geom_group[hidden] = HIDDEN_GROUP
+    return option, tuple(int(g) for g in hidden)
+
+
 class ArmScene:
     """What both scenes share once compiled (dm_control's Physics role): stepping with divergence
     checks, the arm's joints, state branching and the robot's camera.
@@ -92,6 +130,7 @@ class ArmScene:
         self._camera = self.model.camera(camera).id
         self._image_size = (height, width)
         self._renderer: mujoco.Renderer | None = None
+        self._render_option: mujoco.MjvOption | None = None
         mujoco.mj_forward(self.model, self.data)  # places the (static) camera: camera_model() is valid now
 
     def step(self, n: int = 1) -> None:
@@ -115,11 +154,22 @@ class ArmScene:
     def set_state(self, state: np.ndarray) -> None:
         set_state(self.model, self.data, state)
 
+    @property
+    def render_option(self) -> mujoco.MjvOption:
+        """The visualisation option of the robot's camera: it skips the static geoms that camera can
+        never see (:func:`hide_unseen_static`), so every image is the same as with all geoms drawn."""
+        if self._render_option is None:
+            if self._renderer is None:
+                self._renderer = make_renderer(self.model, *self._image_size)
+            self._render_option, self.hidden_geoms = hide_unseen_static(self.model, self.data, self._renderer, self._camera)
+        return self._render_option
+
     def render(self) -> np.ndarray:
         """RGB image (H, W, 3) uint8 from the robot's camera; shadows, reflections and skybox off."""
-        if self._renderer is None:
+        option = self.render_option
+        if self._renderer is None:  # closed since
             self._renderer = make_renderer(self.model, *self._image_size)
-        self._renderer.update_scene(self.data, camera=self._camera)
+        self._renderer.update_scene(self.data, camera=self._camera, scene_option=option)
         return self._renderer.render()
 
     def camera_model(self) -> CameraModel:

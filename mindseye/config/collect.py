@@ -315,7 +315,8 @@ class CollectConfig:
     scenes: tuple[Literal["icub_tool", "fetch_sort"], ...] = SCENES  # each to data_dir/<scene>
     workers: int = param(2, ge=1, le=64)  # worker processes; one infant or robot is one task
     shard_episodes: int = param(200, ge=1)  # episodes per MCAP shard
-    image_format: Literal["png", "raw"] = "png"
+    image_format: Literal["png", "raw"] = "raw"  # raw: foxglove.RawImage rgb8 in zstd chunks (lossless)
+    mcap_library: Literal["foxglove_sdk", "mcap"] = "foxglove_sdk"  # the Rust writer | the pure-Python one
     validate_messages: bool = False  # check every JSON message against its schema while writing (debugging)
     icub_tool: ICubToolSceneConfig = field(default_factory=ICubToolSceneConfig)
     infants: InfantsConfig = field(default_factory=InfantsConfig)

@@ -45,7 +45,6 @@ class BenchConfig:
     repeats: int = param(5, ge=1)
     physics_steps: int = param(2000, ge=10)
     renders: int = param(30, ge=1)
-    messages: int = param(200, ge=1)
     rollouts: int = param(10, ge=1)  # DMP babbling rollouts per measurement
     scaling_rollouts: int = param(30, ge=0)  # babbling budget per infant in the scaling runs (0: skip them)
 

@@ -24,14 +24,11 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
-from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
-from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
 from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
-from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf.timestamp_pb2 import Timestamp
 from mcap.writer import CompressionType, Writer
-from mcap_protobuf.schema import register_schema
+from mcap_protobuf.schema import build_file_descriptor_set
 
 from mindseye.dataset.format import (
     CAMERA_FRAME,
@@ -65,6 +62,7 @@ __all__ = [
 ]
 
 ImageFormat = Literal["png", "raw"]
+McapLibrary = Literal["foxglove_sdk", "mcap"]
 _PNG_FAST = [cv2.IMWRITE_PNG_COMPRESSION, 1]  # lossless either way; level 1 is twice as fast as 3
 _PROTO = {
     "foxglove.CompressedImage": CompressedImage,
@@ -91,6 +89,71 @@ def _validator(kind: str):
     return cls(schema)
 
 
+class _SdkFile:
+    """An MCAP file written by the Rust ``foxglove-sdk`` writer (about 1 µs per message)."""
+
+    def __init__(self, path: Path, chunk_size: int) -> None:
+        import foxglove
+        from foxglove.mcap import MCAPCompression, MCAPWriteOptions
+
+        self._foxglove = foxglove
+        self._context = foxglove.Context()
+        # compression_threads=0: chunks are compressed on this thread (collect keeps every core busy).
+        options = MCAPWriteOptions(compression=MCAPCompression.Zstd, chunk_size=chunk_size, profile="", compression_threads=0)
+        self._writer = foxglove.open_mcap(path, allow_overwrite=True, context=self._context, writer_options=options)
+        self._channels: list[Any] = []
+
+    def channel(self, topic: str, encoding: str, schema: tuple[str, str, bytes]) -> Callable[[int, bytes], None]:
+        name, schema_encoding, data = schema
+        fx = self._foxglove
+        schema_ = fx.Schema(name=name, encoding=schema_encoding, data=data)
+        channel = fx.Channel(topic, message_encoding=encoding, schema=schema_, context=self._context)
+        self._channels.append(channel)
+        log = channel.log
+        return lambda log_time, payload: log(payload, log_time=log_time)
+
+    def metadata(self, name: str, values: Mapping[str, str]) -> None:
+        self._writer.write_metadata(name, dict(values))
+
+    def finish(self) -> None:
+        self._writer.close()
+        for channel in self._channels:
+            channel.close()
+
+
+class _PyFile:
+    """An MCAP file written by the pure-Python ``mcap`` writer (the reference implementation)."""
+
+    def __init__(self, path: Path, chunk_size: int) -> None:
+        self._file = open(path, "wb")
+        self._mcap = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._mcap.start(profile="", library="mindseye")
+        self._schemas: dict[str, int] = {}
+
+    def channel(self, topic: str, encoding: str, schema: tuple[str, str, bytes]) -> Callable[[int, bytes], None]:
+        name, schema_encoding, data = schema
+        if name not in self._schemas:
+            self._schemas[name] = self._mcap.register_schema(name, schema_encoding, data)
+        channel_id = self._mcap.register_channel(topic, encoding, self._schemas[name])
+        add = self._mcap.add_message
+        return lambda log_time, payload: add(channel_id, log_time=log_time, data=payload, publish_time=log_time)
+
+    def metadata(self, name: str, values: Mapping[str, str]) -> None:
+        self._mcap.add_metadata(name, dict(values))
+
+    def finish(self) -> None:
+        self._mcap.finish()
+        self._file.close()
+
+
+def _schema(kind: str) -> tuple[str, str, bytes]:
+    """(name, encoding, data) of the schema of channel ``kind``."""
+    spec = CHANNELS[kind]
+    if spec.encoding == "protobuf":
+        return spec.schema_name, "protobuf", build_file_descriptor_set(_PROTO[spec.schema_name]).SerializeToString()
+    return spec.schema_name, "jsonschema", json.dumps(spec.json_schema).encode()
+
+
 class ShardWriter:
     """Writes episodes to one MCAP shard under a temporary name; :meth:`close` renames it.
 
@@ -101,6 +164,8 @@ class ShardWriter:
         camera: the robot camera; every episode then starts with its calibration and its pose.
         metadata: extra MCAP metadata (strings) written into the shard beside the format version.
         validate: check every JSON message against its channel's schema (debugging and tests).
+        library: ``foxglove_sdk`` (the Rust writer, the default) or ``mcap`` (the pure-Python one);
+            both write the same channels, schemas, log times and messages.
     """
 
     def __init__(
@@ -112,6 +177,7 @@ class ShardWriter:
         camera: CameraModel | None = None,
         metadata: Mapping[str, str] | None = None,
         validate: bool = False,
+        library: McapLibrary = "foxglove_sdk",
     ) -> None:
         self.path = Path(path)
         self.on_episode = on_episode
@@ -119,32 +185,22 @@ class ShardWriter:
         self.camera = camera
         self._validators: dict[str, Any] | None = {} if validate else None
         self._tmp = self.path.with_name(self.path.name + ".tmp")
-        self._file = open(self._tmp, "wb")
-        self._mcap = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
-        self._mcap.start(profile="", library="mindseye")
-        self._mcap.add_metadata("mindseye", {"format_version": str(FORMAT_VERSION), **(metadata or {})})
-        self._schemas: dict[str, int] = {}
-        self._channel_ids: dict[str, int] = {}  # kind -> channel id
+        if library not in ("foxglove_sdk", "mcap"):
+            raise ValueError(f"unknown MCAP library {library!r} (expected foxglove_sdk or mcap)")
+        self._mcap = (_SdkFile if library == "foxglove_sdk" else _PyFile)(self._tmp, chunk_size)
+        self._mcap.metadata("mindseye", {"format_version": str(FORMAT_VERSION), **(metadata or {})})
+        self._log: dict[str, Callable[[int, bytes], None]] = {}  # kind -> write(log_time, payload)
+        self._tf: dict[tuple[str, ...], FrameTransforms] = {}  # one reused /tf message per set of frames
         self._rows: list[dict[str, Any]] = []
         self._open: EpisodeRecorder | None = None
-
-    def _channel(self, kind: str) -> int:
-        if kind not in self._channel_ids:
-            spec = CHANNELS[kind]
-            if spec.schema_name not in self._schemas:
-                if spec.encoding == "protobuf":
-                    self._schemas[spec.schema_name] = register_schema(self._mcap, _PROTO[spec.schema_name])
-                else:
-                    self._schemas[spec.schema_name] = self._mcap.register_schema(
-                        spec.schema_name, "jsonschema", json.dumps(spec.json_schema).encode()
-                    )
-            self._channel_ids[kind] = self._mcap.register_channel(spec.topic, spec.encoding, self._schemas[spec.schema_name])
-        return self._channel_ids[kind]
 
     def write_message(self, kind: str, log_time: int, data: bytes) -> None:
         """Write one serialized message on the channel of ``kind`` (:data:`CHANNELS`); episodes use
         :class:`EpisodeRecorder`, which serializes for you."""
-        self._mcap.add_message(self._channel(kind), log_time=log_time, data=data, publish_time=log_time)
+        log = self._log.get(kind)
+        if log is None:
+            log = self._log[kind] = self._mcap.channel(CHANNELS[kind].topic, CHANNELS[kind].encoding, _schema(kind))
+        log(log_time, data)
 
     def write_json(self, kind: str, log_time: int, payload: Mapping[str, Any]) -> None:
         data = _json_bytes(payload)
@@ -172,9 +228,8 @@ class ShardWriter:
         if self._open is not None:  # an exception escaped a rollout: keep what it logged, marked failed
             self._open.end("failed", failed=True, error="episode not ended")
         self._mcap.finish()
-        self._file.flush()
-        os.fsync(self._file.fileno())
-        self._file.close()
+        with open(self._tmp, "rb+") as f:
+            os.fsync(f.fileno())
         os.replace(self._tmp, self.path)
         return self._rows
 
@@ -251,23 +306,20 @@ class EpisodeRecorder:
 
     def poses(self, t: float, frames: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> None:
         """World poses of named frames at ``t``: {name: (position (3,), quaternion w, x, y, z (4,))},
-        as one ``foxglove.FrameTransforms`` message."""
+        as one ``foxglove.FrameTransforms`` message (built once per set of frames and refilled)."""
         ns = self._ns(t)
-        stamp = _stamp(ns)
-        transforms = []
-        for name, (position, quaternion_wxyz) in frames.items():
-            px, py, pz = np.asarray(position).tolist()
-            w, x, y, z = np.asarray(quaternion_wxyz).tolist()
-            transforms.append(
-                FrameTransform(
-                    timestamp=stamp,
-                    parent_frame_id=WORLD_FRAME,
-                    child_frame_id=name,
-                    translation=Vector3(x=px, y=py, z=pz),
-                    rotation=Quaternion(x=x, y=y, z=z, w=w),  # foxglove orders x, y, z, w; MuJoCo w, x, y, z
-                )
-            )
-        self.shard.write_message("tf", ns, FrameTransforms(transforms=transforms).SerializeToString())
+        msg = self.shard._tf.get(tuple(frames))
+        if msg is None:
+            msg = self.shard._tf[tuple(frames)] = FrameTransforms()
+            for name in frames:
+                msg.transforms.add(parent_frame_id=WORLD_FRAME, child_frame_id=name)
+        seconds, nanos = divmod(ns, 10**9)
+        for tf, (position, quaternion_wxyz) in zip(msg.transforms, frames.values()):
+            tf.timestamp.seconds, tf.timestamp.nanos = seconds, nanos
+            tr, rot = tf.translation, tf.rotation
+            tr.x, tr.y, tr.z = np.asarray(position).tolist()
+            rot.w, rot.x, rot.y, rot.z = np.asarray(quaternion_wxyz).tolist()  # foxglove orders x, y, z, w
+        self.shard.write_message("tf", ns, msg.SerializeToString())
 
     def joint_state(
         self, t: float, names: tuple[str, ...], position: np.ndarray, velocity: np.ndarray, target: np.ndarray
@@ -323,13 +375,14 @@ class RotatingShardWriter:
         on_episode: Callable[[], None] | None = None,
         camera: CameraModel | None = None,
         validate: bool = False,
+        library: McapLibrary = "foxglove_sdk",
         **common: Any,
     ) -> None:
         self.folder, self.scene, self.individual, self.image_format = Path(folder), scene, individual, image_format
         self.producer = PRODUCERS[scene]
         self.shard_episodes, self.next_id, self.common = shard_episodes, first_id, common
         self.end_id, self.max_episodes = first_id + max_episodes, max_episodes
-        self.on_episode, self.camera, self.validate = on_episode, camera, validate
+        self.on_episode, self.camera, self.validate, self.library = on_episode, camera, validate, library
         self._shard: ShardWriter | None = None
         self._in_shard = 0
         self._n_shards = 0
@@ -361,6 +414,7 @@ class RotatingShardWriter:
                 camera=self.camera,
                 metadata={"scene": self.scene, "individual": str(self.individual)},
                 validate=self.validate,
+                library=self.library,
             )
             self._n_shards += 1
             self._in_shard = 0

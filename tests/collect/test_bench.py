@@ -19,7 +19,6 @@ def test_bench_reports_side_by_side_ratios(write_config, tmp_path, capsys):
         "bench.repeats=1",
         "bench.physics_steps=200",
         "bench.renders=2",
-        "bench.messages=5",
         "bench.rollouts=1",
         "bench.scaling_rollouts=1",
         "collect.icub_tool.image_width=48",
@@ -34,8 +33,8 @@ def test_bench_reports_side_by_side_ratios(write_config, tmp_path, capsys):
     assert names == [
         "icub_tool physics",
         "icub_tool render",
-        "MCAP write (PNG images)",
-        "DMP babbling rollouts (2 frames)",
+        "babbling rollouts (2 frames)",
+        "experience rollouts (21 frames)",
         "fetch_sort physics",
     ]
     for r in report["rows"]:
@@ -44,7 +43,11 @@ def test_bench_reports_side_by_side_ratios(write_config, tmp_path, capsys):
     assert all(s["seconds"] > 0 for s in report["scaling"])
     assert sorted(report["ik_ms"]) == sorted(["PC", "PL", "PR", "AC", "AL", "AR", "ML", "MR"])
     assert all(0 < t < 1000 for t in report["ik_ms"].values())
+    assert 0 < report["bytes_per_image"]["raw"] < 1 and 0 < report["bytes_per_image"]["png"] < 1
+    memory = report["worker_memory"]
+    assert [m["babbling_budget"] for m in memory] == [1, 4] and all(m["peak_rss_mib"] > 50 for m in memory)
+    assert memory[1]["episodes"] > memory[0]["episodes"]
     text = capsys.readouterr().out
     assert text.splitlines()[0].split() == ["benchmark", "ours", "bare", "ours/bare"]
-    assert "steps/s" in text and "frames/s" in text and "MB/s" in text and "rollouts/s" in text
+    assert "steps/s" in text and "frames/s" in text and "rollouts/s" in text and "bytes per image" in text
     assert "collect scaling" in text and "IK solve from Init" in text

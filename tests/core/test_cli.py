@@ -136,7 +136,7 @@ def test_collect_then_inspect(write_config, tmp_path, capsys):
     n = len(Dataset(tmp_path / "data" / "icub_tool"))
     assert n >= 3 and f"icub_tool, format 3, {n} episodes in 1 files" in out
     for topic, schema in [
-        ("/camera/image", "foxglove.CompressedImage"),
+        ("/camera/image", "foxglove.RawImage"),  # the default image_format
         ("/camera/calibration", "foxglove.CameraCalibration"),
         ("/tf", "foxglove.FrameTransforms"),
         ("/joint_states", "mindseye.JointState"),
