@@ -135,4 +135,4 @@ def locate_object(
 
     # A pixel is about 1 cm on the table at 160 x 120: many candidates tie, and their middle is the
     # estimate (the first of them would pull towards a corner of the grid).
-    return Sighting(fit_position(xy, cost, ties="mean"), visible)
+    return Sighting(fit_position(xy, lambda cs: [cost(c) for c in cs], ties="mean"), visible)

@@ -30,6 +30,25 @@ class ToyShape(NamedTuple):
     table_top: float
 
 
+def _outline_uv(camera: CameraModel, xys: np.ndarray, toy: ToyShape, n_points: int = 24) -> np.ndarray:
+    """Pixel coordinates (N, 2 n_points, 2) of the toy's bottom and top rims at each of ``xys`` (N, 2)."""
+    a = np.linspace(0.0, 2 * np.pi, n_points, endpoint=False)
+    ring = toy.radius * np.column_stack([np.cos(a), np.sin(a)])  # (n, 2)
+    xys = np.atleast_2d(xys)
+    pts = np.empty((len(xys), 2, n_points, 3))
+    pts[..., :2] = xys[:, None, None, :] + ring
+    pts[:, 0, :, 2], pts[:, 1, :, 2] = toy.table_top, toy.table_top + 2 * toy.half_height
+    return camera.project(pts.reshape(-1, 3)).reshape(len(xys), 2 * n_points, 2)
+
+
+def _fill(uv: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """The filled convex hull of image points ``uv`` (M, 2) as a boolean mask of ``shape``."""
+    hull = cv2.convexHull(np.round(uv * 16).astype(np.int32))  # 4 fractional bits
+    mask = np.zeros(shape, np.uint8)
+    cv2.fillConvexPoly(mask, hull, 1, lineType=cv2.LINE_8, shift=4)
+    return mask.view(bool)
+
+
 def toy_silhouette(
     camera: CameraModel,
     xy: np.ndarray,
@@ -40,23 +59,21 @@ def toy_silhouette(
 ) -> np.ndarray:
     """Boolean mask of the upright toy at ``xy`` as the camera would see it unoccluded: the whole
     image (``shape`` = (H, W)), or a window of that shape whose top-left pixel is ``window``."""
-    a = np.linspace(0.0, 2 * np.pi, n_points, endpoint=False)
-    ring = np.column_stack([xy[0] + toy.radius * np.cos(a), xy[1] + toy.radius * np.sin(a)])
-    pts = np.vstack([np.column_stack([ring, np.full(n_points, z)]) for z in (toy.table_top, toy.table_top + 2 * toy.half_height)])
-    uv = camera.project(pts) - (window[1], window[0])
-    hull = cv2.convexHull(np.round(uv * 16).astype(np.int32))  # 4 fractional bits
-    mask = np.zeros(shape, np.uint8)
-    cv2.fillConvexPoly(mask, hull, 1, lineType=cv2.LINE_8, shift=4)
-    return mask.astype(bool)
+    return _fill(_outline_uv(camera, xy, toy, n_points)[0] - (window[1], window[0]), shape)
 
 
-def _fit_cost(
-    xy: np.ndarray, red: np.ndarray, free: np.ndarray, camera: CameraModel, toy: ToyShape, window: tuple[int, int]
-) -> int:
-    sil = toy_silhouette(camera, xy, toy, red.shape, window=window)
+def _fit_costs(
+    xys: np.ndarray, red: np.ndarray, free: np.ndarray, camera: CameraModel, toy: ToyShape, window: tuple[int, int]
+) -> np.ndarray:
     # Red seen outside the silhouette cannot be the toy there; silhouette pixels that are neither red
-    # nor hidden behind the robot or the tool would have been seen red.
-    return int(np.count_nonzero(red & ~sil) + np.count_nonzero(sil & free))
+    # nor hidden behind the robot or the tool would have been seen red. All candidates are projected
+    # at once; the masks are filled one by one.
+    out = np.empty(len(xys), np.int64)
+    n_red = np.count_nonzero(red)
+    for i, uv in enumerate(_outline_uv(camera, xys, toy) - (window[1], window[0])):
+        sil = _fill(uv, red.shape)
+        out[i] = n_red - np.count_nonzero(red & sil) + np.count_nonzero(sil & free)
+    return out
 
 
 class Sighting(NamedTuple):
@@ -96,7 +113,7 @@ def locate_toy(rgb: np.ndarray, camera: CameraModel, toy: ToyShape, pc: PCMapCon
     r0, r1, c0, c1 = blob_window(rows, cols)
     red, free = red[r0:r1, c0:c1], ~(red | occluder)[r0:r1, c0:c1]
     window = (r0, c0)
-    best = fit_position(xy, lambda c: _fit_cost(c, red, free, camera, toy, window))
+    best = fit_position(xy, lambda c: _fit_costs(c, red, free, camera, toy, window))
     return Sighting(best, visible)
 
 
@@ -111,19 +128,20 @@ def blob_window(rows: np.ndarray, cols: np.ndarray, pad: int = FIT_PAD) -> tuple
 
 def fit_position(
     start: np.ndarray,
-    cost: Callable[[np.ndarray], int],
+    costs: Callable[[np.ndarray], np.ndarray],
     stages: tuple[tuple[float, float], ...] = FIT_STAGES,
     ties: Literal["first", "mean"] = "first",
 ) -> np.ndarray:
-    """Coarse-to-fine grid search of a table position (2,) around ``start`` minimising ``cost``
-    (each stage a square of ``half`` width at ``step``, centred on the best of the stage before).
+    """Coarse-to-fine grid search of a table position (2,) around ``start`` minimising a cost
+    (each stage a square of ``half`` width at ``step``, centred on the best of the stage before;
+    ``costs`` maps the stage's candidates (N, 2) to their costs (N,)).
     Among equal costs the first candidate wins, or with ``ties="mean"`` their middle."""
     best = np.asarray(start, float)
     for half, step in stages:
         offsets = np.arange(-half, half + 1e-9, step)
         candidates = np.array([best + (dx, dy) for dx in offsets for dy in offsets])
-        costs = np.array([cost(c) for c in candidates])
-        best = candidates[int(np.argmin(costs))] if ties == "first" else candidates[costs == costs.min()].mean(axis=0)
+        c = np.asarray(costs(candidates))
+        best = candidates[int(np.argmin(c))] if ties == "first" else candidates[c == c.min()].mean(axis=0)
     return best
 
 

@@ -124,3 +124,33 @@ def test_rendered_toy_centroid_follows_the_toy(full_scene):
     # Only the toy is red: its map mass sits around its centroid, nothing elsewhere.
     rows, cols = np.nonzero(here[TOY] > 0)
     assert np.hypot(cols - c0[0], rows - c0[1]).max() < 6
+
+
+def test_fit_position_finds_the_grid_minimum_of_a_batched_cost():
+    from mindseye.perception.objects import fit_position
+
+    target = np.array([0.4213, -0.0871])
+    calls = []
+
+    def costs(candidates):
+        calls.append(len(candidates))
+        return np.rint(1e6 * ((candidates - target) ** 2).sum(axis=1))
+
+    best = fit_position(np.array([0.40, -0.10]), costs)
+    assert calls == [13 * 13, 11 * 11]  # the coarse then the fine stage, each in one call
+    np.testing.assert_allclose(best, [0.422, -0.088], atol=1e-9)  # the fine grid's point nearest the target
+
+
+def test_toy_silhouettes_in_a_window_are_the_image_silhouette_cut_out():
+    from mindseye.perception.camera import CameraModel
+    from mindseye.perception.objects import ToyShape, toy_silhouette
+
+    tilt = np.radians(20)  # looking down at the table, a little forward
+    rotation = np.array([[1, 0, 0], [0, np.cos(tilt), -np.sin(tilt)], [0, np.sin(tilt), np.cos(tilt)]])
+    camera = CameraModel(160, 120, 60.0, np.array([0.42, -0.2, 1.0]), rotation)
+    toy = ToyShape(0.03, 0.025, 0.58)
+    xy = np.array([0.42, -0.05])
+    whole = toy_silhouette(camera, xy, toy, (120, 160))
+    assert 20 < whole.sum() < 120 * 160 // 2
+    part = toy_silhouette(camera, xy, toy, (40, 50), window=(30, 40))
+    np.testing.assert_array_equal(part, whole[30:70, 40:90])
