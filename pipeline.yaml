@@ -61,7 +61,7 @@ collect:
     pibb_goal_std: 0.0       # PI^BB keeps the babbling DMP's goals and refines its shapes (section 4.4)
     pibb_weight_std: 30.0
     success_margin: 1.2      # reward the refined mean must reach (1 = the event's threshold)
-    experience_repeats: 1
+    experience_repeats: 2     # learn holds the last repeat out to score the imagery
     experience_depth: 2      # 2: also every skill from where each skill left the scene
     settle_time: 2.0         # s at most, waiting for the toy to come to rest between skills
     settle_speed: 0.001      # m/s: below this the toy is at rest
@@ -145,8 +145,31 @@ collect:
     locate_tolerance: 0.02   # m: a perceived position this close to the true one locates the object
     goals: {red: left, blue: right}   # the users' goals: colour -> side
 
-learn:
-  dataset: icub_tool
+learn:                       # offline, from the datasets only (no simulator)
+  datasets: [icub_tool, fetch_sort]   # folders under data_dir; models go to data_dir/models/<dataset>/
+  workers: 2                 # worker processes; one explored infant (all its derived infants) or robot is one task
+  map_width: 32              # the PC map the connections learn on (the imagery is scored at 32x24 whatever this is)
+  map_height: 24
+  hebbian:                   # equation 1, affordance (iCub C2 and C1, Fetch C1)
+    eta: 0.15
+  imagery:                   # equation 2, supervised Kohonen (units: situation prototype x action)
+    eta: 2.0                 # the paper's value ...
+    winner_activation: 0.25  # ... with a_win 0.25: eta * a_win = 0.5 <= 1, a running average (1: the last seen)
+    new_situation: 0.3       # relative L1 distance beyond which a situation gets its own prototype
+    max_prototypes: 256
+  q:                         # equation 3, with the standard target r + gamma max Q(s')
+    eta: 0.0001              # the paper's value, for its 320x240 maps ...
+    gamma: 0.8
+    reference_cells: 76800   # ... map inputs scaled by sqrt(76800 / map cells): the same step at any resolution
+  choice:
+    temperature: 0.1         # softmax over the PMC activation (affordance + Q)
+  goal:                      # PFC.2
+    fraction: 0.5            # of the toy's (object's) channel inside the goal region of the map
+    side_offset: 0.15        # m: the Fetch's left / right goal regions begin this far from the placement centre
+  planning:                  # training in imagination (section 4.6)
+    max_steps: 3             # actions per trial: a two-skill plan and one spare
+    cycles: 10               # hypothesis 1 and experiment 2
+    cycles_h2: [2, 4, 6, 8, 10]   # hypothesis 2: the 6-event infants' training cycles
 
 evaluate: {}
 
@@ -155,7 +178,8 @@ bench:
   physics_steps: 2000
   renders: 30
   rollouts: 10               # DMP rollouts per measurement (babbling and experience)
-  scaling_rollouts: 30       # babbling budget per infant in the collect-scaling and memory runs (0: skip)
+  scaling_rollouts: 30       # babbling budget per infant in the collect-scaling, memory and learn runs (0: skip)
+  learn_episodes: 200        # episodes of the smaller synthetic dataset of the learn memory figure (and 4x that)
 
 profiles:
   quick: {}

@@ -323,6 +323,23 @@ def bench_fetch(cfg: PipelineConfig, b: BenchConfig) -> tuple[BenchRow, dict[str
     return row, times
 
 
+def small_collection(cfg: PipelineConfig, b: BenchConfig, data_dir: Path) -> Path:
+    """One explored infant with two experience repeats (the learn stage's bench reads it)."""
+    from dataclasses import replace
+
+    from mindseye.collect.run import collect
+
+    c = cfg.collect
+    small = replace(
+        c,
+        scenes=("icub_tool",),
+        workers=1,
+        infants=replace(c.infants, explored=1),
+        exploration=replace(c.exploration, babbling_rollouts=b.scaling_rollouts, experience_repeats=2),
+    )
+    return collect(small, seed=0, data_dir=Path(data_dir), resolved_config="")[0]
+
+
 @dataclass(frozen=True)
 class BenchReport:
     rows: list[BenchRow]
@@ -330,6 +347,7 @@ class BenchReport:
     ik_ms: dict[str, float]
     bytes_per_image: dict[str, float]  # image format -> shard bytes / raw RGB bytes
     memory: list[tuple[int, float, int]]  # (babbling budget, peak worker RSS MiB, episodes)
+    learn: dict[str, float]  # the learn stage's figures (mindseye.learn.bench), filled by the CLI
 
     def to_json(self) -> dict:
         return {
@@ -338,6 +356,7 @@ class BenchReport:
             "ik_ms": self.ik_ms,
             "bytes_per_image": self.bytes_per_image,
             "worker_memory": [{"babbling_budget": n, "peak_rss_mib": m, "episodes": e} for n, m, e in self.memory],
+            "learn": self.learn,
         }
 
     def format(self) -> str:
@@ -357,7 +376,12 @@ def run_bench(cfg: PipelineConfig) -> BenchReport:
     rows.append(fetch_row)
     more = bool(cfg.bench.scaling_rollouts)
     return BenchReport(
-        rows, bench_scaling(cfg, cfg.bench) if more else [], ik_ms, per_image, bench_memory(cfg, cfg.bench) if more else []
+        rows,
+        bench_scaling(cfg, cfg.bench) if more else [],
+        ik_ms,
+        per_image,
+        bench_memory(cfg, cfg.bench) if more else [],
+        {},
     )
 
 

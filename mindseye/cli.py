@@ -22,7 +22,6 @@ log = logging.getLogger("mindseye")
 
 STAGES = ("collect", "learn", "evaluate")
 NOT_BUILT = {
-    "learn": "the affordance (Hebbian), imagery (Kohonen) and Q-learning connections are not built yet",
     "evaluate": "the experiments, Rerun recordings and plots are not built yet",
 }
 
@@ -75,14 +74,29 @@ def _stage(name: str, loaded) -> None:
         for path in collect(cfg.collect, seed=cfg.seed, data_dir=loaded.data_dir, resolved_config=loaded.to_yaml()):
             print(f"collect: dataset written to {path}")
         return
+    if name == "learn":
+        from mindseye.learn.report import format_learn
+        from mindseye.learn.stage import learn
+
+        cfg = loaded.config
+        print(format_learn(learn(cfg.learn, seed=cfg.seed, data_dir=loaded.data_dir)))
+        return
     raise NotBuiltError(f"mindseye {name}: {NOT_BUILT[name]}")
 
 
 def _bench(loaded, json_path: str | None) -> None:
-    from mindseye.collect.bench import run_bench
+    import dataclasses
+    import tempfile
 
-    report = run_bench(loaded.config)
-    print(report.format())
+    from mindseye.collect.bench import run_bench, small_collection
+    from mindseye.learn.bench import bench_learn, format_learn_bench
+
+    cfg = loaded.config
+    report = run_bench(cfg)
+    if cfg.bench.scaling_rollouts:
+        with tempfile.TemporaryDirectory() as tmp:
+            report = dataclasses.replace(report, learn=bench_learn(cfg, small_collection(cfg, cfg.bench, Path(tmp))))
+    print(report.format() + format_learn_bench(report.learn))
     if json_path:
         Path(json_path).write_text(json.dumps(report.to_json(), indent=2))
 

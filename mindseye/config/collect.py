@@ -181,7 +181,7 @@ class ExplorationConfig:
     pibb_goal_std: float = param(0.0, ge=0.0)  # initial PI^BB exploration of the goals (rad; 0: kept, section 4.4) ...
     pibb_weight_std: float = param(30.0, ge=0.0)  # ... and of the shape weights
     success_margin: float = param(1.2, gt=0.0)  # reward the mean must reach (1 = event threshold)
-    experience_repeats: int = param(1, ge=1)
+    experience_repeats: int = param(2, ge=1)  # learn holds the last repeat out to score the imagery
     experience_depth: int = param(2, ge=1, le=2)
     settle_time: float = param(2.0, ge=0.0)  # s at most, waiting for the toy to come to rest between skills
     settle_speed: float = param(1e-3, gt=0.0)  # m/s (and rad/s): below this the toy is at rest

@@ -1,16 +1,97 @@
 """Configuration of the learn stage (the ``learn:`` section of pipeline.yaml).
 
-The affordance (Hebbian), imagery (supervised Kohonen) and Q-learning connections are built by a
-later issue; until then the section only names the dataset the stage will read.
+One frozen config per connection (sections 3.2, 4.3-4.5, 5.2): the Hebbian affordance (equation 1),
+the supervised-Kohonen imagery (equation 2), Q-learning (equation 3), the softmax choice, the goal
+(PFC.2) and the training of the planning strategy.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-__all__ = ["LearnConfig"]
+from mindseye.config.params import param
+
+__all__ = ["ChoiceConfig", "GoalConfig", "HebbianConfig", "ImageryConfig", "LearnConfig", "PlanningConfig", "QConfig"]
+
+
+@dataclass(frozen=True)
+class HebbianConfig:
+    """Equation 1, ``dw_ij = eta a_i (a_j - w_ij)``: the weights of an active output unit i move
+    toward the input pattern a_j."""
+
+    eta: float = param(0.15, gt=0.0, le=1.0)
+
+
+@dataclass(frozen=True)
+class ImageryConfig:
+    """Equation 2, supervised Kohonen: only the winner moves, ``dw_i,win = eta a_win (a_i - w_i,win)``.
+
+    A unit is a (situation prototype, action) pair; the winner is the action's unit of the prototype
+    nearest to the situation. ``eta * winner_activation`` is the step toward the observed next map:
+    at most 1 (the paper's eta = 2 with a_win = 1 overshoots, w -> 2a - w, and oscillates).
+    """
+
+    eta: float = param(2.0, gt=0.0)  # the paper's value
+    winner_activation: float = param(0.25, gt=0.0, le=1.0)  # a_win: eta * a_win = 0.5, a running average
+    new_situation: float = param(0.3, gt=0.0)  # relative L1 distance beyond which a situation gets its own prototype
+    max_prototypes: int = param(256, ge=1)
+
+    def __post_init__(self) -> None:
+        if self.eta * self.winner_activation > 1.0:
+            raise ValueError(
+                f"eta * winner_activation = {self.eta * self.winner_activation:g}: above 1 the winner overshoots its target"
+            )
+
+
+@dataclass(frozen=True)
+class QConfig:
+    """Equation 3 with the standard target ``reward + gamma max Q(s')`` (the paper prints a minus).
+
+    ``eta`` multiplies the inputs, so it was set for the paper's 320x240 maps; the map inputs are
+    scaled by sqrt(reference_cells / map cells), which keeps the step on Q the same at any PC
+    resolution (see the README's model notes).
+    """
+
+    eta: float = param(1e-4, gt=0.0)
+    gamma: float = param(0.8, ge=0.0, lt=1.0)
+    reference_cells: int = param(320 * 240, ge=1)  # the paper's PC map: 320x240
+
+
+@dataclass(frozen=True)
+class ChoiceConfig:
+    """The softmax over the PMC activation, the sum of the affordance and the Q inputs (section 4.5)."""
+
+    temperature: float = param(0.1, gt=0.0)
+
+
+@dataclass(frozen=True)
+class GoalConfig:
+    """PFC.2: a situation (seen or imagined) is the goal when at least ``fraction`` of the toy's
+    (object's) channel lies inside the goal region of the map."""
+
+    fraction: float = param(0.5, gt=0.0, le=1.0)
+    side_offset: float = param(0.15, gt=0.0)  # m: the Fetch's sides begin this far left/right of the placement centre
+
+
+@dataclass(frozen=True)
+class PlanningConfig:
+    """Training in imagination (section 4.6): a cycle is one Q-learning trial from each start
+    situation, at most ``max_steps`` actions, ending at the goal."""
+
+    max_steps: int = param(3, ge=1, le=20)  # a two-skill plan and one spare
+    cycles: int = param(10, ge=1)  # hypothesis 1 and experiment 2: 10 training cycles
+    cycles_h2: tuple[int, ...] = param((2, 4, 6, 8, 10), ge=1)  # hypothesis 2: the 6-event infants' ages
 
 
 @dataclass(frozen=True)
 class LearnConfig:
-    dataset: str = "icub_tool"  # folder under data_dir, written by collect
+    datasets: tuple[str, ...] = ("icub_tool", "fetch_sort")  # folders under data_dir, written by collect
+    workers: int = param(2, ge=1, le=64)  # worker processes; one individual is one task
+    map_width: int = param(32, ge=1, le=4096)  # the PC map the connections learn on
+    map_height: int = param(24, ge=1, le=4096)
+    hebbian: HebbianConfig = field(default_factory=HebbianConfig)
+    imagery: ImageryConfig = field(default_factory=ImageryConfig)
+    q: QConfig = field(default_factory=QConfig)
+    choice: ChoiceConfig = field(default_factory=ChoiceConfig)
+    goal: GoalConfig = field(default_factory=GoalConfig)
+    planning: PlanningConfig = field(default_factory=PlanningConfig)

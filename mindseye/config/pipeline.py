@@ -47,6 +47,7 @@ class BenchConfig:
     renders: int = param(30, ge=1)
     rollouts: int = param(10, ge=1)  # DMP babbling rollouts per measurement
     scaling_rollouts: int = param(30, ge=0)  # babbling budget per infant in the scaling runs (0: skip them)
+    learn_episodes: int = param(200, ge=1)  # episodes of the smaller synthetic dataset of the learn memory figure
 
 
 @dataclass(frozen=True)
@@ -145,10 +146,17 @@ def load_pipeline(path: str | Path = "pipeline.yaml", profile: str | None = None
 
 
 def parse_resolved(text: str, source: str = "config.yaml") -> PipelineConfig:
-    """The :class:`PipelineConfig` of a resolved configuration (the ``config.yaml`` beside a dataset)."""
+    """The :class:`PipelineConfig` of a resolved configuration (the ``config.yaml`` beside a dataset).
+
+    Only what produced the data is read, strictly: ``seed``, ``data_dir`` and ``collect``. The
+    other sections (learn, evaluate, bench) are the later stages' own, which may have changed since
+    the collection; they take their defaults here.
+    """
     try:
         tree = yaml.safe_load(text) or {}
-        return from_mapping(PipelineConfig, tree)
+        if not isinstance(tree, dict):
+            raise ConfigError("", "expected a mapping")
+        return from_mapping(PipelineConfig, {k: v for k, v in tree.items() if k in ("seed", "data_dir", "collect")})
     except yaml.YAMLError:
         raise ConfigError("", f"{source}: invalid YAML") from None
     except ConfigError as exc:

@@ -21,6 +21,7 @@ def test_bench_reports_side_by_side_ratios(write_config, tmp_path, capsys):
         "bench.renders=2",
         "bench.rollouts=1",
         "bench.scaling_rollouts=1",
+        "bench.learn_episodes=5",
         "collect.icub_tool.image_width=48",
         "collect.icub_tool.image_height=36",
         "collect.exploration.experience_depth=1",
@@ -47,7 +48,10 @@ def test_bench_reports_side_by_side_ratios(write_config, tmp_path, capsys):
     memory = report["worker_memory"]
     assert [m["babbling_budget"] for m in memory] == [1, 4] and all(m["peak_rss_mib"] > 50 for m in memory)
     assert memory[1]["episodes"] > memory[0]["episodes"]
+    learn = report["learn"]
+    assert learn["models"] >= 1 and learn["s_per_model"] > 0 and learn["s_per_1000_transitions"] > 0
+    assert learn["peak_rss_mib_1x"] > 50 and learn["peak_ratio_4x_1x"] > 0
     text = capsys.readouterr().out
     assert text.splitlines()[0].split() == ["benchmark", "ours", "bare", "ours/bare"]
     assert "steps/s" in text and "frames/s" in text and "rollouts/s" in text and "bytes per image" in text
-    assert "collect scaling" in text and "IK solve from Init" in text
+    assert "collect scaling" in text and "IK solve from Init" in text and "learn:" in text

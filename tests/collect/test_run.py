@@ -86,9 +86,11 @@ def test_skills_are_bound_and_replayed(small_run):
     # The infants table: the one explored infant gives the one group (2 events), with all its skills.
     (infant,) = Dataset(root).table("infants")
     assert infant["individual"] == 0 and infant["n_events"] == 2 and infant["neurons"] == [s["neuron"] for s in skills]
-    # Experience: every skill from every posture, then every skill after it (unless the toy was lost).
+    # Experience: every skill from every posture, then every skill after it (unless the toy was lost),
+    # experience_repeats times.
+    repeats = loaded.config.collect.exploration.experience_repeats
     first = [r for r in rows if r["phase"] == "experience" and r["chain_parent"] == -1]
-    assert len(first) == 4 * len(skills)
+    assert len(first) == 4 * len(skills) * repeats and {r["repeat"] for r in first} == set(range(repeats))
     for parent in first:
         children = [r for r in rows if r["chain_parent"] == parent["episode_id"]]
         assert len(children) in (0, len(skills))

@@ -107,13 +107,17 @@ def test_run_stops_at_the_first_failing_stage(write_config, monkeypatch, capsys)
     assert called == ["collect"]
 
 
-def test_learn_and_evaluate_say_they_are_not_built(write_config, capsys):
+def test_evaluate_says_it_is_not_built(write_config, capsys):
     path = str(write_config())
-    assert main(["learn", "--config", path]) == 3
     assert main(["evaluate", "--config", path]) == 3
     out = capsys.readouterr().out
-    assert "mindseye learn: the affordance (Hebbian), imagery (Kohonen) and Q-learning connections are not built yet." in out
     assert "mindseye evaluate: the experiments, Rerun recordings and plots are not built yet." in out
+
+
+def test_learn_without_a_dataset_names_it_and_exits_1(write_config, tmp_path, capsys):
+    path = str(write_config({"data_dir": str(tmp_path / "nothing")}))
+    assert main(["learn", "--config", path]) == 1
+    assert f"{tmp_path / 'nothing' / 'icub_tool'}: no such dataset folder" in capsys.readouterr().err
 
 
 @pytest.mark.slow

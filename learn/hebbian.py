@@ -1,0 +1,46 @@
+"""The Hebbian affordance connections (equation 1), pure numpy.
+
+``dw_ij = eta a_i (a_j - w_ij)``: when output unit i is active, its weights move toward the input
+pattern a_j (an instar rule), so after training w_i is a running average of the situations in which
+unit i fired. Experiment 1 trains C1 (PC -> HIP: which situation leads to which interesting event)
+and C2 (PC -> PMC: which skill a situation affords) this way; experiment 2 its C1 (PC + beliefs +
+object units -> PMC).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mindseye.config.learn import HebbianConfig
+
+__all__ = ["activate", "hebbian_step", "train_hebbian"]
+
+
+def hebbian_step(w: np.ndarray, pre: np.ndarray, post: np.ndarray, eta: float) -> np.ndarray:
+    """One update of equation 1: ``w + eta * post[:, None] * (pre[None, :] - w)``.
+
+    Args:
+        w: (n_out, n_in) weights, output unit i's weights in row i.
+        pre: (n_in,) input activation a_j.
+        post: (n_out,) output activation a_i.
+    """
+    return w + eta * post[:, None] * (pre[None, :] - w)
+
+
+def train_hebbian(pre: np.ndarray, post: np.ndarray, n_out: int, cfg: HebbianConfig) -> np.ndarray:
+    """Weights (n_out, n_in) after presenting the pairs (pre[k], post[k]) in order, from zero."""
+    pre, post = np.asarray(pre, float), np.asarray(post, float)
+    w = np.zeros((n_out, pre.shape[1]))
+    for a_in, a_out in zip(pre, post):
+        w = hebbian_step(w, a_in, a_out, cfg.eta)
+    return w
+
+
+def activate(w: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """The output pattern (n_out,) a situation x (n_in,) evokes: the cosine of x with each unit's
+    weights, in [0, 1] for non-negative inputs (0 for a unit that never fired)."""
+    norms = np.linalg.norm(w, axis=1) * np.linalg.norm(x)
+    out = np.zeros(len(w))
+    ok = norms > 0
+    out[ok] = (w[ok] @ x) / norms[ok]
+    return out

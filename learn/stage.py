@@ -1,0 +1,301 @@
+"""The learn stage: every individual's connections from a dataset, written as model files.
+
+For each dataset of ``learn.datasets``, one task per explored iCub individual (which trains each
+infant derived from it, restricted to that infant's skills) or per Fetch robot, run in worker
+processes. Each model is written to ``data/models/<dataset>/<name>/`` as ``weights.npz`` (plain
+arrays, read with ``allow_pickle=False``) and ``card.json`` (the configuration, the dataset's format
+version and index hash, the package version and the metrics), into a temporary folder renamed when
+complete. Reads datasets only; imports no simulator.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import multiprocessing
+import os
+import shutil
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mindseye.config.learn import LearnConfig
+from mindseye.config.params import to_mapping
+from mindseye.dataset.format import FORMAT_VERSION, INDEX_PATH
+from mindseye.dataset.reader import Dataset
+from mindseye.errors import DatasetError
+from mindseye.learn.goal import goal_reward, region_mask
+from mindseye.learn.imagery import Imagery
+from mindseye.learn.train import Model, greedy_success, imagery_scores, train_model
+from mindseye.learn.transitions import Transitions, fetch_transitions, icub_transitions
+from mindseye.perception.pc_map import OBJECT, TOY
+from mindseye.progress import progress
+from mindseye.vocab import ACTIONS, BELIEFS, COLORS, EVENTS, TOOL_BEHIND_TOY, TOOL_FAR_FROM_TOY
+
+__all__ = ["MODELS_DIR", "index_hash", "learn", "load_model"]
+
+log = logging.getLogger("mindseye")
+
+MODELS_DIR = "models"
+_SCENE_CODE = {"icub_tool": 1, "fetch_sort": 2}
+
+
+def index_hash(root: Path) -> str:
+    """SHA-256 of the dataset's ``index.parquet``: a model card names the exact data it came from."""
+    return hashlib.sha256((Path(root) / INDEX_PATH).read_bytes()).hexdigest()
+
+
+def _rng(seed: int, scene: str, individual: int, cycles: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([seed, _SCENE_CODE[scene], individual, cycles]))
+
+
+@dataclass(frozen=True)
+class Task:
+    dataset: str
+    root: Path
+    individual: int
+    out: Path
+    seed: int
+    cfg: LearnConfig
+
+
+# --- iCub ------------------------------------------------------------------------------------------
+def _icub_goal(ds: Dataset, tr: Transitions, fraction: float) -> Callable[[np.ndarray], float]:
+    scene = ds.config.collect.icub_tool
+    layout = tr.layout
+    region = region_mask(
+        tr.camera,
+        (layout.height, layout.width),
+        scene.table_top + scene.toy_half_height,
+        lambda x, y: (x < scene.reach_x) & (np.abs(y) < scene.reach_half_width),
+    )
+    return lambda s: goal_reward(layout.map(s)[TOY], region, fraction)
+
+
+def _camera(ds: Dataset, individual: int):
+    row = next((r for r in ds.rows if r["individual"] == individual), None)
+    if row is None:
+        raise DatasetError(f"{ds.root}: no episode of individual {individual}")
+    camera = ds.episode(row["episode_id"]).camera
+    if camera is None:
+        raise DatasetError(f"{ds.root}: episode {row['episode_id']} has no camera calibration")
+    return camera
+
+
+def _starts(tr: Transitions, names: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """The first training situation of each named start (posture or colour)."""
+    out = {}
+    for name in names:
+        rows = np.flatnonzero((tr.start == name) & ~tr.held_out)
+        if rows.size:
+            out[name] = tr.before[rows[0]]
+    return out
+
+
+def _restrict(tr: Transitions, neurons: set[int]) -> Transitions:
+    """An infant's own transitions: its skills, and chains whose first skill is its too."""
+    keep = np.isin(tr.action, list(neurons)) & ((tr.parent_action < 0) | np.isin(tr.parent_action, list(neurons)))
+    return tr.select(keep)
+
+
+def _run_icub(task: Task) -> list[dict[str, Any]]:
+    ds = Dataset(task.root)
+    cfg = task.cfg
+    n_neurons = ds.config.collect.exploration.n_neurons
+    everything = icub_transitions(ds, task.individual, cfg.map_width, cfg.map_height)
+    if everything.camera is None:  # an infant that found no skill has no experience: its camera from any episode
+        everything.camera = _camera(ds, task.individual)
+    reward = _icub_goal(ds, everything, cfg.goal.fraction)
+    infants = [r for r in ds.table("infants") if r["individual"] == task.individual] or [
+        {
+            "infant": task.individual,
+            "individual": task.individual,
+            "n_events": len(EVENTS),
+            "neurons": sorted(set(everything.action)),
+        }
+    ]
+    results = []
+    for inf in infants:
+        neurons = set(inf["neurons"])
+        tr = _restrict(everything, neurons)
+        train, test = tr.select(~tr.held_out), tr.select(tr.held_out)
+        allowed = np.isin(np.arange(n_neurons), list(neurons))
+        starts = _starts(train, (TOOL_BEHIND_TOY, TOOL_FAR_FROM_TOY))
+        cycles = sorted({cfg.planning.cycles, *(cfg.planning.cycles_h2 if inf["n_events"] == len(EVENTS) else ())})
+        model = train_model(
+            train,
+            n_neurons,
+            allowed,
+            starts,
+            reward,
+            cfg,
+            lambda c, i=inf["infant"]: _rng(task.seed, "icub_tool", i, c),
+            cycles,
+            train.layout.map_size,
+            n_events=len(EVENTS),
+        )
+        model.metrics = {
+            "train_transitions": len(train),
+            "imagery": imagery_scores(model.imagery, test, ("tool", "toy"), TOY),
+            "prototypes": len(model.imagery.prototypes),
+            "greedy_in_imagination": greedy_success(model, cfg.planning.cycles, starts, reward, cfg),
+        }
+        card = {
+            "individual": task.individual,
+            "infant": inf["infant"],
+            "n_events": inf["n_events"],
+            "neurons": sorted(neurons),
+            "start_situations": list(starts),
+            "cycles": cycles,
+        }
+        results.append(_write(task, f"infant-{inf['infant']:03d}", model, card))
+    return results
+
+
+# --- Fetch ---------------------------------------------------------------------------------------
+def _fetch_goal(ds: Dataset, tr: Transitions, fraction: float, side_offset: float) -> Callable[[np.ndarray], float]:
+    f = ds.config.collect.fetch_sort
+    layout = tr.layout
+    cy = f.scene.placement_center[1]
+    z = f.scene.table_top + f.scene.object_half_size
+    shape = (layout.height, layout.width)
+    regions = {
+        "left": region_mask(tr.camera, shape, z, lambda x, y: y > cy + side_offset),
+        "right": region_mask(tr.camera, shape, z, lambda x, y: y < cy - side_offset),
+    }
+
+    def reward(s: np.ndarray) -> float:
+        units = layout.extra(s)[len(BELIEFS) :]
+        if units.max() <= 0:
+            return 0.0  # no colour known: no goal
+        side = f.goals.get(COLORS[int(np.argmax(units))])
+        return goal_reward(layout.map(s)[OBJECT], regions[side], fraction) if side else 0.0
+
+    return reward
+
+
+def _run_fetch(task: Task) -> list[dict[str, Any]]:
+    ds = Dataset(task.root)
+    cfg = task.cfg
+    tr = fetch_transitions(ds, task.individual, cfg.map_width, cfg.map_height)
+    if not len(tr):
+        raise DatasetError(f"{task.root}: robot {task.individual} has no training episodes to learn from")
+    reward = _fetch_goal(ds, tr, cfg.goal.fraction, cfg.goal.side_offset)
+    train, test = tr.select(~tr.held_out), tr.select(tr.held_out)
+    starts = _starts(train, COLORS)
+    model = train_model(
+        train,
+        len(ACTIONS),
+        np.ones(len(ACTIONS), bool),
+        starts,
+        reward,
+        cfg,
+        lambda c: _rng(task.seed, "fetch_sort", task.individual, c),
+        [cfg.planning.cycles],
+        train.layout.dim,
+    )
+    model.metrics = {
+        "train_transitions": len(train),
+        "imagery": imagery_scores(model.imagery, test, ("object",), OBJECT),
+        "prototypes": len(model.imagery.prototypes),
+        "greedy_in_imagination": greedy_success(model, cfg.planning.cycles, starts, reward, cfg),
+    }
+    card = {"individual": task.individual, "start_situations": list(starts), "cycles": [cfg.planning.cycles]}
+    return [_write(task, f"robot-{task.individual:03d}", model, card)]
+
+
+# --- files ---------------------------------------------------------------------------------------
+def _write(task: Task, name: str, model: Model, card: dict[str, Any]) -> dict[str, Any]:
+    from mindseye import __version__
+
+    folder = task.out / name
+    tmp = folder.with_name(folder.name + ".tmp")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir(parents=True)
+    np.savez(tmp / "weights.npz", **model.arrays())
+    full = {
+        "name": name,
+        "dataset": task.dataset,
+        "format_version": FORMAT_VERSION,
+        "index_sha256": index_hash(task.root),
+        "package_version": __version__,
+        "layout": {
+            "channels": model.layout.channels,
+            "height": model.layout.height,
+            "width": model.layout.width,
+            "extra": model.layout.n_extra,
+        },
+        "planning_steps": {str(c): n for c, n in model.planning_steps.items()},
+        "config": to_mapping(task.cfg),
+        **card,
+        "metrics": model.metrics,
+    }
+    (tmp / "card.json").write_text(json.dumps(full, indent=2) + "\n")
+    for path in tmp.iterdir():
+        with open(path, "rb") as f:
+            os.fsync(f.fileno())
+    if folder.exists():
+        shutil.rmtree(folder)
+    tmp.rename(folder)
+    return full
+
+
+def load_model(folder: Path, dataset: Dataset) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """A model's card and arrays, refused (:class:`DatasetError`) if its card names another dataset,
+    format version or index than ``dataset``."""
+    folder = Path(folder)
+    try:
+        card = json.loads((folder / "card.json").read_text())
+    except (OSError, ValueError) as exc:
+        raise DatasetError(f"{folder}: unreadable model card ({exc})") from None
+    if card.get("format_version") != FORMAT_VERSION:
+        raise DatasetError(
+            f"{folder}: model of dataset format {card.get('format_version')}; this mindseye reads {FORMAT_VERSION}"
+        )
+    if card.get("dataset") != dataset.scene or card.get("index_sha256") != index_hash(dataset.root):
+        raise DatasetError(f"{folder}: the model card names another dataset than {dataset.root} (its index differs)")
+    with np.load(folder / "weights.npz", allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    return card, arrays
+
+
+def imagery_from_arrays(arrays: dict[str, np.ndarray], cfg: LearnConfig) -> Imagery:
+    return Imagery.from_arrays({k[len("imagery_") :]: v for k, v in arrays.items() if k.startswith("imagery_")}, cfg.imagery)
+
+
+# --- the stage -----------------------------------------------------------------------------------
+_RUNNERS = {"icub_tool": _run_icub, "fetch_sort": _run_fetch}
+
+
+def _run(task: Task) -> list[dict[str, Any]]:
+    return _RUNNERS[Dataset(task.root).scene](task)
+
+
+def learn(cfg: LearnConfig, *, seed: int, data_dir: Path) -> dict[str, list[dict[str, Any]]]:
+    """Train every individual of every configured dataset; returns the cards written, per dataset."""
+    out: dict[str, list[dict[str, Any]]] = {}
+    for name in cfg.datasets:
+        root = Path(data_dir) / name
+        ds = Dataset(root)
+        individuals = sorted({r["individual"] for r in ds.rows})
+        target = Path(data_dir) / MODELS_DIR / name
+        tasks = [Task(name, root, i, target, seed, cfg) for i in individuals]
+        log.info("learn %s: %d individuals on %d workers -> %s", name, len(tasks), cfg.workers, target)
+        cards: list[dict[str, Any]] = []
+        if cfg.workers == 1 or len(tasks) == 1:
+            for result in progress((_run(t) for t in tasks), len(tasks), f"learn {name}"):
+                cards += result
+        else:
+            ctx = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(max_workers=cfg.workers, mp_context=ctx) as pool:
+                futures = [pool.submit(_run, t) for t in tasks]
+                for f in progress(as_completed(futures), len(futures), f"learn {name}"):
+                    cards += f.result()
+        out[name] = sorted(cards, key=lambda c: c["name"])
+    return out

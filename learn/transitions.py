@@ -1,0 +1,210 @@
+"""Transitions made from logged episodes, through the core's reader and perception only.
+
+A transition is the situation before an action (the PC map of the episode's first frame, and for the
+Fetch its belief and object-information units), the action (the skill's PMC neuron, or the Fetch
+action), and the situation after it (the last frame's map, the belief after, the units after).
+Chained experience episodes give transitions from situations reached by a first skill.
+
+Which transitions are held out for scoring the imagery: whole repeats, never random episodes, so that
+near-identical repeats do not leak (the iCub: the last experience repeat; the Fetch: the episodes of
+its random sequences, which are trials of their own, while the connections learn from the tree).
+The Fetch's test-position episodes are never read.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from mindseye.config.collect import PCMapConfig
+from mindseye.dataset.reader import Dataset
+from mindseye.learn.world import Layout
+from mindseye.perception.camera import CameraModel
+from mindseye.perception.pc_map import detect_color, object_map, pc_map
+from mindseye.sorting import object_units
+from mindseye.vocab import ACTIONS, BELIEFS, COLORS, EVENTS, belief_after
+
+__all__ = ["Transitions", "dataset_transitions", "fetch_transitions", "icub_transitions", "learn_map_config", "one_hot"]
+
+
+@dataclass
+class Transitions:
+    """Parallel arrays, one entry per transition."""
+
+    layout: Layout
+    episode_id: np.ndarray  # (N,)
+    action: np.ndarray  # (N,) PMC neuron (iCub) or action index (Fetch)
+    before: np.ndarray  # (N, D) situations
+    after: np.ndarray  # (N, D)
+    held_out: np.ndarray  # (N,) bool
+    moved: np.ndarray  # (N,) bool: the toy (object) moved at least the move threshold (physics)
+    effect: np.ndarray  # (N,) bool: the action had its effect (iCub: caused its skill's event)
+    event: np.ndarray  # (N,) index into EVENTS of the detected event, -1 for none / lost
+    start: np.ndarray  # (N,) str: the posture (iCub, "" for a chained episode) or colour (Fetch) at Init
+    parent_action: np.ndarray  # (N,) the first skill's neuron of a chained episode, -1 otherwise
+    camera: CameraModel | None
+
+    def select(self, mask: np.ndarray) -> Transitions:
+        fields = {k: getattr(self, k)[mask] for k in self.__dataclass_fields__ if isinstance(getattr(self, k), np.ndarray)}
+        return replace(self, **fields)
+
+    def __len__(self) -> int:
+        return len(self.action)
+
+
+def one_hot(index: int, n: int) -> np.ndarray:
+    out = np.zeros(n)
+    if index >= 0:
+        out[index] = 1.0
+    return out
+
+
+def learn_map_config(pc: PCMapConfig, width: int, height: int) -> PCMapConfig:
+    """The dataset's colour bands at the learn stage's map resolution."""
+    return replace(pc, map_width=width, map_height=height)
+
+
+def _arrays(layout: Layout, rows: list[dict[str, Any]], camera: CameraModel | None) -> Transitions:
+    def col(k: str, dtype: Any = None) -> np.ndarray:
+        return np.array([r[k] for r in rows], dtype=dtype)
+
+    n = len(rows)
+    return Transitions(
+        layout,
+        col("episode_id", np.int64) if n else np.zeros(0, np.int64),
+        col("action", np.int64) if n else np.zeros(0, np.int64),
+        np.stack([r["before"] for r in rows]) if n else np.zeros((0, layout.dim)),
+        np.stack([r["after"] for r in rows]) if n else np.zeros((0, layout.dim)),
+        col("held_out", bool) if n else np.zeros(0, bool),
+        col("moved", bool) if n else np.zeros(0, bool),
+        col("effect", bool) if n else np.zeros(0, bool),
+        col("event", np.int64) if n else np.zeros(0, np.int64),
+        col("start", object) if n else np.zeros(0, object),
+        col("parent_action", np.int64) if n else np.zeros(0, np.int64),
+        camera,
+    )
+
+
+def icub_transitions(ds: Dataset, individual: int, width: int, height: int) -> Transitions:
+    """The experience transitions of one explored iCub individual (every one of its skills)."""
+    cfg = ds.config.collect
+    pc = learn_map_config(cfg.pc_map, width, height)
+    layout = Layout(2, height, width)
+    rows = [r for r in ds.rows if r["individual"] == individual and r["phase"] == "experience" and not r["failed"]]
+    last_repeat = max((r["repeat"] for r in rows), default=0)
+    neuron_of = {r["episode_id"]: r["neuron"] for r in rows}
+    wanted = {r["episode_id"] for r in rows}
+    out, camera = [], None
+    for ep in ds.episodes(lambda r: r["episode_id"] in wanted):
+        m = ep.meta
+        camera = camera or ep.camera
+        shift = float(np.hypot(m["toy_dx"], m["toy_dy"]))
+        detected = m["detected_event"]
+        out.append(
+            {
+                "episode_id": m["episode_id"],
+                "action": m["neuron"],
+                "before": layout.pack(pc_map(ep.images[0], pc)),
+                "after": layout.pack(pc_map(ep.images[-1], pc)),
+                # with one repeat there is no repeat to hold out: everything trains, nothing is scored
+                "held_out": last_repeat > 0 and m["repeat"] == last_repeat,
+                "moved": shift >= cfg.events.move_threshold,
+                "effect": detected == m["skill_event"],
+                "event": EVENTS.index(detected) if detected in EVENTS else -1,
+                "start": "" if m["chain_parent"] >= 0 else m["posture"],
+                "parent_action": neuron_of.get(m["chain_parent"], -1) if m["chain_parent"] >= 0 else -1,
+            }
+        )
+    out.sort(key=lambda r: r["episode_id"])
+    return _arrays(layout, out, camera)
+
+
+def fetch_units(color: str) -> np.ndarray:
+    return one_hot(COLORS.index(color) if color in COLORS else -1, len(COLORS))
+
+
+def fetch_transitions(ds: Dataset, individual: int, width: int, height: int) -> Transitions:
+    """The training transitions of one Fetch robot (its centre episodes; test tasks are never read).
+
+    The situation is the object map, then the belief (Table 2) and the object-information units. An
+    action had its effect (the affordance's evidence, section 5.2) when ML or MR moved the object
+    sideways the way it pushes, or another action reached its target; the N/A belief trains nothing.
+    """
+    cfg = ds.config.collect
+    pc = learn_map_config(cfg.pc_map, width, height)
+    layout = Layout(1, height, width, len(BELIEFS) + len(COLORS))
+    rows = [r for r in ds.rows if r["individual"] == individual and r["split"] == "train" and not r["failed"]]
+    units = object_units(rows)
+    wanted = {r["episode_id"] for r in rows}
+    threshold = cfg.fetch_sort.moved_threshold
+    min_pixels = cfg.fetch_sort.min_object_pixels
+    out, camera = [], None
+    for ep in ds.episodes(lambda r: r["episode_id"] in wanted):
+        m = ep.meta
+        camera = camera or ep.camera
+        before_units = units[m["episode_id"]]
+        after_units = detect_color(ep.images[-1], pc, min_pixels) or before_units
+        action = m["action"]
+        pushes = {"ML": "moved_left", "MR": "moved_right"}
+        effect = (m["outcome"] == pushes[action]) if action in pushes else bool(m["reached"])
+        out.append(
+            {
+                "episode_id": m["episode_id"],
+                "action": ACTIONS.index(action),
+                "before": layout.pack(
+                    object_map(ep.images[0], pc),
+                    np.r_[one_hot(BELIEFS.index(m["belief"]), len(BELIEFS)), fetch_units(before_units)],
+                ),
+                "after": layout.pack(
+                    object_map(ep.images[-1], pc),
+                    np.r_[one_hot(BELIEFS.index(belief_after(action)), len(BELIEFS)), fetch_units(after_units)],
+                ),
+                "held_out": m["phase"] == "random",
+                "moved": float(np.hypot(m["object_dx"], m["object_dy"])) >= threshold,
+                "effect": effect and m["belief"] != "N/A",
+                "event": -1,
+                "start": m["color"] if m["belief"] == "Init" else "",
+                "parent_action": -1,
+            }
+        )
+    out.sort(key=lambda r: r["episode_id"])
+    return _arrays(layout, out, camera)
+
+
+def dataset_transitions(
+    ds: Dataset, action_column: str, width: int, height: int, held_out=lambda row: False, where=lambda row: True
+) -> tuple[Transitions, tuple[str, ...]]:
+    """Transitions of any dataset in the format whose episodes have a before and an after image and
+    a discrete action column: the PC map (tool green, toy red) of the first and the last frame, the
+    action as an index into the sorted distinct values of ``action_column`` (also returned)."""
+    rows = [r for r in ds.rows if not r["failed"] and where(r)]
+    if rows and action_column not in rows[0]:
+        raise KeyError(f"{ds.root}: no index column {action_column!r}")
+    names = tuple(sorted({str(r[action_column]) for r in rows}))
+    pc = learn_map_config(ds.config.collect.pc_map, width, height)
+    layout = Layout(2, height, width)
+    wanted = {r["episode_id"] for r in rows}
+    out, camera = [], None
+    for ep in ds.episodes(lambda r: r["episode_id"] in wanted):
+        if len(ep.images) < 2:
+            continue
+        camera = camera or ep.camera
+        before, after = pc_map(ep.images[0], pc), pc_map(ep.images[-1], pc)
+        out.append(
+            {
+                "episode_id": ep.meta["episode_id"],
+                "action": names.index(str(ep.meta[action_column])),
+                "before": layout.pack(before),
+                "after": layout.pack(after),
+                "held_out": bool(held_out(ep.meta)),
+                "moved": not np.array_equal(before[1], after[1]),
+                "effect": True,
+                "event": -1,
+                "start": "",
+                "parent_action": -1,
+            }
+        )
+    out.sort(key=lambda r: r["episode_id"])
+    return _arrays(layout, out, camera), names

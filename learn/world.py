@@ -1,0 +1,141 @@
+"""Worlds the Q-learner acts in, and training by Q-learning trials (section 4.6), pure numpy.
+
+A :class:`World` takes a situation and an action and answers with the next situation and the
+reward. The planning world answers from the imagery connection and the goal alone, so trials in it
+never touch the simulator; the reactive world (overt movements in MuJoCo) belongs to the evaluate
+stage and runs the same :func:`trial`.
+
+A situation is a flat vector: the PC map (channels, height, width), then ``extra`` units (the
+Fetch's belief and object information), as :class:`Layout` says.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import NamedTuple, Protocol
+
+import numpy as np
+
+from mindseye.config.learn import ChoiceConfig, QConfig
+from mindseye.learn.choice import choose
+from mindseye.learn.hebbian import activate
+from mindseye.learn.imagery import Imagery
+from mindseye.learn.qlearning import LinearQ, features
+
+__all__ = ["Layout", "PlanningWorld", "Trial", "World", "greedy", "trial"]
+
+
+@dataclass(frozen=True)
+class Layout:
+    """How a situation vector is laid out: a (channels, height, width) map, then ``n_extra`` units."""
+
+    channels: int
+    height: int
+    width: int
+    n_extra: int = 0
+
+    @property
+    def map_size(self) -> int:
+        return self.channels * self.height * self.width
+
+    @property
+    def dim(self) -> int:
+        return self.map_size + self.n_extra
+
+    def map(self, s: np.ndarray) -> np.ndarray:
+        return np.asarray(s)[: self.map_size].reshape(self.channels, self.height, self.width)
+
+    def extra(self, s: np.ndarray) -> np.ndarray:
+        return np.asarray(s)[self.map_size :]
+
+    def pack(self, pc: np.ndarray, extra: np.ndarray | None = None) -> np.ndarray:
+        parts = [np.asarray(pc, float).ravel()] + ([] if extra is None else [np.asarray(extra, float)])
+        out = np.concatenate(parts)
+        if out.size != self.dim:
+            raise ValueError(f"situation of {out.size} values, expected {self.dim}")
+        return out
+
+    def q_input(self, s: np.ndarray, cfg: QConfig) -> np.ndarray:
+        return features(self.map(s), cfg, self.extra(s) if self.n_extra else None)
+
+
+class World(Protocol):
+    def step(self, situation: np.ndarray, action: int) -> tuple[np.ndarray, float]:
+        """The next situation and the reward of ``action`` in ``situation``."""
+        ...
+
+
+@dataclass
+class PlanningWorld:
+    """Mental imagery: the next situation from the imagery connection, the reward from the goal."""
+
+    imagery: Imagery
+    reward: Callable[[np.ndarray], float]
+    steps: int = 0  # imagined actions so far (the cost of training in imagination)
+
+    def step(self, situation: np.ndarray, action: int) -> tuple[np.ndarray, float]:
+        self.steps += 1
+        nxt = self.imagery.imagine(situation, action)
+        return nxt, self.reward(nxt)
+
+
+class Trial(NamedTuple):
+    success: bool
+    actions: tuple[int, ...]
+
+
+def _activation(s: np.ndarray, layout: Layout, q: LinearQ, affordance: np.ndarray | None, qcfg: QConfig) -> np.ndarray:
+    act = q.values(layout.q_input(s, qcfg))
+    if affordance is not None:
+        act = act + activate(affordance, s[: affordance.shape[1]])
+    return act
+
+
+def trial(
+    world: World,
+    q: LinearQ,
+    start: np.ndarray,
+    layout: Layout,
+    allowed: np.ndarray,
+    max_steps: int,
+    choice: ChoiceConfig,
+    rng: np.random.Generator,
+    affordance: np.ndarray | None = None,
+) -> Trial:
+    """One Q-learning trial (a training cycle from one start): choose by softmax over the PMC
+    activation (affordance + Q), act in ``world``, update Q (equation 3), until the goal or
+    ``max_steps`` actions. ``affordance`` (n_neurons, n_inputs) reads the first n_inputs values of
+    the situation."""
+    s, done_actions = np.asarray(start, float), []
+    for _ in range(max_steps):
+        a = choose(_activation(s, layout, q, affordance, q.cfg), choice.temperature, rng, allowed)
+        s_next, r = world.step(s, a)
+        done_actions.append(a)
+        goal = r >= 1.0
+        q.update(layout.q_input(s, q.cfg), a, r, None if goal else layout.q_input(s_next, q.cfg), allowed)
+        if goal:
+            return Trial(True, tuple(done_actions))
+        s = s_next
+    return Trial(False, tuple(done_actions))
+
+
+def greedy(
+    world: World,
+    q: LinearQ,
+    start: np.ndarray,
+    layout: Layout,
+    allowed: np.ndarray,
+    max_steps: int,
+    affordance: np.ndarray | None = None,
+) -> Trial:
+    """The learned policy without exploration: the most active allowed neuron at every step."""
+    s, done_actions = np.asarray(start, float), []
+    for _ in range(max_steps):
+        act = np.where(allowed, _activation(s, layout, q, affordance, q.cfg), -np.inf)
+        a = int(np.argmax(act))
+        s, r = world.step(s, a)
+        done_actions.append(a)
+        if r >= 1.0:
+            return Trial(True, tuple(done_actions))
+    return Trial(False, tuple(done_actions))

@@ -1,0 +1,150 @@
+"""The learn stage's connections against their closed forms (equations 1-3, the softmax, the goal)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mindseye.config.learn import ChoiceConfig, HebbianConfig, ImageryConfig, QConfig
+from mindseye.learn.choice import softmax
+from mindseye.learn.goal import goal_reward, region_mask
+from mindseye.learn.hebbian import activate, hebbian_step, train_hebbian
+from mindseye.learn.imagery import Imagery, kohonen_step, relative_distance
+from mindseye.learn.qlearning import LinearQ, features
+from mindseye.learn.world import Layout, PlanningWorld, greedy, trial
+from mindseye.perception.camera import CameraModel
+
+
+# --- equation 1 ------------------------------------------------------------------------------------
+def test_hebbian_step_is_equation_1():
+    w = np.array([[0.2, 0.4, 0.0], [0.5, 0.5, 0.5]])
+    pre, post = np.array([1.0, 0.0, 0.5]), np.array([1.0, 0.0])
+    out = hebbian_step(w, pre, post, 0.15)
+    expected = w.copy()
+    expected[0] = w[0] + 0.15 * 1.0 * (pre - w[0])  # dw_ij = eta a_i (a_j - w_ij)
+    np.testing.assert_allclose(out, expected)  # the inactive unit's weights stay
+
+
+def test_repeated_pairs_converge_geometrically_to_the_input():
+    pre = np.array([0.0, 1.0, 0.25])
+    w = train_hebbian(np.tile(pre, (10, 1)), np.tile([1.0], (10, 1)), 1, HebbianConfig(eta=0.15))
+    np.testing.assert_allclose(w[0], (1 - 0.85**10) * pre)  # w_n = (1 - (1 - eta)^n) a
+
+
+def test_activation_is_the_cosine_and_zero_for_a_unit_that_never_fired():
+    w = np.array([[1.0, 0.0], [1.0, 1.0], [0.0, 0.0]])
+    np.testing.assert_allclose(activate(w, np.array([2.0, 0.0])), [1.0, 1 / np.sqrt(2), 0.0])
+
+
+# --- equation 2 ------------------------------------------------------------------------------------
+def test_only_the_winner_moves():
+    im = Imagery(3, 4, ImageryConfig(eta=1.0, winner_activation=0.5, new_situation=0.3))
+    a, b = np.array([1.0, 0, 0, 0]), np.array([0, 0, 1.0, 0])
+    im.update(a, 0, b)
+    im.update(b, 1, a)
+    before = im.images.copy()
+    im.update(a, 2, b)  # situation a, action 2: unit (prototype of a, 2) only
+    changed = np.argwhere(np.any(im.images != before, axis=2))
+    assert changed.tolist() == [[0, 2]]
+    np.testing.assert_allclose(im.images[0, 2], b)  # a fresh unit holds the first next situation
+    im.update(a, 2, a)
+    np.testing.assert_allclose(im.images[0, 2], b + 0.5 * (a - b))  # then equation 2
+
+
+def test_winner_step_at_most_one_converges_and_the_papers_step_oscillates():
+    target, w = np.array([1.0, 0.0]), np.array([0.0, 1.0])
+    half, paper = w.copy(), w.copy()
+    trace = []
+    for _ in range(30):
+        half = kohonen_step(half, target, 2.0, 0.25)  # eta * a_win = 0.5
+        paper = kohonen_step(paper, target, 2.0, 1.0)  # the paper's eta = 2, a_win = 1
+        trace.append(paper.copy())
+    np.testing.assert_allclose(half, target, atol=1e-8)
+    np.testing.assert_allclose(trace[-1], w)  # w <-> 2t - w, for ever
+    np.testing.assert_allclose(trace[-2], 2 * target - w)
+    with pytest.raises(ValueError, match="overshoots"):
+        ImageryConfig(eta=2.0, winner_activation=1.0)
+
+
+def test_the_image_depends_on_the_situation_as_well_as_the_action():
+    im = Imagery(2, 3, ImageryConfig(eta=1.0, winner_activation=1.0))
+    s1, s2 = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
+    im.update(s1, 0, np.array([0, 0, 1.0]))
+    im.update(s2, 0, np.array([0.5, 0.5, 0]))
+    np.testing.assert_allclose(im.imagine(s1 * 0.9, 0), [0, 0, 1.0])  # the nearest prototype's image
+    np.testing.assert_allclose(im.imagine(s2, 0), [0.5, 0.5, 0])
+    np.testing.assert_allclose(im.imagine(s2, 1), s2)  # never experienced: nothing changes
+    assert len(im.prototypes) == 2 and relative_distance(im.prototypes, s1)[0] == 0
+
+
+# --- equation 3 ------------------------------------------------------------------------------------
+def test_q_learning_on_a_chain_converges_to_the_known_values():
+    # states 0 -> 1 -> 2 (goal, reward 1) by action 0; action 1 stays put. Tabular features.
+    gamma = 0.8
+    q = LinearQ(2, 3, QConfig(eta=0.5, gamma=gamma))
+    x = np.eye(3)
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        s = 0
+        for _ in range(6):
+            a = int(rng.integers(2))
+            s2 = s + 1 if a == 0 else s
+            goal = s2 == 2
+            q.update(x[s], a, 1.0 if goal else 0.0, None if goal else x[s2])
+            if goal:
+                break
+            s = s2
+    np.testing.assert_allclose(q.w[0, :2], [gamma, 1.0], atol=1e-3)  # Q(1, go) = 1, Q(0, go) = gamma
+    np.testing.assert_allclose(q.w[1, :2], [gamma**2, gamma], atol=1e-3)  # staying costs a step
+
+
+def test_the_effective_q_step_is_the_same_at_two_pc_resolutions():
+    cfg = QConfig()
+    steps = []
+    for h, w in ((24, 32), (48, 64)):
+        pc = np.zeros((2, h, w))
+        pc[1, h // 4 : h // 2, w // 4 : w // 2] = 1.0  # the same area of the view
+        x = features(pc, cfg)
+        q = LinearQ(3, x.size, cfg)
+        q.update(x, 1, 1.0, None)
+        steps.append(q.values(x)[1])
+    assert steps[0] > 0.01
+    np.testing.assert_allclose(steps[0], steps[1], rtol=1e-12)
+
+
+def test_softmax_closed_form_and_unbound_neurons_never_win():
+    p = softmax(np.array([1.0, 0.0, 5.0]), 0.5, np.array([True, True, False]))
+    np.testing.assert_allclose(p, [np.exp(2) / (np.exp(2) + 1), 1 / (np.exp(2) + 1), 0.0])
+    with pytest.raises(ValueError):
+        softmax(np.zeros(2), 1.0, np.zeros(2, bool))
+
+
+# --- the goal and the planning world ---------------------------------------------------------------
+def _down_camera() -> CameraModel:
+    return CameraModel(40, 30, 60.0, np.array([0.0, 0.0, 1.0]), np.eye(3))  # looking straight down
+
+
+def test_the_goal_region_is_where_the_cells_back_project():
+    region = region_mask(_down_camera(), (3, 4), 0.0, lambda x, y: x < 0.0)  # image left = world -x
+    np.testing.assert_array_equal(region, np.tile([True, True, False, False], (3, 1)))
+    channel = np.zeros((3, 4))
+    channel[1, 1], channel[1, 2] = 0.6, 0.4
+    assert goal_reward(channel, region, 0.5) == 1.0 and goal_reward(channel, region, 0.7) == 0.0
+    assert goal_reward(np.zeros((3, 4)), region, 0.5) == 0.0  # nothing seen is no goal
+
+
+def test_planning_finds_the_two_step_plan_in_imagination():
+    # A 1x1x3 "map": the toy at cell 0, 1 or 2; action 0 moves it one cell on, action 1 does nothing.
+    layout = Layout(1, 1, 3)
+    cells = np.eye(3)
+    im = Imagery(2, 3, ImageryConfig(eta=1.0, winner_activation=1.0))
+    for s in range(3):
+        im.update(cells[s], 0, cells[min(s + 1, 2)])
+        im.update(cells[s], 1, cells[s])
+    world = PlanningWorld(im, lambda s: float(s[2] > 0.5))
+    q = LinearQ(2, 3, QConfig(eta=1e-4, reference_cells=3 * 10**4))
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        trial(world, q, cells[0], layout, np.ones(2, bool), 3, ChoiceConfig(temperature=0.1), rng)
+    assert greedy(PlanningWorld(im, world.reward), q, cells[0], layout, np.ones(2, bool), 3) == (True, (0, 0))
+    assert world.steps >= 30

@@ -1,0 +1,78 @@
+"""mindseye learn on small real collections of both scenes: models written, read back, refused."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from mindseye.cli import main
+from mindseye.dataset.reader import Dataset
+from mindseye.errors import DatasetError
+from mindseye.learn.stage import load_model
+
+pytestmark = pytest.mark.slow
+
+SMALL = {
+    "collect.icub_tool.image_width": 80,
+    "collect.icub_tool.image_height": 60,
+    "collect.infants.n_events": [2, 3],
+    "collect.infants.explored": 1,
+    "collect.exploration.babbling_rollouts": 40,
+    "collect.exploration.experience_repeats": 2,
+    "collect.pibb.max_updates": 2,
+    "collect.fetch_sort.scene.image_width": 80,
+    "collect.fetch_sort.scene.image_height": 60,
+    "collect.fetch_sort.exhaustive_depth": 1,
+    "collect.fetch_sort.random_sequences": 1,
+    "collect.fetch_sort.random_length": 2,
+    "collect.fetch_sort.test_positions": 1,
+    "learn.planning.cycles_h2": [2],
+}
+
+
+@pytest.fixture(scope="module")
+def learned(tmp_path_factory):
+    root = tmp_path_factory.mktemp("learn")
+    path = root / "pipeline.yaml"
+    path.write_text(f"data_dir: {root / 'data'}\n")
+    sets = [a for k, v in SMALL.items() for a in ("--set", f"{k}={json.dumps(v)}")]
+    assert main(["collect", "--config", str(path), *sets]) == 0
+    assert main(["learn", "--config", str(path), *sets]) == 0
+    return root / "data", path, sets
+
+
+def test_every_individual_gets_a_model_with_its_card(learned):
+    data, _, _ = learned
+    infants = Dataset(data / "icub_tool").table("infants")
+    names = sorted(p.name for p in (data / "models" / "icub_tool").iterdir())
+    assert names == [f"infant-{r['infant']:03d}" for r in sorted(infants, key=lambda r: r["infant"])]
+    assert [p.name for p in (data / "models" / "fetch_sort").iterdir()] == ["robot-000"]
+    for folder in [*(data / "models" / "icub_tool").iterdir(), data / "models" / "fetch_sort" / "robot-000"]:
+        card = json.loads((folder / "card.json").read_text())
+        assert card["format_version"] == 3 and card["metrics"]["imagery"]["transitions"] >= 0
+        assert set(card["config"]) >= {"hebbian", "imagery", "q", "planning"}
+
+
+def test_a_model_read_back_is_identical_and_another_datasets_is_refused(learned):
+    data, _, _ = learned
+    folder = data / "models" / "fetch_sort" / "robot-000"
+    ds = Dataset(data / "fetch_sort")
+    card, arrays = load_model(folder, ds)
+    with np.load(folder / "weights.npz", allow_pickle=False) as z:
+        for k in z.files:
+            np.testing.assert_array_equal(arrays[k], z[k])
+    assert arrays["q_10"].shape == (8, 24 * 32 + 10) and arrays["affordance"].shape == (8, 24 * 32 + 10)
+    with pytest.raises(DatasetError, match="another dataset"):
+        load_model(folder, Dataset(data / "icub_tool"))
+
+
+def test_learning_again_gives_the_same_models(learned, tmp_path):
+    data, path, sets = learned
+    first = {p.name: (p / "weights.npz").read_bytes() for p in (data / "models" / "fetch_sort").iterdir()}
+    shutil.rmtree(data / "models" / "fetch_sort")
+    assert main(["learn", "--config", str(path), *sets, "--set", "learn.datasets=[fetch_sort]", "--set", "learn.workers=1"]) == 0
+    again = {p.name: (p / "weights.npz").read_bytes() for p in (data / "models" / "fetch_sort").iterdir()}
+    assert first == again
