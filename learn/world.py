@@ -99,21 +99,27 @@ def trial(
     layout: Layout,
     allowed: np.ndarray,
     max_steps: int,
-    choice: ChoiceConfig,
-    rng: np.random.Generator,
+    choice: ChoiceConfig | None,
+    rng: np.random.Generator | None = None,
     affordance: np.ndarray | None = None,
 ) -> Trial:
     """One Q-learning trial (a training cycle from one start): choose by softmax over the PMC
     activation (affordance + Q), act in ``world``, update Q (equation 3), until the goal or
     ``max_steps`` actions. ``affordance`` (n_neurons, n_inputs) reads the first n_inputs values of
-    the situation."""
+    the situation. With ``choice`` None the trial is the learned policy: the most active allowed
+    neuron at every step, and Q is not changed (:func:`greedy`)."""
     s, done_actions = np.asarray(start, float), []
     for _ in range(max_steps):
-        a = choose(_activation(s, layout, q, affordance, q.cfg), choice.temperature, rng, allowed)
+        act = _activation(s, layout, q, affordance, q.cfg)
+        if choice is None:
+            a = int(np.argmax(np.where(allowed, act, -np.inf)))
+        else:
+            a = choose(act, choice.temperature, rng, allowed)
         s_next, r = world.step(s, a)
         done_actions.append(a)
         goal = r >= 1.0
-        q.update(layout.q_input(s, q.cfg), a, r, None if goal else layout.q_input(s_next, q.cfg), allowed)
+        if choice is not None:
+            q.update(layout.q_input(s, q.cfg), a, r, None if goal else layout.q_input(s_next, q.cfg), allowed)
         if goal:
             return Trial(True, tuple(done_actions))
         s = s_next
@@ -129,13 +135,5 @@ def greedy(
     max_steps: int,
     affordance: np.ndarray | None = None,
 ) -> Trial:
-    """The learned policy without exploration: the most active allowed neuron at every step."""
-    s, done_actions = np.asarray(start, float), []
-    for _ in range(max_steps):
-        act = np.where(allowed, _activation(s, layout, q, affordance, q.cfg), -np.inf)
-        a = int(np.argmax(act))
-        s, r = world.step(s, a)
-        done_actions.append(a)
-        if r >= 1.0:
-            return Trial(True, tuple(done_actions))
-    return Trial(False, tuple(done_actions))
+    """The learned policy without exploration or learning."""
+    return trial(world, q, start, layout, allowed, max_steps, None, None, affordance)
