@@ -223,10 +223,10 @@ def _bytes_per_image(frames: list[np.ndarray], image_format: str, library: str) 
 
 def _peak_worker(cfg: PipelineConfig, budget: int) -> tuple[float, int]:
     """In a fresh process: collect one infant with babbling budget ``budget``; (peak RSS MiB, episodes)."""
-    import resource
     from dataclasses import replace
 
     from mindseye.collect.run import collect
+    from mindseye.memory import peak_rss_mib
 
     c = cfg.collect
     small = replace(
@@ -241,7 +241,7 @@ def _peak_worker(cfg: PipelineConfig, budget: int) -> tuple[float, int]:
         from mindseye.dataset.reader import Dataset
 
         episodes = len(Dataset(Path(tmp) / "icub_tool"))
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, episodes
+    return peak_rss_mib(), episodes
 
 
 def bench_memory(cfg: PipelineConfig, b: BenchConfig) -> list[tuple[int, float, int]]:

@@ -39,16 +39,15 @@ def _synthetic_dataset(root: Path, episodes: int, shape: tuple[int, int]) -> Non
 
 def _learn_synthetic(root: Path, cfg: PipelineConfig) -> tuple[float, float, int]:
     """In a fresh process: the imagery of a synthetic dataset; (CPU s, peak RSS MiB, transitions)."""
-    import resource
-
     from mindseye.dataset.reader import Dataset
     from mindseye.learn.imagery import Imagery
     from mindseye.learn.transitions import dataset_transitions
+    from mindseye.memory import peak_rss_mib
 
     t = time.process_time()
     tr, names = dataset_transitions(Dataset(root), "action", cfg.learn.map_width, cfg.learn.map_height)
     Imagery(len(names), tr.layout.dim, cfg.learn.imagery).fit(tr.before, tr.action, tr.after)
-    return time.process_time() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, len(tr)
+    return time.process_time() - t, peak_rss_mib(), len(tr)
 
 
 def bench_learn(cfg: PipelineConfig, dataset: Path) -> dict[str, float]:
