@@ -65,6 +65,18 @@ def test_a_model_read_back_is_identical_and_another_datasets_is_refused(learned)
         for k in z.files:
             np.testing.assert_array_equal(arrays[k], z[k])
     assert arrays["q_10"].shape == (8, 24 * 32 + 10) and arrays["affordance"].shape == (8, 24 * 32 + 10)
+    # the imagery rebuilt from the file imagines what the trained one did
+    from mindseye.config.learn import LearnConfig
+    from mindseye.learn.stage import imagery_from_arrays
+    from mindseye.learn.transitions import fetch_transitions
+
+    imagery = imagery_from_arrays(arrays, LearnConfig())
+    tr = fetch_transitions(ds, 0, 32, 24)
+    assert len(imagery.prototypes) == card["metrics"]["prototypes"] > 0
+    for s, a in zip(tr.before[:5], tr.action[:5]):
+        k = imagery.winner(s)
+        assert imagery.trained[k, a]  # a training transition's unit
+        np.testing.assert_array_equal(imagery.imagine(s, int(a)), imagery.images[k, a])
     with pytest.raises(DatasetError, match="another dataset"):
         load_model(folder, Dataset(data / "icub_tool"))
 
