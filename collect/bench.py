@@ -221,26 +221,29 @@ def _bytes_per_image(frames: list[np.ndarray], image_format: str, library: str) 
     return (sizes[1] - sizes[0]) / (len(frames) * frames[0].nbytes)
 
 
-def _peak_worker(cfg: PipelineConfig, budget: int) -> tuple[float, int]:
-    """In a fresh process: collect one infant with babbling budget ``budget``; (peak RSS MiB, episodes)."""
+def _small(cfg: PipelineConfig, workers: int = 1, explored: int = 1, n_events: tuple[int, ...] | None = None, **exploration):
+    """A small icub_tool collection config: ``explored`` infants on ``workers``, exploration overrides."""
     from dataclasses import replace
 
+    c = cfg.collect
+    infants = replace(c.infants, explored=explored, n_events=n_events or c.infants.n_events)
+    return replace(c, scenes=("icub_tool",), workers=workers, infants=infants, exploration=replace(c.exploration, **exploration))
+
+
+def _collect(small, data_dir: Path) -> Path:
     from mindseye.collect.run import collect
+
+    return collect(small, seed=0, data_dir=Path(data_dir), resolved_config="")[0]
+
+
+def _peak_worker(cfg: PipelineConfig, budget: int) -> tuple[float, int]:
+    """In a fresh process: collect one infant with babbling budget ``budget``; (peak RSS MiB, episodes)."""
+    from mindseye.dataset.reader import Dataset
     from mindseye.memory import peak_rss_mib
 
-    c = cfg.collect
-    small = replace(
-        c,
-        scenes=("icub_tool",),
-        workers=1,
-        infants=replace(c.infants, explored=1, n_events=(6,)),
-        exploration=replace(c.exploration, babbling_rollouts=budget, experience_depth=1),
-    )
     with tempfile.TemporaryDirectory() as tmp:
-        collect(small, seed=0, data_dir=Path(tmp), resolved_config="")
-        from mindseye.dataset.reader import Dataset
-
-        episodes = len(Dataset(Path(tmp) / "icub_tool"))
+        root = _collect(_small(cfg, n_events=(6,), babbling_rollouts=budget, experience_depth=1), Path(tmp))
+        episodes = len(Dataset(root))
     return peak_rss_mib(), episodes
 
 
@@ -259,23 +262,12 @@ def bench_memory(cfg: PipelineConfig, b: BenchConfig) -> list[tuple[int, float, 
 
 def bench_scaling(cfg: PipelineConfig, b: BenchConfig) -> list[tuple[int, int, float]]:
     """Wall time of a small collection for (infants, workers) pairs: how collect scales."""
-    from dataclasses import replace
-
-    from mindseye.collect.run import collect
-
     out = []
     for infants, workers in ((1, 1), (2, 1), (2, 2), (4, 2)):
-        c = cfg.collect
-        small = replace(
-            c,
-            scenes=("icub_tool",),
-            workers=workers,
-            infants=replace(c.infants, explored=infants, n_events=(6,)),
-            exploration=replace(c.exploration, babbling_rollouts=b.scaling_rollouts, experience_depth=1),
-        )
+        small = _small(cfg, workers, infants, (6,), babbling_rollouts=b.scaling_rollouts, experience_depth=1)
         with tempfile.TemporaryDirectory() as tmp:
             t = time.perf_counter()
-            collect(small, seed=0, data_dir=Path(tmp), resolved_config="")
+            _collect(small, Path(tmp))
             out.append((infants, workers, time.perf_counter() - t))
     return out
 
@@ -325,19 +317,7 @@ def bench_fetch(cfg: PipelineConfig, b: BenchConfig) -> tuple[BenchRow, dict[str
 
 def small_collection(cfg: PipelineConfig, b: BenchConfig, data_dir: Path) -> Path:
     """One explored infant with two experience repeats (the learn stage's bench reads it)."""
-    from dataclasses import replace
-
-    from mindseye.collect.run import collect
-
-    c = cfg.collect
-    small = replace(
-        c,
-        scenes=("icub_tool",),
-        workers=1,
-        infants=replace(c.infants, explored=1),
-        exploration=replace(c.exploration, babbling_rollouts=b.scaling_rollouts, experience_repeats=2),
-    )
-    return collect(small, seed=0, data_dir=Path(data_dir), resolved_config="")[0]
+    return _collect(_small(cfg, babbling_rollouts=b.scaling_rollouts, experience_repeats=2), data_dir)
 
 
 @dataclass(frozen=True)

@@ -57,11 +57,31 @@ def _rng(seed: int, scene: str, individual: int, cycles: int) -> np.random.Gener
 @dataclass(frozen=True)
 class Task:
     dataset: str
+    scene: str
+    index_sha256: str  # of the dataset's index, hashed once for all its models' cards
     root: Path
     individual: int
     out: Path
     seed: int
     cfg: LearnConfig
+
+
+def _metrics(
+    model: Model,
+    train: Transitions,
+    test: Transitions,
+    channels: tuple[str, ...],
+    moved_channel: int,
+    starts: dict[str, np.ndarray],
+    reward: Callable[[np.ndarray], float],
+    cfg: LearnConfig,
+) -> dict[str, Any]:
+    return {
+        "train_transitions": len(train),
+        "imagery": imagery_scores(model.imagery, test, channels, moved_channel),
+        "prototypes": len(model.imagery.prototypes),
+        "greedy_in_imagination": greedy_success(model, cfg.planning.cycles, starts, reward, cfg),
+    }
 
 
 # --- iCub ------------------------------------------------------------------------------------------
@@ -139,12 +159,7 @@ def _run_icub(task: Task) -> list[dict[str, Any]]:
             train.layout.map_size,
             n_events=len(EVENTS),
         )
-        model.metrics = {
-            "train_transitions": len(train),
-            "imagery": imagery_scores(model.imagery, test, ("tool", "toy"), TOY),
-            "prototypes": len(model.imagery.prototypes),
-            "greedy_in_imagination": greedy_success(model, cfg.planning.cycles, starts, reward, cfg),
-        }
+        model.metrics = _metrics(model, train, test, ("tool", "toy"), TOY, starts, reward, cfg)
         card = {
             "individual": task.individual,
             "infant": inf["infant"],
@@ -199,12 +214,7 @@ def _run_fetch(task: Task) -> list[dict[str, Any]]:
         [cfg.planning.cycles],
         train.layout.dim,
     )
-    model.metrics = {
-        "train_transitions": len(train),
-        "imagery": imagery_scores(model.imagery, test, ("object",), OBJECT),
-        "prototypes": len(model.imagery.prototypes),
-        "greedy_in_imagination": greedy_success(model, cfg.planning.cycles, starts, reward, cfg),
-    }
+    model.metrics = _metrics(model, train, test, ("object",), OBJECT, starts, reward, cfg)
     card = {"individual": task.individual, "start_situations": list(starts), "cycles": [cfg.planning.cycles]}
     return [_write(task, f"robot-{task.individual:03d}", model, card)]
 
@@ -223,7 +233,7 @@ def _write(task: Task, name: str, model: Model, card: dict[str, Any]) -> dict[st
         "name": name,
         "dataset": task.dataset,
         "format_version": FORMAT_VERSION,
-        "index_sha256": index_hash(task.root),
+        "index_sha256": task.index_sha256,
         "package_version": __version__,
         "layout": {
             "channels": model.layout.channels,
@@ -274,7 +284,7 @@ _RUNNERS = {"icub_tool": _run_icub, "fetch_sort": _run_fetch}
 
 
 def _run(task: Task) -> list[dict[str, Any]]:
-    return _RUNNERS[Dataset(task.root).scene](task)
+    return _RUNNERS[task.scene](task)
 
 
 def learn(cfg: LearnConfig, *, seed: int, data_dir: Path) -> dict[str, list[dict[str, Any]]]:
@@ -285,7 +295,8 @@ def learn(cfg: LearnConfig, *, seed: int, data_dir: Path) -> dict[str, list[dict
         ds = Dataset(root)
         individuals = sorted({r["individual"] for r in ds.rows})
         target = Path(data_dir) / MODELS_DIR / name
-        tasks = [Task(name, root, i, target, seed, cfg) for i in individuals]
+        digest = index_hash(root)
+        tasks = [Task(name, ds.scene, digest, root, i, target, seed, cfg) for i in individuals]
         log.info("learn %s: %d individuals on %d workers -> %s", name, len(tasks), cfg.workers, target)
         cards: list[dict[str, Any]] = []
         if cfg.workers == 1 or len(tasks) == 1:

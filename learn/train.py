@@ -121,10 +121,9 @@ def train_model(
     imagery = Imagery(n_neurons, layout.dim, cfg.imagery).fit(train.before, train.action, train.after)
     model = Model(layout, np.asarray(allowed, bool), affordance, imagery, {}, event)
     p = cfg.planning
-    q_dim = layout.map_size + layout.n_extra
     for c in cycles:
         world = PlanningWorld(imagery, reward)
-        q = LinearQ(n_neurons, q_dim, cfg.q)
+        q = LinearQ(n_neurons, layout.dim, cfg.q)
         g = rng(c)
         for _ in range(c):
             for start in starts.values():

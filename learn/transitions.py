@@ -67,22 +67,24 @@ def learn_map_config(pc: PCMapConfig, width: int, height: int) -> PCMapConfig:
 
 
 def _arrays(layout: Layout, rows: list[dict[str, Any]], camera: CameraModel | None) -> Transitions:
-    def col(k: str, dtype: Any = None) -> np.ndarray:
+    def col(k: str, dtype: Any) -> np.ndarray:
         return np.array([r[k] for r in rows], dtype=dtype)
 
-    n = len(rows)
+    def maps(k: str) -> np.ndarray:
+        return np.stack([r[k] for r in rows]) if rows else np.zeros((0, layout.dim))
+
     return Transitions(
         layout,
-        col("episode_id", np.int64) if n else np.zeros(0, np.int64),
-        col("action", np.int64) if n else np.zeros(0, np.int64),
-        np.stack([r["before"] for r in rows]) if n else np.zeros((0, layout.dim)),
-        np.stack([r["after"] for r in rows]) if n else np.zeros((0, layout.dim)),
-        col("held_out", bool) if n else np.zeros(0, bool),
-        col("moved", bool) if n else np.zeros(0, bool),
-        col("effect", bool) if n else np.zeros(0, bool),
-        col("event", np.int64) if n else np.zeros(0, np.int64),
-        col("start", object) if n else np.zeros(0, object),
-        col("parent_action", np.int64) if n else np.zeros(0, np.int64),
+        col("episode_id", np.int64),
+        col("action", np.int64),
+        maps("before"),
+        maps("after"),
+        col("held_out", bool),
+        col("moved", bool),
+        col("effect", bool),
+        col("event", np.int64),
+        col("start", object),
+        col("parent_action", np.int64),
         camera,
     )
 

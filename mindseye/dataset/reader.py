@@ -192,10 +192,12 @@ class Dataset:
 
     def episodes(self, where: Callable[[dict[str, Any]], bool] | None = None) -> Iterator[Episode]:
         """Stream the episodes (optionally those whose index row passes ``where``), in index order."""
-        for name in self.files:
-            rows = [r for r in self.rows if r["file"] == name and (where is None or where(r))]
-            if not rows:
-                continue
+        by_file: dict[str, list[dict[str, Any]]] = {}
+        for r in self.rows:  # one pass, in index order within each file
+            if where is None or where(r):
+                by_file.setdefault(r["file"], []).append(r)
+        for name in sorted(by_file):
+            rows = by_file[name]
             f, reader = self._reader(name)
             with f:
                 for row in rows:
