@@ -34,6 +34,7 @@ collect:
     reach_x: 0.33            # reachable area: x < reach_x ...
     reach_half_width: 0.30   # ... and |y| below this: in front of the robot, where either hand reaches
     friction: 0.8
+    rolling_friction: 0.003  # m: a toppled toy stops rolling (MuJoCo has no rolling friction by default)
   infants:                   # hypothesis 1: an infant's age is the number of events it can detect
     explored: 2              # infants explored in the simulator, each detecting max(n_events) events ...
     n_events: [2, 3, 4, 5, 6]   # ... and each giving one infant per group (pull, touch, n - 2 of its moves)
@@ -53,18 +54,21 @@ collect:
     decay: 0.9               # exploration shrinks by this per update
     max_updates: 6
     sample_success: 0.5      # done when the mean succeeds and this fraction of its K samples did too
+    execution_noise: true    # samples and mean executed with the experience phase's motor noise
+    mean_rollouts: 3         # the mean succeeds when most of its noisy rollouts cause the event
   exploration:
     n_neurons: 10            # PMC
     babbling_rollouts: 3000  # budget per infant (it stops once it owns every event it detects)
-    goal_std: 0.5            # rad, babbling goals around the start posture
+    goal_std: 0.25           # babbling goals around the start posture, a fraction of each joint's range ...
+    goal_std_unit: range     # ... (range) or radians for every joint (rad)
+    goal_margin: 0.1         # babbling goals keep this fraction of each joint's range from its limits
     weight_std: 100.0        # the shape term about the size of the spring term (alpha_y beta_y = 156)
     pibb_goal_std: 0.0       # PI^BB keeps the babbling DMP's goals and refines its shapes (section 4.4)
     pibb_weight_std: 30.0
     success_margin: 1.2      # reward the refined mean must reach (1 = the event's threshold)
     experience_repeats: 2     # learn holds the last repeat out to score the imagery
     experience_depth: 2      # 2: also every skill from where each skill left the scene
-    settle_time: 2.0         # s at most, waiting for the toy to come to rest between skills
-    settle_speed: 0.001      # m/s: below this the toy is at rest
+    settle_time: 2.0         # s at most after every movement, holding its last target until the toy rests
     motor_noise_goal: 0.02   # rad, execution noise in the experience phase
     motor_noise_weight: 5.0
     control_dt: 0.02         # s
@@ -83,6 +87,9 @@ collect:
     touch_reward_scale: 0.05 # m
     lost_reward: -5.0        # PI^BB reward of a rollout that loses the toy or diverges
     contact_distance: 0.001  # m: ground-truth contact, the tool this close to the toy
+    rest_speed: 0.001        # m/s: every outcome is judged once the toy's mean speed over ...
+    rest_window: 0.1         # ... the last this many seconds is below rest_speed (the toy is at rest)
+    max_reward: 1.2          # PI^BB's graded reward stops growing here (no reward for throwing the toy)
   pc_map:                    # the PC map: colour filtering of the camera image (section 3.1)
     map_width: 32
     map_height: 24
@@ -179,6 +186,7 @@ evaluate:                    # the experiments in the simulator, with the learn 
   strategies: [reactive, planning]    # experiment 1 (experiment 2 is planning only, section 5.5)
   motor_noise: true          # skills run with the exploration's motor noise (iCub experience, Fetch motor_noise)
   record_individuals: 2      # per group: individuals whose tests the Rerun recording shows step by step
+  replays: 5                 # each skill replayed this often from every posture: logged vs simulated (0: skip)
   margin: 0.10               # "appear identical" when the paired difference's interval lies within this
   level: 0.95                # confidence level of every interval
 

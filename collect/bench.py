@@ -133,7 +133,7 @@ def bench_rollouts(cfg: PipelineConfig, b: BenchConfig) -> tuple[list[BenchRow],
     of one experience rollout.
     """
     from mindseye.collect.control.dmp import integrate
-    from mindseye.collect.experiments.icub_tool import Infant, RolloutContext, frame_schedule, rollout
+    from mindseye.collect.experiments.icub_tool import Infant, RolloutContext, babbling_theta, frame_schedule, rollout
     from mindseye.dataset.writer import RotatingShardWriter
 
     c = cfg.collect
@@ -142,13 +142,7 @@ def bench_rollouts(cfg: PipelineConfig, b: BenchConfig) -> tuple[list[BenchRow],
     posture = "tool_behind_toy"
     scene.reset(posture)
     y0 = scene.arm_qpos()
-    thetas = [
-        np.r_[
-            np.clip(y0 + rng.normal(0, c.exploration.goal_std, 7), scene.arm_range[:, 0], scene.arm_range[:, 1]),
-            rng.normal(0, c.exploration.weight_std, 28),
-        ]
-        for _ in range(b.rollouts)
-    ]
+    thetas = [babbling_theta(y0, scene.arm_range, c.exploration, c.dmp, rng) for _ in range(b.rollouts)]
     substeps = control_substeps(c.exploration.control_dt, scene.model.opt.timestep)
     renderer = make_renderer(scene.model, c.icub_tool.image_height, c.icub_tool.image_width)
     cam = scene.model.camera("right_eye").id

@@ -47,14 +47,14 @@ from mindseye.learn.qlearning import LinearQ
 from mindseye.learn.stage import fetch_goal, icub_goal, imagery_from_arrays, load_model
 from mindseye.learn.world import Layout, PlanningWorld, Step, trial
 from mindseye.possible import retrievals
-from mindseye.vocab import ACTIONS, TOOL_BEHIND_TOY, TOOL_FAR_FROM_TOY
+from mindseye.vocab import ACTIONS, POSTURES, TOOL_BEHIND_TOY, TOOL_FAR_FROM_TOY
 
 __all__ = ["SITUATIONS", "EvalTask", "Trace", "logged_test_tasks", "run_fetch", "run_icub"]
 
 # The test situations of section 4.6, by the name the results use, and the posture each starts from.
 SITUATIONS: dict[str, str] = {"tool_behind_toy": TOOL_BEHIND_TOY, "tool_far_from_toy": TOOL_FAR_FROM_TOY}
 _STRATEGY_CODE = {"reactive": 1, "planning": 2}
-_TRAIN, _TEST = 1, 2
+_TRAIN, _TEST, _REPLAY = 1, 2, 3
 
 
 @dataclass(frozen=True)
@@ -69,6 +69,7 @@ class EvalTask:
     strategies: tuple[str, ...]
     motor_noise: bool
     recorded: frozenset[int]  # infants (robots) whose tests are traced for the recording
+    replays: int = 0  # experiment 1: replays of every skill from every initial posture (0: none)
 
 
 @dataclass
@@ -206,6 +207,48 @@ def _train_reactive(task: EvalTask, world: ICubWorld, mind: Mind, cycles: int, r
     return q, diverged
 
 
+def _replays(
+    task: EvalTask, ds: Dataset, scene: ICubToolScene, thetas: dict[int, np.ndarray], events: dict[int, str]
+) -> list[dict[str, Any]]:
+    """Every skill of the explored individual played ``task.replays`` times from every initial posture
+    in the evaluate world (with the test's motor noise), judged at rest by the physics, beside what its
+    logged experience repeats did there: whether "possible" (read off the log) and the physics of a
+    test (the simulator now) agree on what one skill does."""
+    logged: dict[tuple[str, int], list[bool]] = {}
+    for r in ds.rows:
+        if r["individual"] == task.individual and r["phase"] == "experience" and not r["failed"] and r["chain_parent"] == -1:
+            logged.setdefault((r["posture"], int(r["neuron"])), []).append(bool(r["toy_in_reach"]))
+    out = []
+    collect, lc = ds.config.collect, task.learn
+    layout = Layout(2, lc.map_height, lc.map_width)  # the world's camera is not read here
+    for p, posture in enumerate(POSTURES):
+        for neuron in sorted(events):
+            rng = _rng(task, _REPLAY, neuron, p) if task.motor_noise else None
+            player = ICubWorld(scene, collect, thetas, layout, lambda _: 0.0, rng)
+            retrieved = []
+            for _ in range(task.replays):
+                player.reset(posture)
+                try:
+                    at_rest = player.play(player.noisy(np.asarray(player.skills[neuron], float)))
+                except SimulationError:
+                    at_rest = False
+                retrieved.append(bool(at_rest and player.scene.toy_in_reach()))
+            repeats = logged.get((posture, neuron), [])
+            out.append(
+                {
+                    "individual": task.individual,
+                    "neuron": neuron,
+                    "event": events[neuron],
+                    "posture": posture,
+                    "logged_repeats": len(repeats),
+                    "logged_retrieved": sum(repeats),
+                    "replays": len(retrieved),
+                    "replays_retrieved": sum(retrieved),
+                }
+            )
+    return out
+
+
 def run_icub(task: EvalTask) -> dict[str, Any]:
     ds = Dataset(task.root)
     collect, lc = ds.config.collect, task.learn
@@ -217,12 +260,14 @@ def run_icub(task: EvalTask) -> dict[str, Any]:
     info = icub_scene_info(collect.icub_tool)
     scene = ICubToolScene(collect.icub_tool)
     camera = scene.camera_model()
-    out: dict[str, Any] = {"rows": [], "traces": [], "costs": [], "camera": camera}
+    out: dict[str, Any] = {"rows": [], "traces": [], "costs": [], "camera": camera, "replays": []}
 
     def world(mind: Mind, reward: Callable[[np.ndarray], float], *key: int) -> ICubWorld:
         return ICubWorld(scene, collect, thetas, mind.layout, reward, _rng(task, *key) if task.motor_noise else None)
 
     try:
+        if task.replays:
+            out["replays"] = _replays(task, ds, scene, thetas, events)
         for inf in infants:
             mind = _mind(task, f"infant-{inf['infant']:03d}", ds)
             reward = icub_goal(collect, camera, mind.layout, lc.goal.fraction)
@@ -255,7 +300,13 @@ def run_icub(task: EvalTask) -> dict[str, Any]:
                             None
                             if error
                             else toy_retrieved(
-                                scene.toy_pose().position, tester.frame, camera, info, collect.events, collect.pc_map
+                                scene.toy_pose().position,
+                                tester.at_rest,
+                                tester.frame,
+                                camera,
+                                info,
+                                collect.events,
+                                collect.pc_map,
                             )
                         )
                         w = possible.get(inf["infant"])

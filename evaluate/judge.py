@@ -27,13 +27,20 @@ class Judged(NamedTuple):
 
 
 def toy_retrieved(
-    toy_position: np.ndarray, frame: np.ndarray, camera: CameraModel, scene: ICubSceneInfo, events: EventConfig, pc: PCMapConfig
+    toy_position: np.ndarray,
+    at_rest: bool,
+    frame: np.ndarray,
+    camera: CameraModel,
+    scene: ICubSceneInfo,
+    events: EventConfig,
+    pc: PCMapConfig,
 ) -> Judged:
     """Experiment 1: the toy (its centre (3,), physics) rests on the table in the reachable area; the
-    camera's judgement: the final frame locates the toy (at least ``min_visible`` of it seen) there."""
+    camera's judgement: the final frame locates the toy (at least ``min_visible`` of it seen) there.
+    A toy still rolling (``at_rest`` False) is retrieved by neither: it is not yet anywhere."""
     seen = locate_toy(frame, camera, scene.toy, pc, events)
     by_camera = seen is not None and seen.visible >= events.min_visible and scene.area.in_reach(np.asarray(seen.xy))
-    return Judged(toy_in_reach(np.asarray(toy_position, float), scene), bool(by_camera))
+    return Judged(bool(at_rest and toy_in_reach(np.asarray(toy_position, float), scene)), bool(at_rest and by_camera))
 
 
 def fetch_sorted(

@@ -21,6 +21,7 @@ from mindseye.evaluate.summary import (
     RobotFigures,
     cost_figures,
     judgement_agreement,
+    replay_agreement,
     robot_figures,
     tool_use_figures,
 )
@@ -154,6 +155,7 @@ def write_outputs(
     traces: list[Trace],
     cameras: Mapping[str, Any],
     resolved_config: str,
+    replays: Sequence[Mapping[str, Any]] = (),
 ) -> list[str]:
     """Write the plots, ``report.md`` and ``recording.rrd`` into ``folder``; returns the headline lines."""
     p, e = cfg.learn.planning, cfg.evaluate
@@ -202,6 +204,24 @@ def write_outputs(
                 md += ["", f"Reactive training costs {ratio:.0f}x the CPU time of planning, and all of its simulator steps."]
                 headline.append(f"training cost: reactive / planning CPU time = {ratio:.0f}x")
             md.append("")
+    agree = replay_agreement(replays)
+    if agree:
+        n = int(replays[0]["replays"])
+        md += [
+            "### What one skill does: the logged experience against the simulator",
+            "",
+            f"Every skill of every explored infant was replayed {n} times from each initial posture, with the tests' motor "
+            "noise, and judged at rest by the physics; *possible* reads the same pairs off the logged experience repeats. "
+            f"Of the {agree['retrieving_pairs']} (skill, posture) pairs that retrieved the toy in most of their logged repeats, "
+            f"{100 * agree['retrieving']:.0f} % retrieve it in most of their replays; of the other "
+            f"{agree['pairs'] - agree['retrieving_pairs']}, {100 * agree['failing']:.0f} % fail in most of their replays too "
+            f"({100 * agree['all']:.0f} % of all {agree['pairs']} pairs agree; `replays.parquet` has them all).",
+            "",
+        ]
+        headline.append(
+            f"tool use, skills replayed: {100 * agree['retrieving']:.0f} % of the {agree['retrieving_pairs']} logged retrievals "
+            f"retrieve in most of {n} replays"
+        )
     table, pngs = _robot_section(robots, folder)
     if table:
         md += [

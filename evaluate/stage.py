@@ -79,8 +79,11 @@ def _tasks(cfg: PipelineConfig, data_dir: Path, name: str) -> list[EvalTask]:
     e = cfg.evaluate
     strategies = e.strategies if ds.scene == "icub_tool" else ("planning",)
     models = data_dir / MODELS_DIR / name
+    replays = e.replays if ds.scene == "icub_tool" else 0
     return [
-        EvalTask(name, ds.scene, root, models, i, cfg.seed, cfg.learn, strategies, e.motor_noise, recorded.get(i, frozenset()))
+        EvalTask(
+            name, ds.scene, root, models, i, cfg.seed, cfg.learn, strategies, e.motor_noise, recorded.get(i, frozenset()), replays
+        )
         for i in individuals
     ]
 
@@ -116,6 +119,7 @@ def _save_task(folder: Path, task: EvalTask, result: dict[str, Any]) -> None:
     meta = {
         "rows": result["rows"],
         "costs": result["costs"],
+        "replays": result.get("replays", []),
         "traces": traces,
         "camera": {
             "width": cam.width,
@@ -149,7 +153,7 @@ def _load_task(folder: Path, task: EvalTask) -> dict[str, Any] | None:
         traces.append(Trace(t["experiment"], t["individual"], t["test"], t["labels"], arrays[f"{i}/q"], steps))
     c = meta["camera"]
     camera = CameraModel(c["width"], c["height"], c["fovy"], np.array(c["position"]), np.array(c["rotation"]))
-    return {"rows": meta["rows"], "costs": meta["costs"], "traces": traces, "camera": camera}
+    return {"rows": meta["rows"], "costs": meta["costs"], "replays": meta["replays"], "traces": traces, "camera": camera}
 
 
 def _run_saving(folder: Path, task: EvalTask) -> dict[str, Any]:
@@ -208,6 +212,7 @@ def evaluate(cfg: PipelineConfig, *, data_dir: Path, run: str, resolved_config: 
 
     rows: list[dict[str, Any]] = []
     costs: list[dict[str, Any]] = []
+    replays: list[dict[str, Any]] = []
     traces: list[Trace] = []
     cameras: dict[str, Any] = {}
     for name in cfg.evaluate.datasets:
@@ -229,6 +234,7 @@ def evaluate(cfg: PipelineConfig, *, data_dir: Path, run: str, resolved_config: 
         for result in results:
             rows += result["rows"]
             costs += result["costs"]
+            replays += result.get("replays", [])
             traces += result["traces"]
             cameras[tasks[0].scene] = result["camera"]
     key = ("experiment", "individual", "infant", "robot", "cycles", "strategy", "situation", "task")
@@ -236,7 +242,9 @@ def evaluate(cfg: PipelineConfig, *, data_dir: Path, run: str, resolved_config: 
     traces.sort(key=lambda t: (t.experiment, t.individual, t.test))
     pq.write_table(_table(rows), partial / "results.parquet")
     pq.write_table(_table(costs), partial / "costs.parquet")
-    lines = write_outputs(partial, run, cfg, rows, costs, traces, cameras, resolved_config)
+    if replays:
+        pq.write_table(_table(replays), partial / "replays.parquet")
+    lines = write_outputs(partial, run, cfg, rows, costs, traces, cameras, resolved_config, replays)
     for path in partial.rglob("*"):
         if path.is_file():
             with open(path, "rb") as f:

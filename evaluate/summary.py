@@ -33,6 +33,7 @@ __all__ = [
     "age_of_events",
     "cost_figures",
     "judgement_agreement",
+    "replay_agreement",
     "robot_figures",
     "tool_use_figures",
 ]
@@ -125,6 +126,26 @@ def judgement_agreement(rows: Iterable[Mapping[str, Any]], experiment: str) -> d
             for k in ("goal_imagined", "goal_seen", "success_camera")
         },
     }
+
+
+def replay_agreement(replays: Iterable[Mapping[str, Any]]) -> dict[str, float]:
+    """Whether the logged experience and the simulator agree on what one skill does from a posture:
+    over the (skill, posture) pairs whose logged repeats retrieved the toy in their majority, the
+    fraction that retrieve it in the majority of their replays (``retrieving``), the same for the
+    pairs that did not (``failing``: the fraction that do not retrieve in their replays either), and
+    both pooled (``all``); with the number of pairs of each kind."""
+    logged, replayed = [], []
+    for r in replays:
+        if r["logged_repeats"] and r["replays"]:
+            logged.append(2 * r["logged_retrieved"] > r["logged_repeats"])
+            replayed.append(2 * r["replays_retrieved"] > r["replays"])
+    if not logged:
+        return {}
+    a, b = np.array(logged), np.array(replayed)
+    out: dict[str, float] = {"pairs": len(a), "retrieving_pairs": int(a.sum()), "all": float(np.mean(a == b))}
+    out["retrieving"] = float(b[a].mean()) if a.any() else float("nan")
+    out["failing"] = float((~b[~a]).mean()) if (~a).any() else float("nan")
+    return out
 
 
 @dataclass(frozen=True)

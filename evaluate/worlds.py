@@ -22,8 +22,9 @@ import numpy as np
 
 from mindseye.collect.control.dmp import integrate
 from mindseye.collect.control.ik import execute_action
+from mindseye.collect.experiments.icub_tool import motor_noise
 from mindseye.collect.sim.fetch_sort import FetchScene
-from mindseye.collect.sim.icub_tool import ARM_JOINTS, ICubToolScene
+from mindseye.collect.sim.icub_tool import ICubToolScene
 from mindseye.config.collect import CollectConfig, control_substeps
 from mindseye.learn.transitions import fetch_units, learn_map_config, one_hot
 from mindseye.learn.world import Layout
@@ -47,6 +48,7 @@ class ICubWorld:
     physics_steps: int = 0
     actions: int = 0
     frame: np.ndarray | None = field(default=None, repr=False)  # the last camera frame
+    at_rest: bool = True  # the toy came to rest after the last skill
 
     def __post_init__(self) -> None:
         ex = self.cfg.exploration
@@ -60,35 +62,31 @@ class ICubWorld:
 
     def reset(self, posture: str) -> np.ndarray:
         self.scene.reset(posture)
+        self.at_rest = True
         return self.see()
 
-    def _noisy(self, theta: np.ndarray) -> np.ndarray:
+    def noisy(self, theta: np.ndarray) -> np.ndarray:
+        """DMP parameters plus one draw of the experience phase's motor noise (unchanged without ``rng``)."""
         if self.rng is None:
             return theta
-        ex, n = self.cfg.exploration, len(ARM_JOINTS)
-        return (
-            theta
-            + np.r_[self.rng.normal(0.0, ex.motor_noise_goal, n), self.rng.normal(0.0, ex.motor_noise_weight, theta.size - n)]
-        )
+        return theta + motor_noise(self.cfg.exploration, theta.size, self.rng)
 
-    def play(self, theta: np.ndarray) -> None:
-        """Play DMP parameters from the current state (raises SimulationError if the physics diverges)."""
+    def play(self, theta: np.ndarray) -> bool:
+        """Play DMP parameters from the current state and hold the arm still until the toy rests
+        (at most ``settle_time``), as a collected rollout does; returns whether it came to rest.
+        Raises SimulationError if the physics diverges."""
         s, ex = self.scene, self.cfg.exploration
         traj = integrate(theta, s.arm_qpos(), ex.control_dt, self.cfg.dmp, s.arm_range)
-        for q in traj.position[1:]:
-            s.set_arm_target(q)
-            s.step(self._substeps)
-        self.physics_steps += (len(traj.position) - 1) * self._substeps
+        steps = sum(1 for _ in s.play(traj.position, self._substeps, int(round(ex.settle_time / ex.control_dt)), self.cfg.events))
+        self.physics_steps += (steps - 1) * self._substeps  # the first step is the start
         self.actions += 1
+        self.at_rest = s.at_rest
+        return self.at_rest
 
     def step(self, situation: np.ndarray, action: int) -> tuple[np.ndarray, float]:
-        self.play(self._noisy(np.asarray(self.skills[action], float)))
-        nxt = self.see()  # the last frame of the movement, as the logged episodes' after-image
-        # A pushed toy may still roll: the next skill starts once it is at rest, as in the experience phase.
-        ex = self.cfg.exploration
-        waited = self.scene.settle(ex.settle_time, ex.settle_speed)
-        self.physics_steps += int(round(waited / self.scene.model.opt.timestep))
-        return nxt, self.reward(nxt)
+        at_rest = self.play(self.noisy(np.asarray(self.skills[action], float)))
+        nxt = self.see()  # the frame at the end of the rollout, the toy at rest, as the logged episodes' last frame
+        return nxt, self.reward(nxt) if at_rest else 0.0  # a toy still rolling is no goal yet
 
 
 @dataclass

@@ -70,6 +70,7 @@ __all__ = [
     "perceive_fetch",
     "progress",
     "relabel",
+    "toy_at_rest",
     "toy_in_reach",
 ]
 
@@ -92,11 +93,13 @@ class TableArea(NamedTuple):
 
 
 class Situation(NamedTuple):
-    """Evidence about one rollout: toy position before and after (None if unseen/off), contact."""
+    """Evidence about one rollout: toy position before and after (None if unseen/off), contact, and
+    whether the toy was at rest at the end (a toy still rolling is not yet anywhere)."""
 
     before: np.ndarray | None  # (2,) x, y
     after: np.ndarray | None  # (2,) x, y
     contact: bool
+    at_rest: bool = True
 
 
 def classify(s: Situation, area: TableArea, cfg: EventConfig) -> str:
@@ -104,7 +107,7 @@ def classify(s: Situation, area: TableArea, cfg: EventConfig) -> str:
     if s.before is None or s.after is None or not area.on_table(s.before) or not area.on_table(s.after):
         return "lost"
     d = s.after - s.before
-    if area.in_reach(s.after) and not area.in_reach(s.before) and d[0] < 0:
+    if s.at_rest and area.in_reach(s.after) and not area.in_reach(s.before) and d[0] < 0:
         return "pull"
     if np.hypot(*d) >= cfg.move_threshold:
         if abs(d[0]) >= abs(d[1]):
@@ -180,12 +183,21 @@ def progress(
     area: TableArea,
     cfg: EventConfig,
 ) -> float:
-    """Graded reward toward ``target``: >= 1 once its threshold is reached, larger the further.
+    """Graded reward toward ``target``: >= 1 once its threshold is reached, larger the further, up
+    to ``cfg.max_reward``: past that margin the event is caused and more is no better (a pull that
+    throws the toy deep into the reachable area earns what a placement just inside the margin earns).
 
-    ``min_distance`` is the closest the tool came to the toy during the rollout (m).
+    ``min_distance`` is the closest the tool came to the toy during the rollout (m); ``after`` is
+    where the toy came to rest (None: lost).
     """
     if after is None:
         return cfg.lost_reward
+    return min(_progress(target, before, after, min_distance, contact, area, cfg), cfg.max_reward)
+
+
+def _progress(
+    target: str, before: np.ndarray, after: np.ndarray, min_distance: float, contact: bool, area: TableArea, cfg: EventConfig
+) -> float:
     d = after - before
     moved = float(np.hypot(*d))
     if target == "touch":
@@ -195,8 +207,8 @@ def progress(
         return 2.0 - moved / cfg.move_threshold
     if target == "pull":
         # How far inside the reachable area the toy ended (negative: outside), in units of the
-        # distance it had to go: 0 where it started, 1 on the area's edge, more the deeper inside,
-        # on every side of the area (a toy dragged to its lateral edge is barely retrieved).
+        # distance it had to go: 0 where it started, 1 on the area's edge, more the deeper inside
+        # (up to the cap), on every side of the area (a toy dragged to its lateral edge is barely retrieved).
         to_go = max(before[0] - area.reach_x, 1e-6)
         inside = min(area.reach_x - after[0], after[1] - area.reach_y[0], area.reach_y[1] - after[1])
         return float(1.0 + inside / to_go)
@@ -238,6 +250,8 @@ class ICubRecord(NamedTuple):
     tool_toy_distance: np.ndarray  # (T,) physics, capped at FELT_DISTANCE_CAP [m]
     target: str  # the event PI^BB refines toward, "" for none
     failed: bool  # the rollout raised (the physics diverged): nothing after it is evidence
+    step_time: np.ndarray  # (T,) s from the rollout's start, one per control step
+    settle_time: float  # s the rollout held the movement's last target, waiting for the toy to rest
 
 
 class ICubJudgement(NamedTuple):
@@ -248,7 +262,8 @@ class ICubJudgement(NamedTuple):
     felt_distance: float | None  # closest approach to the toy where the first frame showed it (None: not seen there)
     contact: bool  # physics: within contact_distance during the movement
     min_distance: float  # physics: closest tool-toy distance during the movement [m]
-    toy_in_reach: bool  # physics: the toy ended on the table in the reachable area
+    toy_in_reach: bool  # physics: the toy came to rest on the table in the reachable area
+    at_rest: bool  # physics: the toy's speed was below rest_speed at the end (it came to rest)
     final: Sighting | None  # the toy as the final frame alone shows it (None: not enough of it visible to place it)
 
 
@@ -262,6 +277,18 @@ def felt_distance(rec: ICubRecord, scene: ICubSceneInfo, sighting: Sighting | No
     return closest_approach(rec.tool_position, rec.tool_quaternion, scene.tool, belief, cap=FELT_DISTANCE_CAP)
 
 
+def toy_at_rest(times: np.ndarray, positions: np.ndarray, cfg: EventConfig) -> bool:
+    """Whether the toy is at rest at the last of ``times`` (T,) [s], given its ``positions`` (T, 3)
+    [m]: its mean speed over the last ``rest_window`` s is below ``rest_speed``. The rollouts end
+    their settle phase by this test (:meth:`mindseye.collect.sim.icub_tool.ICubToolScene.play`)."""
+    times = np.asarray(times, float)
+    if len(times) < 2 or times[-1] - times[0] < cfg.rest_window - 1e-9:
+        return False
+    j = int(np.searchsorted(times, times[-1] - cfg.rest_window + 1e-9, side="right")) - 1
+    distance = float(np.linalg.norm(np.asarray(positions[-1], float) - np.asarray(positions[j], float)))
+    return distance < cfg.rest_speed * (times[-1] - times[j])
+
+
 def toy_in_reach(position: np.ndarray, scene: ICubSceneInfo) -> bool:
     """Retrieval success (section 4.2): the toy (its centre, (3,)) is on the table in the reachable area."""
     xy = position[:2]
@@ -272,19 +299,23 @@ def judge_icub(rec: ICubRecord, scene: ICubSceneInfo, cfg: EventConfig, pc: PCMa
     """Label and reward one rollout from its record (the judgement collection logs, and relabels)."""
     if rec.failed:
         reward = cfg.lost_reward if rec.target else 0.0
-        return ICubJudgement("lost", "lost", reward, Situation(None, None, False), None, False, float("nan"), False, None)
+        return ICubJudgement("lost", "lost", reward, Situation(None, None, False), None, False, float("nan"), False, False, None)
     area = scene.area
     toy0, toy1 = rec.toy_position[0], rec.toy_position[-1]
     on_table = toy1[2] > scene.toy.table_top
+    at_rest = toy_at_rest(rec.step_time, rec.toy_position, cfg)
     # The movement's distances: after each control step (the start posture is no approach).
     moving = np.asarray(rec.tool_toy_distance[1:], float)
     min_distance = float(moving.min()) if moving.size else FELT_DISTANCE_CAP
     contact = bool((moving <= cfg.contact_distance).any())
-    truth = Situation(toy0[:2], toy1[:2] if on_table else None, contact)
+    truth = Situation(toy0[:2], toy1[:2] if on_table else None, contact, at_rest)
     sightings = {0: locate_toy(rec.frames[0], rec.camera, scene.toy, pc, cfg)}
     felt = felt_distance(rec, scene, sightings[0], cfg)
-    seen = observe(rec.frames, rec.camera, scene.toy, pc, cfg, felt, sightings)
+    # The robot waits for the toy to rest before it judges (the rollout's settle phase ends then).
+    seen = observe(rec.frames, rec.camera, scene.toy, pc, cfg, felt, sightings)._replace(at_rest=at_rest)
     reward = progress(rec.target, truth.before, truth.after, min_distance, contact, area, cfg) if rec.target else 0.0
+    if not at_rest and rec.target == "pull":
+        reward = min(reward, 1.0)  # a toy still rolling is not retrieved (yet): below any success margin
     last = len(rec.frames) - 1
     final = sightings[last] if last in sightings else locate_toy(rec.frames[last], rec.camera, scene.toy, pc, cfg)
     return ICubJudgement(
@@ -295,7 +326,8 @@ def judge_icub(rec: ICubRecord, scene: ICubSceneInfo, cfg: EventConfig, pc: PCMa
         felt,
         contact,
         min_distance,
-        toy_in_reach(toy1, scene),
+        at_rest and toy_in_reach(toy1, scene),
+        at_rest,
         final if final is not None and final.visible >= cfg.min_visible else None,
     )
 
@@ -303,7 +335,7 @@ def judge_icub(rec: ICubRecord, scene: ICubSceneInfo, cfg: EventConfig, pc: PCMa
 def judgement_columns(j: ICubJudgement, rec: ICubRecord) -> dict[str, Any]:
     """The index columns of a judgement (see ``mindseye.dataset.format.ICUB_COLUMNS``)."""
     if rec.failed:
-        return {"detected_event": j.detected, "true_event": j.true, "reward": j.reward}
+        return {"detected_event": j.detected, "true_event": j.true, "reward": j.reward, "settle_time": rec.settle_time}
     d = rec.toy_position[-1] - rec.toy_position[0]
 
     def coord(xy: np.ndarray | None, i: int) -> float:
@@ -321,6 +353,8 @@ def judgement_columns(j: ICubJudgement, rec: ICubRecord) -> dict[str, Any]:
         "contact": j.contact,
         "min_tool_toy_distance": j.min_distance,
         "toy_in_reach": j.toy_in_reach,
+        "toy_at_rest": j.at_rest,
+        "settle_time": float(rec.settle_time),
         "felt_tool_toy_distance": float("nan") if j.felt_distance is None else j.felt_distance,
         "seen_before_x": coord(j.seen.before, 0),
         "seen_before_y": coord(j.seen.before, 1),
@@ -352,6 +386,8 @@ def icub_record(episode: Any) -> ICubRecord:
         tool_toy_distance=np.asarray(evidence.get("tool_toy_distance", []), float),
         target=meta.get("target_event") or "",
         failed=failed,
+        step_time=np.asarray(evidence.get("step_time", []), float),
+        settle_time=float(evidence.get("settle_time", 0.0)),
     )
 
 

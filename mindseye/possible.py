@@ -9,9 +9,10 @@ skill from each posture, then each skill from where the first left the scene), a
 turns that into the world's preconditions A1-A3 per n_events group. The evaluate stage draws the
 same table as "what was possible" beside the learned success, so there is one definition of it.
 
-A sequence *retrieves* when the toy ends in the reachable area in most (more than half) of its
-experience repeats. Retrieval is judged on the physics (``toy_in_reach``) or, as the robot would
-judge it, on the camera (the toy located in the episode's final frame, inside the reachable area).
+A sequence *retrieves* when the toy comes to rest in the reachable area in most (more than half) of
+its experience repeats. Retrieval is judged on the physics (``toy_in_reach``) or, as the robot would
+judge it, on the camera (the toy located in the episode's final frame, taken at rest, inside the
+reachable area); a toy still rolling when the episode ended is retrieved by neither.
 """
 
 from __future__ import annotations
@@ -88,6 +89,8 @@ def _reached(row: Mapping[str, Any], judge: Judge, area: TableArea | None) -> bo
         return bool(row.get("toy_in_reach"))
     if area is None:
         raise ValueError("judge='camera' needs the scene's area (its reachable part)")
+    if not row.get("toy_at_rest"):
+        return False
     x, y = row.get("final_seen_x"), row.get("final_seen_y")
     if x is None or y is None or not np.isfinite(x) or not np.isfinite(y):
         return False
@@ -160,6 +163,8 @@ class WorldFigures:
     groups: tuple[GroupFigures, ...]
     visibility: float  # experience episodes ending with the toy on the table whose final frame locates it
     visibility_n: int
+    clipped: dict[str, float] = field(default_factory=dict)  # phase -> share of its rollouts with a joint clipped at a limit
+    at_rest: float = float("nan")  # share of the experience episodes that ended with the toy at rest
 
     def targets(self) -> dict[str, bool]:
         """The world issue's preconditions: A1 >= 0.8 and A2 >= 0.9 in every group; A3 <= 0.15 for
@@ -175,12 +180,15 @@ class WorldFigures:
             "A3 never 10 points below the group before": all(b.a3 >= a.a3 - 0.10 for a, b in zip(ordered, ordered[1:])),
             "95 % own every event": sum(x.owns_all * x.infants for x in ordered) >= 0.95 * sum(x.infants for x in ordered),
             "95 % visibility": self.visibility >= 0.95,
+            "babbling clipped in under 30 %": self.clipped.get("babbling", 0.0) < 0.30,
         }
 
 
 def figures(worlds: list[InfantWorld], rows: Iterable[Mapping[str, Any]], located_within: float = 0.02) -> WorldFigures:
     """A1-A3 and skills owned per n_events group, and the visibility of the toy at the end of the
-    experience episodes that leave it on the table (the final frame locates it within ``located_within``)."""
+    experience episodes that leave it on the table (the final frame locates it within ``located_within``),
+    the share of each phase's rollouts clipped at a joint limit, and of experience episodes ending at rest."""
+    rows = list(rows)
     groups = []
     for n in sorted({w.n_events for w in worlds}):
         mine = [w for w in worlds if w.n_events == n]
@@ -202,7 +210,20 @@ def figures(worlds: list[InfantWorld], rows: Iterable[Mapping[str, Any]], locate
         true_x, true_y = r.get("toy_end_x"), r.get("toy_end_y")
         ok = x is not None and np.isfinite(x) and true_x is not None and np.hypot(x - true_x, y - true_y) <= located_within
         seen.append(bool(ok))
-    return WorldFigures(tuple(groups), float(np.mean(seen)) if seen else float("nan"), len(seen))
+    clipped: dict[str, list[bool]] = defaultdict(list)
+    rest = []
+    for r in rows:
+        if not r["failed"] and r.get("dmp_clipped") is not None:
+            clipped[r["phase"]].append(r["dmp_clipped"] > 0)
+        if r["phase"] == "experience" and not r["failed"]:
+            rest.append(bool(r.get("toy_at_rest")))
+    return WorldFigures(
+        tuple(groups),
+        float(np.mean(seen)) if seen else float("nan"),
+        len(seen),
+        {phase: float(np.mean(v)) for phase, v in clipped.items()},
+        float(np.mean(rest)) if rest else float("nan"),
+    )
 
 
 def format_figures(f: WorldFigures, camera: WorldFigures | None = None) -> list[str]:
@@ -220,6 +241,9 @@ def format_figures(f: WorldFigures, camera: WorldFigures | None = None) -> list[
             f"A3 {both(g.a3, c and c.a3)}, own every event {g.owns_all:.2f}"
         )
     lines.append(f"  visibility: {f.visibility:.1%} of {f.visibility_n} experience episodes ending with the toy on the table")
+    lines.append(f"  toy at rest at the end: {f.at_rest:.1%} of the experience episodes")
+    clipped = ", ".join(f"{phase} {share:.1%}" for phase, share in sorted(f.clipped.items()))
+    lines.append(f"  rollouts with a joint clipped at its limit: {clipped or 'none'}")
     for name, ok in f.targets().items():
         lines.append(f"  {'met' if ok else 'NOT met'}: {name}")
     return lines

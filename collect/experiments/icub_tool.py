@@ -6,15 +6,21 @@ always including pull and touch). It explores in three phases, every rollout log
 
 1. **babbling** -- DMPs with random goal and shape parameters, each from one of the four initial
    postures (section 4.2), until a rollout causes a detectable event the infant does not own yet;
+   the goals are drawn around the start posture with a spread scaled to each joint's range and kept
+   ``goal_margin`` of the range inside its limits;
 2. **pibb** -- that DMP seeds a PI^BB refinement of its shapes toward the event (K samples per
-   update, graded reward), which stops when the mean's own rollout causes the event with reward at
-   least ``success_margin`` and ``sample_success`` of the update's samples caused it too, or when
-   the updates run out; a mean that then causes its target event is bound to the next free PMC
-   neuron (one skill per event); babbling resumes until every detectable event is owned or the
-   budget is spent;
+   update, graded reward). Every rollout is executed with the experience phase's motor noise, and
+   the mean is rolled out ``mean_rollouts`` times: the refinement stops when most of the mean's
+   rollouts cause the event with reward at least ``success_margin`` and ``sample_success`` of the
+   update's samples caused it too, or when the updates run out; a mean most of whose rollouts cause
+   its target event is bound to the next free PMC neuron (one skill per event); babbling resumes
+   until every detectable event is owned or the budget is spent;
 3. **experience** -- every skill is played from every initial posture and, with ``depth = 2``,
    every skill again from each situation the first one led to; these transitions (image before,
    skill, image after, toy displacement, event) are what the learn stage trains on.
+
+Every rollout goes on after its movement, holding the arm still, until the toy is at rest (at most
+``settle_time``), and is judged then: one judgement time for every outcome.
 
 A rollout (:func:`rollout`) records evidence only (frames, joint states, tool and toy poses, the
 simulated tool-toy distance); its label and reward come from :func:`mindseye.events.judge_icub`,
@@ -55,11 +61,13 @@ __all__ = [
     "RolloutResult",
     "Skill",
     "annotate_rows",
+    "babbling_theta",
     "bind",
     "derive_infants",
     "explore_infant",
     "frame_schedule",
     "infant_events",
+    "motor_noise",
     "plan_infants",
     "refine",
     "rollout",
@@ -96,8 +104,9 @@ def plan_infants(cfg: CollectConfig, seed: int) -> list[Infant]:
     return infants
 
 
-# Keys of the streams: a babbling rollout, the PI^BB refinement it starts, an experience rollout.
-_BABBLE, _REFINE, _EXPERIENCE = 0, 1, 2
+# Keys of the streams: a babbling rollout, the PI^BB refinement it starts, an experience rollout, the
+# motor noise of a PI^BB rollout.
+_BABBLE, _REFINE, _EXPERIENCE, _REFINE_NOISE = 0, 1, 2, 3
 
 
 def derive_infants(infant: Infant, skills: list[Skill], first_id: int) -> list[dict[str, Any]]:
@@ -164,53 +173,82 @@ class RolloutContext:
         self.info: ICubSceneInfo = icub_scene_info(self.scene.cfg)
 
 
+def _tick(t: float | np.ndarray, rate: float):
+    return np.floor(np.asarray(t) * rate + 1e-9)
+
+
 def frame_schedule(times: np.ndarray, rate: float) -> np.ndarray:
     """Which control steps (times (T,), s) get a camera frame at ``rate`` Hz: a frame whenever the
-    camera clock passes a whole tick, so the mean rate is exact, plus always the first and the last."""
-    ticks = np.floor(np.asarray(times) * rate + 1e-9)
+    camera clock passes a whole tick, so the mean rate is exact, plus always the first and the last
+    (the rule :func:`rollout` applies step by step)."""
+    ticks = _tick(times, rate)
     take = np.r_[True, ticks[1:] > ticks[:-1]]
     take[-1] = True
     return take
 
 
+def motor_noise(ex: ExplorationConfig, size: int, rng: np.random.Generator) -> np.ndarray:
+    """Execution noise (size,) of a DMP's parameters: ``motor_noise_goal`` rad on each of the 7 goals,
+    ``motor_noise_weight`` on each shape weight (experience phase, PI^BB, the evaluate stage's worlds)."""
+    n = len(ARM_JOINTS)
+    return np.r_[rng.normal(0.0, ex.motor_noise_goal, n), rng.normal(0.0, ex.motor_noise_weight, size - n)]
+
+
 def rollout(ctx: RolloutContext, theta: np.ndarray, image_rate: float, target: str | None, meta: dict[str, Any]) -> RolloutResult:
-    """Play one DMP from the scene's current state, log its evidence as an episode, judge it."""
-    scene = ctx.scene
+    """Play one DMP from the scene's current state, then hold the arm still until the toy is at rest
+    (at most ``settle_time``); log the whole of it as an episode and judge it at its end."""
+    scene, ex = ctx.scene, ctx.exploration
     y0 = scene.arm_qpos()
-    traj = integrate(theta, y0, ctx.exploration.control_dt, ctx.dmp, scene.arm_range)
-    steps = len(traj.time) - 1
-    take_image = frame_schedule(traj.time, image_rate)
+    traj = integrate(theta, y0, ex.control_dt, ctx.dmp, scene.arm_range)
+    last = len(traj.time) - 1
+    settle_steps = int(round(ex.settle_time / ex.control_dt))
     rec = ctx.begin(**meta, target_event=target or "", dmp_params=[float(v) for v in theta], dmp_clipped=traj.clipped)
     rec.record("action", 0.0, {"kind": "dmp", "theta": theta, "y0": y0, "duration": ctx.dmp.duration})
     t0 = scene.time
-    times, distance = np.zeros(steps + 1), np.zeros(steps + 1)  # s, m per control step
-    tool_pos, tool_quat, toy_pos = np.zeros((steps + 1, 3)), np.zeros((steps + 1, 4)), np.zeros((steps + 1, 3))
+    size = last + settle_steps + 1
+    times, distance = np.zeros(size), np.zeros(size)  # s, m per control step
+    tool_pos, tool_quat, toy_pos = np.zeros((size, 3)), np.zeros((size, 4)), np.zeros((size, 3))
     frames: list[np.ndarray] = []
     error = ""
-    k = 0
+    k, framed = 0, -1  # the step recorded last, and the last step with a frame
+
+    def frame(k: int, t: float) -> None:
+        nonlocal framed
+        frames.append(scene.render())
+        rec.image(t, frames[-1])
+        framed = k
+
     try:
-        for k in range(steps + 1):
+        for k, q_target in scene.play(traj.position, ctx.substeps, settle_steps, ctx.events):
             times[k] = t = scene.time - t0
-            rec.joint_state(t, ARM_JOINTS, scene.arm_qpos(), scene.arm_qvel(), traj.position[k])
+            rec.joint_state(t, ARM_JOINTS, scene.arm_qpos(), scene.arm_qvel(), q_target)
             toy, tip = scene.toy_pose(), scene.tool_tip_pose()
             rec.poses(t, {"toy": toy, "tool_tip": tip})
             toy_pos[k], tool_pos[k], tool_quat[k] = toy.position, tip.position, tip.quaternion
             distance[k] = scene.tool_toy_distance()
-            if take_image[k]:
-                frames.append(scene.render())
-                rec.image(t, frames[-1])
-            if k == steps:
-                break
-            scene.set_arm_target(traj.position[k + 1])
-            scene.step(ctx.substeps)
+            if k == 0 or _tick(t, image_rate) > _tick(times[k - 1], image_rate):
+                frame(k, t)
+        if framed != k:
+            frame(k, times[k])  # the last frame: the toy at rest (or the settle time spent)
     except SimulationError as exc:
         error = str(exc)
     n = k + 1  # control steps recorded
+    settle_time = float(times[n - 1] - times[min(last, n - 1)])
     record = ICubRecord(
-        frames, scene.camera_model(), tool_pos[:n], tool_quat[:n], toy_pos[:n], distance[:n], target or "", bool(error)
+        frames,
+        scene.camera_model(),
+        tool_pos[:n],
+        tool_quat[:n],
+        toy_pos[:n],
+        distance[:n],
+        target or "",
+        bool(error),
+        times[:n],
+        settle_time,
     )
     t_end = float(times[n - 1])
-    rec.record("evidence", t_end, {"step_time": times[:n], "tool_toy_distance": distance[:n]})
+    evidence = {"step_time": times[:n], "tool_toy_distance": distance[:n], "settle_time": settle_time}
+    rec.record("evidence", t_end, evidence)
     judged = judge_icub(record, ctx.info, ctx.events, ctx.pc_map)
     columns = judgement_columns(judged, record)
     if error:
@@ -237,23 +275,43 @@ Roll = Callable[[np.ndarray, str, dict[str, Any]], RolloutResult]  # (theta, tar
 
 
 def refine(
-    roll: Roll, theta0: np.ndarray, target: str, posture: str, pibb: PIBBConfig, ex: ExplorationConfig, rng: np.random.Generator
+    roll: Roll,
+    theta0: np.ndarray,
+    target: str,
+    posture: str,
+    pibb: PIBBConfig,
+    ex: ExplorationConfig,
+    rng: np.random.Generator,
+    noise: Callable[[int, int, int], np.ndarray] | None = None,
 ) -> Skill:
     """Refine ``theta0`` toward ``target`` with PI^BB; the result is the final mean and what its own
-    rollout caused (``neuron`` is -1 until :func:`bind` gives it one)."""
+    rollouts caused (``neuron`` is -1 until :func:`bind` gives it one).
+
+    Every rollout executes its parameters plus ``noise(update, sample, rollout)`` (the experience
+    phase's motor noise; None: exactly as drawn), and the mean is rolled out ``pibb.mean_rollouts``
+    times: it succeeds when more than half of them cause the target event with at least
+    ``ex.success_margin``, and its event is what most of them caused.
+    """
     n = len(ARM_JOINTS)
     std = np.r_[np.full(n, ex.pibb_goal_std), np.full(np.size(theta0) - n, ex.pibb_weight_std)]
-    last: dict[str, Any] = {}
+    last: list[RolloutResult] = []
 
     def evaluate(theta: np.ndarray, k: int, i: int) -> tuple[float, bool]:
-        res = roll(theta, target, {"phase": "pibb", "posture": posture, "pibb_update": k, "pibb_sample": i})
+        results = []
+        for r in range(pibb.mean_rollouts if i < 0 else 1):
+            executed = theta if noise is None else theta + noise(k, i, r)
+            meta = {"phase": "pibb", "posture": posture, "pibb_update": k, "pibb_sample": i, "repeat": r}
+            results.append(roll(executed, target, meta))
         if i < 0:
-            last.update(result=res, update=k)
-        return -res.reward, (res.seen == target and res.reward >= ex.success_margin)
+            last[:] = results
+        ok = [res.seen == target and res.reward >= ex.success_margin for res in results]
+        return -float(np.mean([res.reward for res in results])), 2 * sum(ok) > len(ok)
 
     dist, history = optimize(evaluate, SearchDistribution(np.asarray(theta0, float), std), pibb, rng)
-    res: RolloutResult = last["result"]
-    return Skill(-1, res.seen, target, dist.mean, posture, len(history), res.reward, history[-1].done)
+    seen = [res.seen for res in last]
+    event = target if 2 * seen.count(target) > len(seen) else max(set(seen), key=lambda e: (seen.count(e), e))
+    reward = float(np.mean([res.reward for res in last]))
+    return Skill(-1, event, target, dist.mean, posture, len(history), reward, history[-1].done)
 
 
 def bind(skill: Skill, events: tuple[str, ...], skills: list[Skill]) -> Skill | None:
@@ -270,6 +328,22 @@ def bind(skill: Skill, events: tuple[str, ...], skills: list[Skill]) -> Skill | 
     return skill._replace(neuron=len(skills))
 
 
+def babbling_theta(
+    y0: np.ndarray, limits: np.ndarray, ex: ExplorationConfig, dmp: DMPConfig, rng: np.random.Generator
+) -> np.ndarray:
+    """A random DMP from the start posture ``y0`` (7,) with joint ``limits`` (7, 2): goals drawn around
+    ``y0`` with ``goal_std`` (a fraction of each joint's range, or radians) and kept ``goal_margin``
+    of each range inside its limits, shape weights with ``weight_std`` (the paper gives no distribution)."""
+    n = len(y0)
+    lo, hi = limits[:, 0], limits[:, 1]
+    span = hi - lo
+    std = ex.goal_std * span if ex.goal_std_unit == "range" else np.full(n, ex.goal_std)
+    goal = np.clip(y0 + rng.normal(0.0, 1.0, n) * std, lo + ex.goal_margin * span, hi - ex.goal_margin * span)
+    if dmp.goal == "relative":
+        goal = goal - y0  # the same movement, written as a displacement from the start
+    return np.r_[goal, rng.normal(0.0, ex.weight_std, n_params(n, dmp) - n)]
+
+
 def explore_infant(ctx: RolloutContext, pibb: PIBBConfig) -> list[Skill]:
     """Babbling and PI^BB refinement, then the experience phase; returns ``ctx.infant``'s skills."""
     scene, ex, infant = ctx.scene, ctx.exploration, ctx.infant
@@ -283,11 +357,7 @@ def explore_infant(ctx: RolloutContext, pibb: PIBBConfig) -> list[Skill]:
         rng = keyed_rng(infant.seed, _BABBLE, b)
         posture = postures[int(rng.integers(len(postures)))]
         scene.reset(posture)
-        y0 = scene.arm_qpos()
-        goal = np.clip(y0 + rng.normal(0.0, ex.goal_std, n), scene.arm_range[:, 0], scene.arm_range[:, 1])
-        if ctx.dmp.goal == "relative":
-            goal = goal - y0  # the same movement, written as a displacement from the start
-        theta = np.r_[goal, rng.normal(0.0, ex.weight_std, n_params(n, ctx.dmp) - n)]
+        theta = babbling_theta(scene.arm_qpos(), scene.arm_range, ex, ctx.dmp, rng)
         res = rollout(ctx, theta, ex.search_image_rate, None, {"phase": "babbling", "posture": posture, "babbling": b})
         if res.seen in infant.events and res.seen not in owned:
             log.info("infant %d: babbling rollout %d caused %s; refining with PI^BB", infant.index, b, res.seen)
@@ -296,7 +366,19 @@ def explore_infant(ctx: RolloutContext, pibb: PIBBConfig) -> list[Skill]:
                 scene.reset(posture)
                 return rollout(ctx, theta, ex.search_image_rate, target, {**meta, "babbling": b})
 
-            refined = refine(roll, theta, res.seen, posture, pibb, ex, keyed_rng(infant.seed, _REFINE, b))
+            def noise(k: int, i: int, r: int, b: int = b) -> np.ndarray:
+                return motor_noise(ex, n_params(n, ctx.dmp), keyed_rng(infant.seed, _REFINE_NOISE, b, k, i + 1, r))
+
+            refined = refine(
+                roll,
+                theta,
+                res.seen,
+                posture,
+                pibb,
+                ex,
+                keyed_rng(infant.seed, _REFINE, b),
+                noise if pibb.execution_noise else None,
+            )
             skill = bind(refined._replace(babbling=b), infant.events, skills)
             if skill is None:
                 log.info("infant %d: refinement of babbling %d ended on %s: not bound", infant.index, b, refined.event)
@@ -317,12 +399,9 @@ def explore_infant(ctx: RolloutContext, pibb: PIBBConfig) -> list[Skill]:
 
 def _experience(ctx: RolloutContext, skills: list[Skill]) -> None:
     scene, ex = ctx.scene, ctx.exploration
-    n = len(ARM_JOINTS)
 
     def noisy(skill: Skill, *key: int) -> np.ndarray:
-        rng = keyed_rng(ctx.infant.seed, _EXPERIENCE, *key)
-        noise = np.r_[rng.normal(0.0, ex.motor_noise_goal, n), rng.normal(0.0, ex.motor_noise_weight, skill.theta.size - n)]
-        return skill.theta + noise
+        return skill.theta + motor_noise(ex, skill.theta.size, keyed_rng(ctx.infant.seed, _EXPERIENCE, *key))
 
     def code(skill: Skill) -> int:  # noise is keyed by the skills' events, not by their neuron numbers
         return EVENTS.index(skill.event)
@@ -342,17 +421,7 @@ def _experience(ctx: RolloutContext, skills: list[Skill]) -> None:
                 first = rollout(ctx, noisy(skill, repeat, p, code(skill), 0), ex.experience_image_rate, None, meta)
                 if ex.experience_depth < 2 or first.failed or first.true == "lost":
                     continue  # a toy that left the table is no situation to act from
-                # A pushed toy may still be rolling: the next skill starts once it is at rest.
-                try:
-                    scene.settle(ex.settle_time, ex.settle_speed)
-                except SimulationError as exc:
-                    log.warning(
-                        "infant %d: the scene diverged while settling after episode %d: %s",
-                        ctx.infant.index,
-                        first.episode_id,
-                        exc,
-                    )
-                    continue
+                # The rollout ended with the toy at rest (or its settle time spent): the next skill starts there.
                 state = scene.get_state()
                 for second in skills:
                     scene.set_state(state)

@@ -85,12 +85,25 @@ def add_arena(
     )
 
 
-def add_pairs(spec: mujoco.MjSpec, pairs: Iterable[tuple[str, str, float]], floor_object: str, floor_friction: float) -> None:
-    """Contact pairs ``(geom, geom, sliding friction)`` with condim 3, plus ``floor_object`` against
-    the floor with rolling friction, so that a toy or object knocked off the table comes to rest
-    (a toppled cylinder would otherwise roll for ever)."""
+def add_pairs(
+    spec: mujoco.MjSpec,
+    pairs: Iterable[tuple[str, str, float]],
+    floor_object: str,
+    floor_friction: float,
+    rolling: Iterable[tuple[str, str, float]] = (),
+) -> None:
+    """Contact pairs ``(geom, geom, sliding friction)`` with condim 3; ``rolling`` pairs ``(geom, geom,
+    rolling friction [m])`` get condim 6 instead, with torsional friction too (the sliding friction is
+    the one ``pairs`` gives them); plus ``floor_object`` against the floor with rolling friction, so
+    that a toy or object knocked off the table comes to rest (a toppled cylinder would otherwise roll
+    for ever)."""
+    rolls = {frozenset((a, b)): r for a, b, r in rolling}
     for a, b, mu in pairs:
-        spec.add_pair(name=f"{a}-{b}", geomname1=a, geomname2=b, condim=3, friction=[mu, mu, 0.005, 0.0001, 0.0001])
+        r = rolls.get(frozenset((a, b)))
+        if r is None:
+            spec.add_pair(name=f"{a}-{b}", geomname1=a, geomname2=b, condim=3, friction=[mu, mu, 0.005, 0.0001, 0.0001])
+        else:
+            spec.add_pair(name=f"{a}-{b}", geomname1=a, geomname2=b, condim=6, friction=[mu, mu, 0.005, r, r])
     mu = floor_friction
     spec.add_pair(
         name=f"{floor_object}-floor", geomname1=floor_object, geomname2="floor", condim=6, friction=[mu, mu, 0.01, 0.01, 0.01]

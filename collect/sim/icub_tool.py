@@ -22,6 +22,7 @@ floor under the robot's waist. "North" is +x, "west" is +y.
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,8 +31,8 @@ import numpy as np
 
 from mindseye.collect.sim.arena import Table, add_arena, add_pairs, luminance, repaint, start_spec
 from mindseye.collect.sim.base import ArmScene, Pose, register_scene
-from mindseye.config.collect import ICubToolSceneConfig
-from mindseye.events import TableArea, icub_scene_info, toy_in_reach
+from mindseye.config.collect import EventConfig, ICubToolSceneConfig
+from mindseye.events import TableArea, icub_scene_info, toy_at_rest, toy_in_reach
 
 __all__ = ["ARM_JOINTS", "POSTURES", "ICubToolScene", "build_icub_tool_spec"]
 
@@ -45,22 +46,24 @@ ARM_JOINTS: tuple[str, ...] = (
     "r_wrist_yaw",
 )
 
-# The four initial postures of section 4.2 (radians, in ARM_JOINTS order). They were found once by
-# solving IK (mink + daqp) for tool-tip targets around the default toy position (0.42, -0.10) and are
-# checked by tests/collect/test_icub_scene.py: the tip-to-toy distance grows in this order. The tip
-# (the blade's centre, 2.5 cm above the table) rests at:
-# * tool_behind_toy (0.488, -0.05): the blade behind the toy, covering 4 of its 6 cm, the handle
-#   passing 1.2 cm to the toy's left, so the blade can drag it back or sideways either way;
-# * small_gap (0.407, -0.196) and large_gap (0.393, -0.25): the blade beside the toy at its depth,
-#   to its right;
-# * larger_gap (0.498, -0.325), "tool far from toy": the blade level with the toy's back and 15 cm
-#   to its right, so a straight or diagonal pull from there passes beside the toy.
+# The four initial postures of section 4.2 (radians, in ARM_JOINTS order), solved by
+# mindseye.collect.sim.icub_postures.solve_posture for its TIP_TARGETS with every joint at least 11 %
+# of its range from either limit (tests/collect/test_icub_scene.py checks 10 % and the placement).
+# The tip (the blade's centre, 2.5 cm above the table) rests at:
+# * tool_behind_toy (0.486, -0.148): the blade behind the toy, its near end 1 cm behind it, the
+#   handle passing to the toy's right, so the sweep back and to the right that the right arm makes
+#   most easily drags the toy toward the robot;
+# * small_gap (0.406, -0.003): the blade beside the toy at its depth, 0.6 cm to its left;
+# * large_gap (0.398, -0.270): the blade beside the toy, 8 cm to its right, the handle turned 31
+#   degrees to the robot's right (the margin does not allow it straighter);
+# * larger_gap (0.497, -0.354), "tool far from toy": the blade level with the toy's back and 17 cm
+#   to its right, so no straight or diagonal pull from there catches the toy.
 # See the README's model notes for why.
 POSTURES: dict[str, tuple[float, ...]] = {
-    "tool_behind_toy": (-0.255, 0.0, 0.173, 1.159, -0.01, -0.191, -0.331),
-    "small_gap": (0.174, 0.0, -0.518, 1.546, -0.07, 0.436, -0.349),
-    "large_gap": (0.174, 0.0, -0.645, 1.534, -0.074, 0.436, -0.349),
-    "larger_gap": (-0.685, 0.781, -0.237, 0.287, -0.014, 0.41, -0.349),
+    "tool_behind_toy": (-0.151, 0.309, -0.027, 1.206, -0.234, 0.091, -0.263),
+    "small_gap": (-0.028, 0.309, 0.984, 1.655, -0.306, -0.978, -0.263),
+    "large_gap": (-0.028, 0.309, 0.49, 1.475, -0.355, -1.195, -0.263),
+    "larger_gap": (-0.652, 0.671, -0.355, 0.437, -0.0, 0.215, -0.263),
 }
 
 _WAIST_HEIGHT = 0.63  # m, root_link above the floor: the feet of iCubGazeboV2_5 then touch it
@@ -159,7 +162,10 @@ def build_icub_tool_spec(cfg: ICubToolSceneConfig) -> mujoco.MjSpec:
         ("tool_tip", "table_top"),
         ("tool_handle", "table_top"),
     ]
-    add_pairs(scene, [(a, b, mu) for a, b in pairs], floor_object="toy", floor_friction=mu)
+    # The toy rolls on the table with rolling friction: a toppled cylinder comes to rest instead of
+    # rolling until it leaves the table (MuJoCo's condim 3 has none).
+    rolling = [("toy", "table_top", cfg.rolling_friction)] if cfg.rolling_friction > 0 else []
+    add_pairs(scene, [(a, b, mu) for a, b in pairs], floor_object="toy", floor_friction=mu, rolling=rolling)
 
     for name in ARM_JOINTS:
         joint = scene.joint(name)
@@ -199,6 +205,7 @@ class ICubToolScene(ArmScene):
 
     cfg: ICubToolSceneConfig = field(default_factory=ICubToolSceneConfig)
     name = "icub_tool"
+    at_rest: bool = True  # whether the toy was at rest when the last :meth:`play` ended
 
     def __post_init__(self) -> None:
         self._compile(build_icub_tool_spec(self.cfg), ARM_JOINTS, "right_eye", self.cfg.image_width, self.cfg.image_height)
@@ -244,14 +251,42 @@ class ICubToolScene(ArmScene):
         """Horizontal distance between the tool tip's centre and the toy's axis (m)."""
         return float(np.linalg.norm(self.tool_tip_pose().position[:2] - self.toy_pose().position[:2]))
 
-    def settle(self, max_time: float, speed: float) -> float:
-        """Hold the arm's targets until the toy's speed (m/s and rad/s, as one vector) is below
-        ``speed``, for at most ``max_time`` s; returns the time taken (s)."""
+    def play(
+        self, targets: np.ndarray, substeps: int, settle_steps: int, events: EventConfig
+    ) -> Iterator[tuple[int, np.ndarray]]:
+        """Execute a joint trajectory, then hold the arm where it is until the toy is at rest.
+
+        Yields ``(k, target)`` for the control step k = 0, 1, ... whose state is current (0: the
+        start), with the joint target (7,) the arm was driven toward to get there, before the scene
+        steps on: first the movement (``targets`` (T, 7); step k drives toward ``targets[k + 1]``),
+        then the settle phase, which holds the arm at the joint positions it had when the movement
+        ended (it stops pushing: a tool blocked by the toy would otherwise keep shoving it) until the
+        toy is at rest (:func:`mindseye.events.toy_at_rest`, the test the judgement applies to the
+        logged poses) or ``settle_steps`` control steps have passed. It ends at the first step from
+        the movement's last (T - 1) on at which the toy is at rest: a toy already at rest then adds
+        no step. The caller reads :attr:`at_rest` afterwards. Raises :class:`SimulationError` if the
+        physics diverges.
+        """
+        last = len(targets) - 1
         t0 = self.time
-        adr = self.model.jnt_dofadr[self.model.joint("toy").id]
-        while self.time - t0 < max_time and np.linalg.norm(self.data.qvel[adr : adr + 6]) > speed:
-            self.step(10)
-        return self.time - t0
+        times, positions = [], []
+        target = np.asarray(targets[0], float)
+        k = 0
+        while True:
+            yield k, target
+            times.append(self.time - t0)
+            positions.append(self.toy_pose().position)
+            if k >= last:
+                self.at_rest = toy_at_rest(times, positions, events)
+                if self.at_rest or k >= last + settle_steps:
+                    return
+                if k == last:
+                    target = self.arm_qpos()
+            else:
+                target = np.asarray(targets[k + 1], float)
+            self.set_arm_target(target)
+            self.step(substeps)
+            k += 1
 
     def tool_toy_distance(self, distmax: float = 0.2) -> float:
         """Smallest signed distance between the tool (tip or handle) and the toy, capped at ``distmax`` (m)."""

@@ -86,6 +86,13 @@ class EventConfig:
     touch_reward_scale: float = param(0.05, gt=0.0)  # m: reward decay of the tool-toy distance for touch
     lost_reward: float = param(-5.0)  # reward of a rollout that loses the toy or diverges: below any push the wrong way
     contact_distance: float = param(0.001, ge=0.0)  # m: ground-truth contact, the tool this close to the toy
+    # Every outcome is judged once the toy is at rest: its mean speed over the last rest_window s below
+    # rest_speed (a mean over a window, so that the contact solver's jitter of a toy lying still does not count).
+    rest_speed: float = param(1e-3, gt=0.0)  # m/s
+    rest_window: float = param(0.1, gt=0.0)  # s
+    # PI^BB's graded reward stops growing here: an event caused with this margin is caused; more is
+    # no better (a toy thrown deep into the reachable area is no better a pull than one placed there).
+    max_reward: float = param(1.2, ge=1.0)
 
 
 # --- experiment 1: the iCub tool-use scene ----------------------------------------------------
@@ -112,6 +119,10 @@ class ICubToolSceneConfig:
     reach_x: float = param(0.33, gt=0.0)  # the reachable area is x < reach_x on the table ...
     reach_half_width: float = param(0.30, gt=0.0)  # ... and |y| < reach_half_width (either hand)
     friction: float = param(0.8, gt=0.0)
+    # m: the toy's rolling friction on the table (0: none, MuJoCo's default, with which a toppled
+    # cylinder rolls on until it leaves the table). At 3 mm a toy on its side rolling at 0.15 m/s
+    # stops within 0.5 s, 1.6 cm on (tests/collect/test_icub_scene.py).
+    rolling_friction: float = param(0.003, ge=0.0)
 
     def __post_init__(self) -> None:
         (tx, ty), (sx, sy), (x, y) = self.table_center, self.table_size, self.toy_position
@@ -165,9 +176,14 @@ class PIBBConfig:
     eliteness: float = param(10.0, gt=0.0)  # h
     decay: float = param(0.9, gt=0.0, le=1.0)  # exploration std is multiplied by this after each update
     max_updates: int = param(6, ge=1)
-    # The mean is done when its own rollout succeeds and at least this fraction of the update's K
+    # The mean is done when its own rollouts succeed and at least this fraction of the update's K
     # samples did too (0: the mean alone decides, the paper's literal criterion).
     sample_success: float = param(0.5, ge=0.0, le=1.0)
+    # Samples and mean are executed with the experience phase's motor noise (exploration.motor_noise_*),
+    # so that a skill is accepted under the noise it will be replayed with (false: exactly as drawn).
+    execution_noise: bool = True
+    # The mean's rollouts per update: it succeeds when more than half of them cause the target event.
+    mean_rollouts: int = param(3, ge=1)
 
 
 @dataclass(frozen=True)
@@ -176,15 +192,18 @@ class ExplorationConfig:
 
     n_neurons: int = param(10, ge=1)  # PMC neurons (section 4.3)
     babbling_rollouts: int = param(3000, ge=1)  # budget per infant
-    goal_std: float = param(0.5, ge=0.0)  # rad: babbling goals around the start posture
+    goal_std: float = param(0.25, ge=0.0)  # babbling goals around the start posture: a fraction of each joint's range ...
+    goal_std_unit: Literal["range", "rad"] = "range"  # ... or radians, the same for every joint
+    goal_margin: float = param(0.1, ge=0.0, lt=0.5)  # babbling goals keep this fraction of each joint's range from its limits
     weight_std: float = param(100.0, ge=0.0)  # babbling shape weights
     pibb_goal_std: float = param(0.0, ge=0.0)  # initial PI^BB exploration of the goals (rad; 0: kept, section 4.4) ...
     pibb_weight_std: float = param(30.0, ge=0.0)  # ... and of the shape weights
     success_margin: float = param(1.2, gt=0.0)  # reward the mean must reach (1 = event threshold)
     experience_repeats: int = param(2, ge=1)  # learn holds the last repeat out to score the imagery
     experience_depth: int = param(2, ge=1, le=2)
-    settle_time: float = param(2.0, ge=0.0)  # s at most, waiting for the toy to come to rest between skills
-    settle_speed: float = param(1e-3, gt=0.0)  # m/s (and rad/s): below this the toy is at rest
+    settle_time: float = param(
+        2.0, ge=0.0
+    )  # s at most after every movement, holding its last target, for the toy to come to rest
     motor_noise_goal: float = param(0.02, ge=0.0)  # rad, per execution in the experience phase
     motor_noise_weight: float = param(5.0, ge=0.0)
     control_dt: float = param(0.02, gt=0.0, le=0.2)  # s between DMP targets
@@ -339,6 +358,11 @@ class CollectConfig:
                 control_substeps(dt, step)
             except ValueError as exc:
                 raise ValueError(f"{key}: {exc}") from None
+        if self.exploration.success_margin > self.events.max_reward:
+            raise ValueError(
+                f"exploration.success_margin: {self.exploration.success_margin} is above events.max_reward "
+                f"({self.events.max_reward}), the most a rollout can earn: no skill could succeed"
+            )
         # An explored infant needs a neuron for each event it detects: with fewer, it would stop
         # before an infant detecting fewer events, and derived infants would differ from explored ones.
         if self.exploration.n_neurons < max(self.infants.n_events):

@@ -27,6 +27,9 @@ class EvaluateConfig:
     motor_noise: bool = True  # skills are executed with the experience phase's motor noise (the iCub) / the Fetch's
     record_individuals: int = param(2, ge=0)  # per n_events group (and Fetch robots): individuals whose tests go
     # to the Rerun recording with images and maps (every individual's success goes to the series)
+    # experiment 1: every skill replayed this many times from every initial posture, to check that the
+    # logged experience ("possible") and the simulator agree on what one skill does (0: skip)
+    replays: int = param(5, ge=0)
     margin: float = param(0.10, gt=0.0, le=1.0)  # "appear identical": the paired difference's interval within this
     level: float = param(0.95, gt=0.0, lt=1.0)  # confidence level of every interval
 

@@ -49,8 +49,9 @@ __all__ = [
     "side_schema",
 ]
 
-# 1: the datasets written before the format was versioned (no info.json); 2: this declaration.
-FORMAT_VERSION = 3
+# Raised whenever a reader of the previous version would misread a dataset (4: the iCub's episodes
+# go on until the toy is at rest, and their outcomes are judged then).
+FORMAT_VERSION = 4
 
 INFO_PATH = "info.json"
 CONFIG_PATH = "config.yaml"
@@ -225,10 +226,11 @@ CHANNELS: dict[str, Channel] = {
             {
                 "step_time": _numbers(description="s: the control steps, as on /tf and /joint_states"),
                 "tool_toy_distance": _numbers(description="m per control step, physics (negative: penetration)"),
+                "settle_time": {"type": "number", "minimum": 0, "description": "s held after the movement for the toy to rest"},
             },
-            ["step_time", "tool_toy_distance"],
+            ["step_time", "tool_toy_distance", "settle_time"],
         ),
-        "what the simulator measured that no other channel carries (iCub: tool-toy distance per step)",
+        "what the simulator measured that no other channel carries (iCub: tool-toy distance per step, settle time)",
     ),
 }
 
@@ -296,7 +298,9 @@ ICUB_COLUMNS: tuple[Column, ...] = (
     Column("seen_contact", _B, "contact as perceived"),
     Column("final_seen_x", _F, "m: toy position perceived in the final frame alone (NaN if it does not place the toy)"),
     Column("final_seen_y", _F, "m"),
-    Column("toy_in_reach", _B, "physics: the toy ended on the table in the reachable area"),
+    Column("toy_in_reach", _B, "physics: the toy came to rest on the table in the reachable area"),
+    Column("toy_at_rest", _B, "physics: the toy was at rest when the episode ended (mindseye.events.toy_at_rest)"),
+    Column("settle_time", _F, "s the episode went on after the movement, holding its last target, until the toy rested"),
 )
 
 FETCH_COLUMNS: tuple[Column, ...] = (

@@ -1,9 +1,9 @@
 """The HIP detectors against the physics on real 320x240 rollouts whose events are known.
 
 Each rollout is a DMP with no shape (a straight, critically damped reach) from a posture to a goal
-near another posture; what it does to the toy follows from the geometry (a shoulder-yaw sweep of
-+0.3 rad swings the blade to the robot's left through the toy: west) and is checked on the physics
-first, so that the detectors are then judged on a known event.
+near another posture; what it does to the toy follows from the geometry (from the large gap, right
+of the toy, a reach to the small gap's goal sweeps the blade through the toy to its left: west) and
+is checked on the physics first, so that the detectors are then judged on a known event.
 """
 
 from __future__ import annotations
@@ -19,20 +19,22 @@ from mindseye.dataset.writer import RotatingShardWriter
 pytestmark = pytest.mark.slow
 
 YAW = (0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0)  # shoulder yaw: the blade swings to the robot's left
-RIGHT = (0.0, 0.0, -0.3, 0.0, 0.0, 0.0, 0.0)  # ... and to its right
-ELBOW = (0.0, 0.0, 0.0, 0.4, 0.0, 0.0, 0.0)  # the elbow bends: the blade comes back toward the robot
-PITCH = (0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # the shoulder lowers the arm
 STILL = (0.0,) * 7
+# Found by a search over straight reaches between the postures; each caused its event in all of 6
+# (touch: 5 of 6) reaches with goals perturbed by 0.03 rad, so the case is not at an edge of its event.
+NORTH = (-0.35, 0.0, -0.54, 0.39, 0.0, 0.0, 0.0)  # arm raised, swung right: the blade sweeps the toy away
+SOUTH = (0.56, 0.0, 0.36, 0.3, 0.0, 0.0, 0.0)  # arm lowered onto the toy's back, a short drag toward the robot
 CASES = [
-    ("small_gap", "small_gap", YAW, "west"),
-    ("large_gap", "large_gap", YAW, "west"),
-    ("larger_gap", "small_gap", YAW, "west"),  # the far posture's blade sweeps in beside the toy
-    ("tool_behind_toy", "tool_behind_toy", RIGHT, "east"),  # the handle, left of the toy, pushes it
-    ("tool_behind_toy", "small_gap", YAW, "south"),  # the blade, behind the toy, drags it back a little
-    ("tool_behind_toy", "large_gap", ELBOW, "pull"),  # ... and into reach
-    ("tool_behind_toy", "larger_gap", ELBOW, "north"),
-    ("tool_behind_toy", "small_gap", ELBOW, "touch"),
-    ("small_gap", "tool_behind_toy", PITCH, "touch"),
+    ("large_gap", "small_gap", STILL, "west"),  # the blade, right of the toy, sweeps through it to its left
+    ("tool_behind_toy", "tool_behind_toy", YAW, "west"),
+    ("small_gap", "large_gap", STILL, "east"),  # ... and from its left to its right
+    ("small_gap", "tool_behind_toy", STILL, "east"),
+    ("tool_behind_toy", "small_gap", YAW, "pull"),  # the blade, behind the toy, drags it into reach
+    ("larger_gap", "small_gap", YAW, "pull"),  # a straight reach to the same goal from far sweeps behind it
+    ("small_gap", "tool_behind_toy", NORTH, "north"),
+    ("tool_behind_toy", "large_gap", SOUTH, "south"),
+    ("tool_behind_toy", "large_gap", YAW, "touch"),
+    ("large_gap", "large_gap", YAW, "touch"),
     ("larger_gap", "larger_gap", STILL, "none"),
     ("large_gap", "larger_gap", STILL, "none"),
 ]

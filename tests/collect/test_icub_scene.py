@@ -5,12 +5,14 @@ from __future__ import annotations
 import colorsys
 
 import cv2
+import mujoco
 import numpy as np
 import pytest
 
 from mindseye.collect.control.dmp import integrate
+from mindseye.collect.sim.icub_postures import TIP_TARGETS, joint_margins, solve_posture
 from mindseye.collect.sim.icub_tool import ARM_JOINTS, POSTURES
-from mindseye.config.collect import DMPConfig, PCMapConfig
+from mindseye.config.collect import DMPConfig, EventConfig, PCMapConfig
 from mindseye.errors import SimulationError
 from mindseye.perception.pc_map import color_masks
 from mindseye.vocab import POSTURES as POSTURE_NAMES
@@ -86,11 +88,37 @@ def test_postures_order_the_tip_to_toy_gap(small_scene):
 
 # Where collect/sim/icub_tool.py says each posture puts the blade's centre (x, y), m.
 TIPS = {
-    "tool_behind_toy": (0.488, -0.05),
-    "small_gap": (0.407, -0.196),
-    "large_gap": (0.393, -0.25),
-    "larger_gap": (0.498, -0.325),
+    "tool_behind_toy": (0.486, -0.148),
+    "small_gap": (0.406, -0.003),
+    "large_gap": (0.398, -0.270),
+    "larger_gap": (0.497, -0.354),
 }
+
+
+@pytest.mark.parametrize("posture", list(POSTURES))
+def test_every_joint_of_a_posture_keeps_a_tenth_of_its_range_from_its_limits(small_scene, posture):
+    """A skill started from a posture can move every joint both ways (the DMP's path and its motor
+    noise are not clipped at a limit), also once the arm holds the posture under gravity."""
+    small_scene.reset(posture)
+    small_scene.step(500)
+    for q in (np.array(POSTURES[posture]), small_scene.arm_qpos()):
+        assert joint_margins(q, small_scene.arm_range).min() >= 0.10
+
+
+@pytest.mark.parametrize("posture", list(POSTURES))
+def test_the_posture_solver_reproduces_the_postures(small_scene, posture):
+    """The stored numbers are solve_posture's answer for TIP_TARGETS: solving again from them as the only
+    start gives the same tip placement (within 1 mm) and the same margins."""
+    s = small_scene
+    target = TIP_TARGETS[posture]
+    q = np.array(POSTURES[posture])
+    sol = solve_posture(s.model, s.arm_qpos_adr, s.arm_range, "tool_tip", target, 0.11, np.random.default_rng(0), 1, initial=q)
+    assert joint_margins(sol.q, s.arm_range).min() >= 0.11 - 1e-9
+    s.reset(sol.q)
+    solved = s.tool_tip_pose().position
+    s.reset(posture)
+    assert np.linalg.norm(s.tool_tip_pose().position - solved) < 0.002
+    assert sol.position_error < 0.008  # the large gap gives 5 mm to keep the handle within 31 degrees
 
 
 @pytest.mark.parametrize("posture", list(POSTURES))
@@ -98,7 +126,7 @@ def test_each_posture_puts_the_blade_where_documented(small_scene, posture):
     small_scene.reset(posture)
     small_scene.step(500)
     np.testing.assert_allclose(small_scene.tool_tip_pose().position[:2], TIPS[posture], atol=0.01)
-    assert small_scene.tool_toy_distance() > 0.005  # the tool clears the toy at rest (small gap: 6 mm)
+    assert small_scene.tool_toy_distance() > 0.005  # the tool clears the toy at rest (small gap: 0.6 cm)
 
 
 def test_tool_far_from_toy_has_the_blade_level_with_the_toys_back_beside_it(small_scene):
@@ -107,7 +135,7 @@ def test_tool_far_from_toy_has_the_blade_level_with_the_toys_back_beside_it(smal
     tip, toy = small_scene.tool_tip_pose().position, small_scene.toy_pose().position
     blade_front = tip[0] - small_scene.cfg.tool_tip_size[0]
     assert blade_front >= toy[0] + small_scene.cfg.toy_radius - 0.005  # no straight pull catches the toy ...
-    assert toy[1] - tip[1] - small_scene.cfg.tool_tip_size[1] - small_scene.cfg.toy_radius > 0.10  # ... 10 cm beside it
+    assert toy[1] - tip[1] - small_scene.cfg.tool_tip_size[1] - small_scene.cfg.toy_radius > 0.15  # ... 15 cm beside it
 
 
 def test_toy_starts_out_of_reach_and_counts_as_retrieved_near_the_robot(small_scene):
@@ -147,13 +175,22 @@ def test_branching_restores_the_full_state(small_scene):
     np.testing.assert_array_equal(s.data.qpos, after)  # same state, same future
 
 
-def test_settle_waits_for_the_toy(small_scene):
+def test_play_holds_the_arm_until_the_toy_rests(small_scene):
     s = small_scene
+    cfg = EventConfig()
+    s.reset("larger_gap")
+    hold = np.tile(np.array(POSTURES["larger_gap"]), (10, 1))  # 0.18 s: longer than the rest window
+    steps = [k for k, _ in s.play(hold, 10, 100, cfg)]
+    assert steps == list(range(10)) and s.at_rest  # at rest when the movement ends: no settle step
     s.reset("larger_gap")
     adr = s.model.jnt_dofadr[s.model.joint("toy").id]
-    s.data.qvel[adr : adr + 2] = [0.3, 0.0]  # the toy slides away
-    waited = s.settle(max_time=2.0, speed=1e-3)
-    assert 0.0 < waited < 2.0 and np.linalg.norm(s.data.qvel[adr : adr + 6]) <= 1e-3
+    s.data.qvel[adr : adr + 2] = [1.5, 0.0]  # the toy slides away (for about 0.2 s)
+    played = list(s.play(hold, 10, 100, cfg))
+    assert 10 < len(played) < 100 and s.at_rest  # it waited, and stopped once the toy rested
+    np.testing.assert_array_equal(played[-1][1], played[10][1])  # holding where the arm was when the movement ended
+    s.reset("larger_gap")
+    s.data.qvel[adr : adr + 2] = [1.5, 0.0]
+    assert len(list(s.play(hold, 10, 5, cfg))) == 15 and not s.at_rest  # the settle time ran out
 
 
 def test_every_divergence_is_caught_also_after_branching(small_scene):
@@ -197,3 +234,19 @@ def test_camera_sees_tool_toy_and_table(small_scene):
     robot = hsv[..., 1] < 60  # white and grey
     assert table.mean() > 0.3 and robot.sum() > 20  # mostly table, and the arm
     assert (img == s.render()).all()  # rendering is deterministic
+
+
+def test_a_toppled_toy_stops_rolling(small_scene):
+    """The toy on its side, rolling at 0.15 m/s: rolling friction stops it within 0.5 s and 2 cm
+    (without it, MuJoCo's cylinder would roll on until it left the table)."""
+    s = small_scene
+    s.reset("larger_gap")
+    side = np.zeros(4)
+    mujoco.mju_axisAngle2Quat(side, np.array([1.0, 0.0, 0.0]), np.pi / 2)
+    adr, dof = s.toy_qpos_adr, s.model.jnt_dofadr[s.model.joint("toy").id]
+    s.data.qpos[adr : adr + 7] = [0.42, -0.10, s.cfg.table_top + s.cfg.toy_radius, *side]
+    s.data.qvel[dof : dof + 6] = [0.15, 0.0, 0.0, 0.0, 0.15 / s.cfg.toy_radius, 0.0]
+    mujoco.mj_forward(s.model, s.data)
+    s.step(250)  # 0.5 s
+    assert np.linalg.norm(s.data.qvel[dof : dof + 3]) < 2e-3
+    assert abs(s.toy_pose().position[0] - 0.42) < 0.02

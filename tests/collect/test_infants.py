@@ -109,3 +109,64 @@ def test_a_refinement_ending_on_no_detectable_event_binds_nothing(last):
     rolls = ScriptedRolls([("none", 0.1), ("none", 0.2), (last, 0.3)])
     skill = refine(rolls, np.ones(35), "pull", "small_gap", PIBB, EX, np.random.default_rng(0))
     assert bind(skill, ("pull", "touch"), []) is None
+
+
+class MeanRolls(ScriptedRolls):
+    """The mean's rollouts scripted one by one within an update (``mean_rollouts`` of them)."""
+
+    def __init__(self, per_update: list[list[tuple[str, float]]]):
+        super().__init__([])
+        self.per_update = per_update
+        self.metas: list[dict] = []
+
+    def __call__(self, theta, target, meta):
+        self.thetas.append(np.array(theta))
+        self.metas.append(dict(meta))
+        if meta["pibb_sample"] < 0:
+            seen, reward = self.per_update[meta["pibb_update"]][meta["repeat"]]
+            return RolloutResult(len(self.thetas), seen, seen, reward, False)
+        return RolloutResult(len(self.thetas), "pull", "pull", 1.5, False)  # every sample succeeds
+
+
+def test_the_mean_succeeds_when_most_of_its_rollouts_do():
+    cfg = PIBBConfig(n_samples=4, max_updates=3, mean_rollouts=3, sample_success=0.5)
+    one_of_three = [("pull", 1.5), ("none", 0.3), ("touch", 0.8)]
+    two_of_three = [("pull", 1.5), ("touch", 0.8), ("pull", 1.3)]
+    rolls = MeanRolls([one_of_three, two_of_three, two_of_three])
+    skill = refine(rolls, np.ones(35), "pull", "small_gap", cfg, EX, np.random.default_rng(0))
+    assert skill.converged and skill.updates == 2 and skill.event == "pull"
+    assert skill.reward == pytest.approx((1.5 + 0.8 + 1.3) / 3)  # the mean of its last rollouts
+    means = [m for m in rolls.metas if m["pibb_sample"] < 0]
+    assert [(m["pibb_update"], m["repeat"]) for m in means] == [(0, 0), (0, 1), (0, 2), (1, 0), (1, 1), (1, 2)]
+    # A mean most of whose rollouts cause another event is that event's, and binds nothing.
+    rolls = MeanRolls([[("touch", 1.5), ("touch", 1.4), ("pull", 1.3)]] * 3)
+    skill = refine(rolls, np.ones(35), "pull", "small_gap", cfg, EX, np.random.default_rng(0))
+    assert not skill.converged and skill.event == "touch" and bind(skill, ("pull", "touch"), []) is None
+
+
+def test_every_pibb_rollout_is_executed_with_its_own_motor_noise():
+    cfg = PIBBConfig(n_samples=3, max_updates=2, mean_rollouts=2, sample_success=1.0)
+    rolls = MeanRolls([[("none", 0.1)] * 2] * 2)
+    keys = []
+
+    def noise(k: int, i: int, r: int) -> np.ndarray:
+        keys.append((k, i, r))
+        return np.full(35, 1000.0 * len(keys))
+
+    refine(rolls, np.zeros(35), "pull", "small_gap", cfg, EX, np.random.default_rng(0), noise)
+    assert keys == [
+        (0, 0, 0),
+        (0, 1, 0),
+        (0, 2, 0),
+        (0, -1, 0),
+        (0, -1, 1),
+        (1, 0, 0),
+        (1, 1, 0),
+        (1, 2, 0),
+        (1, -1, 0),
+        (1, -1, 1),
+    ]
+    # PI^BB keeps the goals (pibb_goal_std 0): every goal drawn, and the mean's, is 0, so what was
+    # executed is exactly its own noise; the update averaged the samples as drawn, not as executed.
+    executed_goal = np.array([t[0] for t in rolls.thetas])
+    np.testing.assert_array_equal(executed_goal, 1000.0 * np.arange(1, 11))

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mindseye.config.collect import EventConfig, ICubToolSceneConfig, PCMapConfig
-from mindseye.events import Situation, TableArea, classify, icub_scene_info, observe, progress
+from mindseye.events import Situation, TableArea, classify, icub_scene_info, observe, progress, toy_at_rest
 from mindseye.perception.objects import ToyShape, locate_toy, toy_silhouette
 from mindseye.perception.pc_map import color_masks
 
@@ -39,24 +39,56 @@ def test_unseen_toy_is_lost():
 
 def test_progress_is_graded_and_one_at_the_threshold():
     t = CFG.move_threshold
-    assert progress("north", START, START + (t, 0), 0.0, True, AREA, CFG) == pytest.approx(1.0)
-    assert progress("north", START, START + (t / 2, 0), 0.0, True, AREA, CFG) == pytest.approx(0.5)
-    assert progress("west", START, START + (0, 2 * t), 0.0, True, AREA, CFG) == pytest.approx(2.0)
-    assert progress("east", START, START + (0, 2 * t), 0.0, True, AREA, CFG) == pytest.approx(-2.0)
-    assert progress("pull", START, np.array([0.33, -0.1]), 0.0, True, AREA, CFG) == pytest.approx(1.0)
-    assert progress("pull", START, np.array([0.375, -0.1]), 0.0, True, AREA, CFG) == pytest.approx(0.5)
+    cfg = EventConfig(max_reward=10.0)  # the graded part, below the cap
+    assert progress("north", START, START + (t, 0), 0.0, True, AREA, cfg) == pytest.approx(1.0)
+    assert progress("north", START, START + (t / 2, 0), 0.0, True, AREA, cfg) == pytest.approx(0.5)
+    assert progress("west", START, START + (0, 2 * t), 0.0, True, AREA, cfg) == pytest.approx(2.0)
+    assert progress("east", START, START + (0, 2 * t), 0.0, True, AREA, cfg) == pytest.approx(-2.0)
+    assert progress("pull", START, np.array([0.33, -0.1]), 0.0, True, AREA, cfg) == pytest.approx(1.0)
+    assert progress("pull", START, np.array([0.375, -0.1]), 0.0, True, AREA, cfg) == pytest.approx(0.5)
     # Inside the area the reward grows with the depth inside it, on every side: 3 cm past the reach
     # line in the middle is 1 + 3/9; the same pull dragged to 1 cm from the area's lateral edge is 1 + 1/9.
     reach_y = AREA.reach_y[0]
-    assert progress("pull", START, np.array([0.30, -0.1]), 0.0, True, AREA, CFG) == pytest.approx(1 + 0.03 / 0.09)
-    assert progress("pull", START, np.array([0.30, reach_y + 0.01]), 0.0, True, AREA, CFG) == pytest.approx(1 + 0.01 / 0.09)
+    assert progress("pull", START, np.array([0.30, -0.1]), 0.0, True, AREA, cfg) == pytest.approx(1 + 0.03 / 0.09)
+    assert progress("pull", START, np.array([0.30, reach_y + 0.01]), 0.0, True, AREA, cfg) == pytest.approx(1 + 0.01 / 0.09)
     # touch: approaching helps, touching without moving is best, pushing away is worse
-    far = progress("touch", START, START, 0.10, False, AREA, CFG)
-    near = progress("touch", START, START, 0.01, False, AREA, CFG)
-    still = progress("touch", START, START, 0.0, True, AREA, CFG)
-    pushed = progress("touch", START, START + (0.03, 0), 0.0, True, AREA, CFG)
+    far = progress("touch", START, START, 0.10, False, AREA, cfg)
+    near = progress("touch", START, START, 0.01, False, AREA, cfg)
+    still = progress("touch", START, START, 0.0, True, AREA, cfg)
+    pushed = progress("touch", START, START + (0.03, 0), 0.0, True, AREA, cfg)
     assert far < near < 1.0 < still and pushed == pytest.approx(1.0) and still == pytest.approx(2.0)
-    assert progress("north", START, None, 0.0, True, AREA, CFG) == CFG.lost_reward < -2.0  # worse than any push
+    assert progress("north", START, None, 0.0, True, AREA, cfg) == cfg.lost_reward < -2.0  # worse than any push
+
+
+def test_the_reward_of_a_throw_is_not_above_that_of_a_placement():
+    """Past max_reward (1.2: 20 % of the way beyond the reach line, 1.8 cm here) a deeper pull earns
+    nothing more: a toy flung to the robot's edge of the area ties with one placed just inside."""
+    placed = progress("pull", START, np.array([0.33 - 0.018, -0.1]), 0.0, True, AREA, CFG)
+    thrown = progress("pull", START, np.array([0.12, -0.1]), 0.0, True, AREA, CFG)
+    assert placed == pytest.approx(CFG.max_reward) and thrown == pytest.approx(CFG.max_reward)
+    assert progress("pull", START, np.array([0.32, -0.1]), 0.0, True, AREA, CFG) == pytest.approx(1 + 0.01 / 0.09)
+    assert progress("west", START, START + (0, 0.3), 0.0, True, AREA, CFG) == CFG.max_reward  # every event
+
+
+def test_a_rolling_toy_is_not_pulled_until_it_rests():
+    rolling = Situation(START, np.array([0.30, -0.10]), True, at_rest=False)
+    assert classify(rolling, AREA, CFG) == "south"  # it moved toward the robot, but is not anywhere yet
+    assert classify(rolling._replace(at_rest=True), AREA, CFG) == "pull"
+
+
+def test_toy_at_rest_is_its_mean_speed_over_the_window():
+    cfg = EventConfig(rest_speed=1e-3, rest_window=0.1)
+    t = np.arange(11) * 0.02  # 0.2 s of control steps
+    still = np.tile([0.4, -0.1, 0.605], (11, 1))
+    assert toy_at_rest(t, still, cfg)
+    jitter = still + np.where(np.arange(11)[:, None] % 2, 2e-5, -2e-5)  # +-20 um at 50 Hz: 2 mm/s instantaneous
+    assert toy_at_rest(t, jitter, cfg)
+    creeping = still + np.outer(t, [0.0, 0.002, 0.0])  # 2 mm/s, steadily
+    assert not toy_at_rest(t, creeping, cfg)
+    stopped = creeping.copy()
+    stopped[5:] = stopped[5]  # stopped at 0.1 s: the last 0.1 s is still
+    assert toy_at_rest(t, stopped, cfg) and not toy_at_rest(t[:8], stopped[:8], cfg)
+    assert not toy_at_rest(t[:3], still[:3], cfg)  # shorter than the window: not known to rest
 
 
 # The scene's own reachable area: x < 0.33 m, |y| < 0.30 m, on the table x 0.12..0.72, y -0.48..0.32.
@@ -171,3 +203,45 @@ def test_a_toy_unseen_at_the_end_is_hidden_or_gone(full_scene):
     assert classify(hidden, s.table_area(), CFG) == "none"
     gone = observe([first, bare], cam, shape, pc, CFG, felt_distance=0.05)
     assert gone.after is None and classify(gone, s.table_area(), CFG) == "lost"
+
+
+def _record(toy_xy: np.ndarray, times: np.ndarray, camera, info, target: str = "pull"):
+    """A hand-made rollout: the toy's path (T, 2) on the table, the tool far above it, two frames
+    painted from the first and the last toy position (no simulator)."""
+    from mindseye.events import ICubRecord
+
+    z = info.toy.table_top + info.toy.half_height
+    toy = np.column_stack([toy_xy, np.full(len(toy_xy), z)])
+
+    def frame(xy):
+        img = np.full((240, 320, 3), (150, 140, 120), np.uint8)
+        img[toy_silhouette(camera, np.asarray(xy), info.toy, (240, 320))] = (220, 20, 20)
+        return img
+
+    n = len(times)
+    tool = np.tile([0.2, -0.4, 1.2], (n, 1))  # held high and aside: no contact
+    quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+    return ICubRecord([frame(toy_xy[0]), frame(toy_xy[-1])], camera, tool, quat, toy, np.full(n, 0.2), target, False, times, 0.0)
+
+
+def test_a_toy_still_rolling_at_the_end_is_not_in_reach_until_it_rests():
+    """The same toy, 2 cm inside the reachable area at the end of a rollout: still rolling toward the
+    robot at 0.1 m/s it is neither retrieved nor pulled, and the pull earns no success margin; at
+    rest there it is both."""
+    from mindseye.events import judge_icub
+    from mindseye.perception.camera import CameraModel
+
+    info = icub_scene_info(ICubToolSceneConfig())
+    down = np.column_stack([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # looking straight down
+    camera = CameraModel(320, 240, 60.0, np.array([0.36, -0.08, 0.605 + 0.9]), down)
+    times = np.arange(101) * 0.02
+    end = np.array([0.31, -0.10])
+    rolling = np.column_stack([np.linspace(0.42, end[0], 101), np.full(101, -0.10)])  # arrives at 0.055 m/s ...
+    rolling[-10:, 0] = end[0] - 0.1 * (times[-10:] - times[-1])  # ... the last 0.2 s at 0.1 m/s
+    resting = rolling.copy()
+    resting[-10:] = end  # the same end point, reached 0.2 s before the end and held
+    moving, still = (judge_icub(_record(p, times, camera, info), info, CFG, PCMapConfig()) for p in (rolling, resting))
+    assert not moving.at_rest and not moving.toy_in_reach and moving.true != "pull" and moving.detected != "pull"
+    assert moving.reward <= 1.0 < CFG.max_reward
+    assert still.at_rest and still.toy_in_reach and still.true == "pull" and still.detected == "pull"
+    assert still.reward == pytest.approx(min(1 + 0.02 / 0.09, CFG.max_reward))

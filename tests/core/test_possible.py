@@ -13,7 +13,7 @@ FAR, BEHIND = "larger_gap", "tool_behind_toy"
 AREA = TableArea((0.12, 0.72), (-0.48, 0.32), 0.33, (-0.3, 0.3))  # the default scene's table and reachable area
 
 
-def _episode(rows, individual, posture, neuron, reached, parent=-1, seen=None, end=(0.3, -0.1), lost=False):
+def _episode(rows, individual, posture, neuron, reached, parent=-1, seen=None, end=(0.3, -0.1), lost=False, rest=True, clipped=0):
     eid = len(rows)
     seen_xy = end if seen is None else seen
     rows.append(
@@ -31,6 +31,8 @@ def _episode(rows, individual, posture, neuron, reached, parent=-1, seen=None, e
             "toy_end_y": end[1],
             "final_seen_x": seen_xy[0],
             "final_seen_y": seen_xy[1],
+            "toy_at_rest": rest,
+            "dmp_clipped": clipped,
         }
     )
     return eid
@@ -111,6 +113,21 @@ def test_the_cameras_judgement_reads_the_final_frame():
     assert worlds[0].single == {BEHIND: {0}}
     with pytest.raises(ValueError, match="reach"):
         retrievals(rows, SKILLS, INFANTS, judge="camera")
+    # The same final frame, but the episode ended with the toy still moving: the camera does not judge it.
+    rows[0]["toy_at_rest"] = rows[1]["toy_at_rest"] = False
+    assert retrievals(rows, SKILLS, INFANTS, judge="camera", area=AREA)[0].single == {}
+
+
+def test_clipped_and_at_rest_shares():
+    rows = _index()
+    rows[0]["dmp_clipped"] = 3  # one of the 15 experience episodes clipped, and one babbling rollout of one
+    rows[-1]["dmp_clipped"] = 1
+    rows[2]["toy_at_rest"] = False
+    f = figures(retrievals(rows, SKILLS, INFANTS), rows)
+    assert f.clipped == {"experience": pytest.approx(1 / 15), "babbling": 1.0}
+    assert f.at_rest == pytest.approx(14 / 15)
+    assert not f.targets()["babbling clipped in under 30 %"]
+    assert "experience 6.7%" in "\n".join(format_figures(f))
 
 
 def test_pull_then_pull_is_not_a_sequence_that_transforms_the_situation():

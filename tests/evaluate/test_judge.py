@@ -41,18 +41,25 @@ def _frame(mask: np.ndarray | None, rgb: tuple[int, int, int]) -> np.ndarray:
 def test_toy_retrieved_by_physics_and_camera(xy, physics):
     cam = _camera(0.36, -0.08, TOY_Z)
     frame = _frame(toy_silhouette(cam, np.array(xy), INFO.toy, (240, 320)), (220, 20, 20))
-    judged = toy_retrieved(np.array([*xy, TOY_Z]), frame, cam, INFO, EVENTS, PC)
+    judged = toy_retrieved(np.array([*xy, TOY_Z]), True, frame, cam, INFO, EVENTS, PC)
     assert judged.physics is physics
     assert judged.camera is physics  # the painted toy stands where the physics puts it
 
 
 def test_a_toy_off_the_table_or_unseen_is_not_retrieved():
     cam = _camera(0.36, -0.08, TOY_Z)
-    fallen = toy_retrieved(np.array([0.30, -0.10, 0.1]), _frame(None, (0, 0, 0)), cam, INFO, EVENTS, PC)
+    fallen = toy_retrieved(np.array([0.30, -0.10, 0.1]), True, _frame(None, (0, 0, 0)), cam, INFO, EVENTS, PC)
     assert fallen == (False, False)
     # in reach by the physics, but the camera sees no red: only the physics says retrieved
-    hidden = toy_retrieved(np.array([0.30, -0.10, TOY_Z]), _frame(None, (0, 0, 0)), cam, INFO, EVENTS, PC)
+    hidden = toy_retrieved(np.array([0.30, -0.10, TOY_Z]), True, _frame(None, (0, 0, 0)), cam, INFO, EVENTS, PC)
     assert hidden == (True, False)
+
+
+def test_a_toy_still_rolling_is_not_retrieved():
+    """In reach and in view, but moving when the test ended: neither judge calls it retrieved."""
+    cam = _camera(0.36, -0.08, TOY_Z)
+    frame = _frame(toy_silhouette(cam, np.array([0.30, -0.10]), INFO.toy, (240, 320)), (220, 20, 20))
+    assert toy_retrieved(np.array([0.30, -0.10, TOY_Z]), False, frame, cam, INFO, EVENTS, PC) == (False, False)
 
 
 @pytest.mark.parametrize(

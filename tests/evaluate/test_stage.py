@@ -49,6 +49,31 @@ def test_one_row_per_test_of_every_infant_strategy_situation_and_robot_task(eval
     assert all(len(r["activation_init"]) == 8 and np.isfinite(r["activation_init"]).all() for r in sorting)
 
 
+def test_every_skill_is_replayed_from_every_posture_beside_its_logged_repeats(evaluated):
+    data, _, _ = evaluated
+    replays = pq.read_table(data / "results" / "small" / "replays.parquet").to_pylist()
+    ds = Dataset(data / "icub_tool")
+    skills = {(s["individual"], s["neuron"]): s["event"] for s in ds.table("skills")}
+    assert sorted((r["individual"], r["neuron"], r["posture"]) for r in replays) == sorted(
+        (i, n, p) for (i, n) in skills for p in ("tool_behind_toy", "small_gap", "large_gap", "larger_gap")
+    )
+    for r in replays:
+        assert r["event"] == skills[(r["individual"], r["neuron"])] and r["replays"] == 5
+        logged = [
+            x
+            for x in ds.rows
+            if x["phase"] == "experience"
+            and x["chain_parent"] == -1
+            and (x["neuron"], x["posture"]) == (r["neuron"], r["posture"])
+        ]
+        assert r["logged_repeats"] == len(logged) == 2 and r["logged_retrieved"] == sum(x["toy_in_reach"] for x in logged)
+        assert 0 <= r["replays_retrieved"] <= 5
+    assert (
+        "### What one skill does: the logged experience against the simulator"
+        in (data / "results" / "small" / "report.md").read_text()
+    )
+
+
 def test_reactive_training_costs_simulator_steps_and_planning_none(evaluated):
     data, _, _ = evaluated
     costs = pq.read_table(data / "results" / "small" / "costs.parquet").to_pylist()

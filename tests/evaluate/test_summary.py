@@ -10,6 +10,7 @@ from mindseye.evaluate.summary import (
     age_of_events,
     cost_figures,
     judgement_agreement,
+    replay_agreement,
     robot_figures,
     tool_use_figures,
 )
@@ -149,3 +150,14 @@ def test_judgement_agreement_counts_each_judge_against_the_physics():
     assert a["goal_seen_agrees"] == pytest.approx(2 / 3)
     assert a["success_camera_agrees"] == 1.0
     assert judgement_agreement(rows, "nothing") == {}
+
+
+def test_replay_agreement_compares_the_majority_of_logged_repeats_and_of_replays():
+    def pair(logged, replayed):
+        return {"logged_repeats": 3, "logged_retrieved": logged, "replays": 5, "replays_retrieved": replayed}
+
+    replays = [pair(3, 5), pair(2, 3), pair(2, 2), pair(0, 0), pair(1, 3), {**pair(0, 0), "logged_repeats": 0}]
+    a = replay_agreement(replays)  # the last pair was never logged: not compared
+    assert a["pairs"] == 5 and a["retrieving_pairs"] == 3
+    assert a["retrieving"] == pytest.approx(2 / 3) and a["failing"] == pytest.approx(1 / 2) and a["all"] == pytest.approx(3 / 5)
+    assert replay_agreement([]) == {}
