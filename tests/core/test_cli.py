@@ -11,6 +11,7 @@ import pytest
 from mindseye import cli
 from mindseye.cli import main
 from mindseye.dataset import Dataset
+from mindseye.dataset.format import FORMAT_VERSION
 from mindseye.errors import DatasetError, SimulationError
 
 COMMANDS = ["collect", "learn", "evaluate", "run", "inspect", "bench"]
@@ -137,7 +138,7 @@ def test_collect_then_inspect(write_config, tmp_path, capsys):
     assert main(["inspect", str(tmp_path / "data" / "icub_tool")]) == 0
     out = capsys.readouterr().out
     n = len(Dataset(tmp_path / "data" / "icub_tool"))
-    assert n >= 3 and f"icub_tool, format 3, {n} episodes in 1 files" in out
+    assert n >= 3 and f"icub_tool, format {FORMAT_VERSION}, {n} episodes in 1 files" in out
     for topic, schema in [
         ("/camera/image", "foxglove.RawImage"),  # the default image_format
         ("/camera/calibration", "foxglove.CameraCalibration"),
@@ -165,7 +166,7 @@ def test_inspect_a_damaged_dataset_is_one_line_exit_1(write_config, tmp_path, ca
     (root / "info.json").write_text(json.dumps(info | {"format_version": 99}))
     capsys.readouterr()
     assert main(["inspect", str(root)]) == 1
-    assert capsys.readouterr().err == f"mindseye: {root}: dataset format 99; this mindseye reads format 3\n"
+    assert capsys.readouterr().err == f"mindseye: {root}: dataset format 99; this mindseye reads format {FORMAT_VERSION}\n"
     (root / "info.json").write_text(json.dumps(info))
     shard = root / "infant-000-0000.mcap"
     shard.write_bytes(shard.read_bytes()[:1000])

@@ -10,6 +10,7 @@ import pytest
 from support import small_pipeline
 
 from mindseye.cli import main
+from mindseye.dataset.format import FORMAT_VERSION
 from mindseye.dataset.reader import Dataset
 from mindseye.errors import DatasetError
 from mindseye.learn.stage import load_model
@@ -30,7 +31,7 @@ def test_every_individual_gets_a_model_with_its_card(learned):
     assert [p.name for p in (data / "models" / "fetch_sort").iterdir()] == ["robot-000"]
     for folder in [*(data / "models" / "icub_tool").iterdir(), data / "models" / "fetch_sort" / "robot-000"]:
         card = json.loads((folder / "card.json").read_text())
-        assert card["format_version"] == 3 and card["metrics"]["imagery"]["transitions"] >= 0
+        assert card["format_version"] == FORMAT_VERSION and card["metrics"]["imagery"]["transitions"] >= 0
         assert set(card["config"]) >= {"hebbian", "imagery", "q", "planning"}
 
 
