@@ -168,6 +168,9 @@ learn:                       # offline, from the datasets only (no simulator)
     eta: 0.0001              # the paper's value, for its 320x240 maps ...
     gamma: 0.8
     reference_cells: 76800   # ... map inputs scaled by sqrt(76800 / map cells): the same step at any resolution
+    input: paper             # paper: the map (scaled) and the units as they are | blocks: each block of unit norm, belief x colour
+    step: fixed              # fixed: eta | normalised: alpha / |x|^2, Q(s, a) moves alpha of the way to its target
+    alpha: 0.5               # the normalised step: a running average weighting its newest target by half
   choice:
     temperature: 0.1         # softmax over the PMC activation (affordance + Q)
   goal:                      # PFC.2

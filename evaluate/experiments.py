@@ -125,7 +125,7 @@ def _mind(task: EvalTask, name: str, ds: Dataset) -> Mind:
     if json.dumps(card["config"], sort_keys=True) != json.dumps(to_mapping(task.learn), sort_keys=True):
         raise DatasetError(f"{folder}: trained with another learn configuration than this one (run mindseye learn again)")
     lay = card["layout"]
-    layout = Layout(lay["channels"], lay["height"], lay["width"], lay["extra"])
+    layout = Layout(lay["channels"], lay["height"], lay["width"], lay["extra"], tuple(lay.get("blocks", ())))
     return Mind(name, card, arrays, imagery_from_arrays(arrays, task.learn), layout)
 
 

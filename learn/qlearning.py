@@ -3,26 +3,37 @@
 ``Q(s, a) = W[a] . x(s)``; after choosing a in s and reaching s' with reward r, only the chosen
 neuron's weights move:
 
-    W[a] += eta * (r + gamma * max_a' Q(s', a') - Q(s, a)) * x(s)
+    W[a] += step(x) * (r + gamma * max_a' Q(s', a') - Q(s, a)) * x(s)
 
 (the standard target; the paper prints ``r - gamma max Q``, read as a typo: with a minus, a reward
 one step ahead would lower the value of the step before it). At the goal the target is r alone.
 
-The paper's eta = 1e-4 multiplies the inputs, so the change of Q per update is eta * delta * |x|^2,
-which grows with the number of map cells: :func:`features` scales the map part of x by
-sqrt(reference_cells / cells), so |x|^2 of a map is the same at any PC resolution (the area its
-objects cover times the reference cells), and the effective step with it.
+Two forms of the input x(s) and of the step (``QConfig.input``, ``QConfig.step``):
+
+* ``paper`` / ``fixed``: the paper's eta = 1e-4 on the flattened map, then the extra units (the
+  Fetch's beliefs and object information) as they are. The change of Q per update is then
+  eta * delta * |x|^2, which grows with the number of map cells, so the map part is scaled by
+  sqrt(reference_cells / cells) (:func:`map_scale`) to keep |x|^2 resolution-free. Its map dwarfs
+  the units: on the Fetch |x|^2 is about 120 of which the belief and colour are 1.6 %.
+* ``blocks`` / ``normalised``: every input block has unit norm, so each weighs the same whatever the
+  map's resolution or the area its objects cover: the map (all channels) / |map|, then each block of
+  extra units / its norm, then, when there are two or more extra blocks, their conjunction (the
+  outer product of the normalised blocks, a one-hot of belief x colour on the Fetch) so that a
+  linear Q can value an action differently for the same belief with another colour. The step is
+  alpha / |x|^2 (normalised LMS): one update moves Q(s, a) the fraction ``alpha`` of the way to its
+  target, at any resolution and for any number of blocks.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from mindseye.config.learn import QConfig
 
-__all__ = ["LinearQ", "features", "map_scale"]
+__all__ = ["LinearQ", "block_features", "features", "input_size", "map_scale"]
 
 
 def map_scale(height: int, width: int, cfg: QConfig) -> float:
@@ -30,12 +41,42 @@ def map_scale(height: int, width: int, cfg: QConfig) -> float:
     return float(np.sqrt(cfg.reference_cells / (height * width)))
 
 
-def features(pc: np.ndarray, cfg: QConfig, extra: np.ndarray | None = None) -> np.ndarray:
-    """The Q-learner's input: the flattened PC map (C, H, W), scaled (:func:`map_scale`), then
-    ``extra`` units (the Fetch's beliefs and object information) as they are."""
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    return v / n if n > 0 else v
+
+
+def block_features(pc: np.ndarray, blocks: Sequence[np.ndarray] = ()) -> np.ndarray:
+    """The ``blocks`` input: the map (C, H, W) flattened and normalised, each extra block normalised,
+    and with two or more extra blocks their normalised outer product (an all-zero block stays zero)."""
+    parts = [_unit(np.asarray(pc, float).ravel())] + [_unit(np.asarray(b, float)) for b in blocks]
+    if len(blocks) >= 2:
+        conj = parts[1]
+        for b in parts[2:]:
+            conj = np.outer(conj, b).ravel()
+        parts.append(_unit(conj))
+    return np.concatenate(parts)
+
+
+def features(pc: np.ndarray, cfg: QConfig, extra: np.ndarray | None = None, blocks: Sequence[int] = ()) -> np.ndarray:
+    """The Q-learner's input for a PC map (C, H, W) and its ``extra`` units, laid out in ``blocks``
+    (sizes summing to ``extra``'s; none: one block), in the form ``cfg.input`` names."""
     pc = np.asarray(pc, float)
+    if cfg.input == "blocks":
+        if extra is None or np.size(extra) == 0:
+            return block_features(pc)
+        sizes = list(blocks) or [np.size(extra)]
+        return block_features(pc, np.split(np.asarray(extra, float), np.cumsum(sizes)[:-1]))
     x = pc.ravel() * map_scale(pc.shape[-2], pc.shape[-1], cfg)
     return x if extra is None else np.concatenate([x, np.asarray(extra, float)])
+
+
+def input_size(map_size: int, blocks: Sequence[int], cfg: QConfig) -> int:
+    """The length of :func:`features`' output for a map of ``map_size`` values and extra ``blocks``."""
+    n = map_size + sum(blocks)
+    if cfg.input == "blocks" and len(blocks) >= 2:
+        n += int(np.prod(blocks))
+    return n
 
 
 @dataclass
@@ -51,6 +92,13 @@ class LinearQ:
     def values(self, x: np.ndarray) -> np.ndarray:
         return self.w @ x
 
+    def step_size(self, x: np.ndarray) -> float:
+        """The factor on delta * x: eta (``fixed``), or alpha / |x|^2 (``normalised``; 0 for x = 0)."""
+        if self.cfg.step == "fixed":
+            return self.cfg.eta
+        sq = float(x @ x)
+        return self.cfg.alpha / sq if sq > 0 else 0.0
+
     def update(
         self, x: np.ndarray, action: int, reward: float, x_next: np.ndarray | None, allowed: np.ndarray | None = None
     ) -> float:
@@ -63,5 +111,5 @@ class LinearQ:
                 q_next = q_next[allowed]
             future = float(q_next.max()) if q_next.size else 0.0
         delta = reward + self.cfg.gamma * future - float(self.w[action] @ x)
-        self.w[action] += self.cfg.eta * delta * x
+        self.w[action] += self.step_size(x) * delta * x
         return delta

@@ -246,6 +246,7 @@ def _write(task: Task, name: str, model: Model, card: dict[str, Any]) -> dict[st
             "height": model.layout.height,
             "width": model.layout.width,
             "extra": model.layout.n_extra,
+            "blocks": list(model.layout.blocks),
         },
         "planning_steps": {str(c): n for c, n in model.planning_steps.items()},
         "planning_seconds": {str(c): t for c, t in model.planning_seconds.items()},

@@ -126,7 +126,7 @@ def train_model(
     for c in cycles:
         t0 = time.process_time()
         world = PlanningWorld(imagery, reward)
-        q = LinearQ(n_neurons, layout.dim, cfg.q)
+        q = LinearQ(n_neurons, layout.q_dim(cfg.q), cfg.q)
         g = rng(c)
         for _ in range(c):
             for start in starts.values():

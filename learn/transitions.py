@@ -136,7 +136,7 @@ def fetch_transitions(ds: Dataset, individual: int, width: int, height: int) -> 
     """
     cfg = ds.config.collect
     pc = learn_map_config(cfg.pc_map, width, height)
-    layout = Layout(1, height, width, len(BELIEFS) + len(COLORS))
+    layout = Layout(1, height, width, len(BELIEFS) + len(COLORS), (len(BELIEFS), len(COLORS)))
     rows = [r for r in ds.rows if r["individual"] == individual and r["split"] == "train" and not r["failed"]]
     units = object_units(rows)
     wanted = {r["episode_id"] for r in rows}

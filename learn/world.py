@@ -6,7 +6,7 @@ never touch the simulator; the reactive world (overt movements in MuJoCo) belong
 stage and runs the same :func:`trial`.
 
 A situation is a flat vector: the PC map (channels, height, width), then ``extra`` units (the
-Fetch's belief and object information), as :class:`Layout` says.
+Fetch's belief and object information, in blocks), as :class:`Layout` says.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from mindseye.config.learn import ChoiceConfig, QConfig
 from mindseye.learn.choice import choose
 from mindseye.learn.hebbian import activate
 from mindseye.learn.imagery import Imagery
-from mindseye.learn.qlearning import LinearQ, features
+from mindseye.learn.qlearning import LinearQ, features, input_size
 
 __all__ = ["Layout", "PlanningWorld", "Step", "Trial", "World", "activation", "greedy", "trial"]
 
@@ -34,6 +34,11 @@ class Layout:
     height: int
     width: int
     n_extra: int = 0
+    blocks: tuple[int, ...] = ()  # how the extra units group (the Fetch: beliefs, colours); (): one block
+
+    def __post_init__(self) -> None:
+        if self.blocks and sum(self.blocks) != self.n_extra:
+            raise ValueError(f"extra blocks {self.blocks} do not add up to {self.n_extra} units")
 
     @property
     def map_size(self) -> int:
@@ -56,8 +61,15 @@ class Layout:
             raise ValueError(f"situation of {out.size} values, expected {self.dim}")
         return out
 
+    def extra_blocks(self) -> tuple[int, ...]:
+        return self.blocks or ((self.n_extra,) if self.n_extra else ())
+
     def q_input(self, s: np.ndarray, cfg: QConfig) -> np.ndarray:
-        return features(self.map(s), cfg, self.extra(s) if self.n_extra else None)
+        return features(self.map(s), cfg, self.extra(s) if self.n_extra else None, self.extra_blocks())
+
+    def q_dim(self, cfg: QConfig) -> int:
+        """The length of :meth:`q_input`."""
+        return input_size(self.map_size, self.extra_blocks(), cfg)
 
 
 class World(Protocol):

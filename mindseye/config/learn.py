@@ -8,6 +8,7 @@ the supervised-Kohonen imagery (equation 2), Q-learning (equation 3), the softma
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 from mindseye.config.params import check_folder_names, param
 
@@ -47,14 +48,20 @@ class ImageryConfig:
 class QConfig:
     """Equation 3 with the standard target ``reward + gamma max Q(s')`` (the paper prints a minus).
 
-    ``eta`` multiplies the inputs, so it was set for the paper's 320x240 maps; the map inputs are
-    scaled by sqrt(reference_cells / map cells), which keeps the step on Q the same at any PC
-    resolution (see the README's model notes).
+    ``input`` and ``step`` choose the form (:mod:`mindseye.learn.qlearning`): ``paper`` / ``fixed``
+    is the paper's eta on the map inputs, scaled by sqrt(reference_cells / map cells) so that the step
+    on Q is the same at any PC resolution; ``blocks`` / ``normalised`` gives every input block unit
+    norm and moves Q(s, a) the fraction ``alpha`` of the way to its target per update.
     """
 
     eta: float = param(1e-4, gt=0.0)
     gamma: float = param(0.8, ge=0.0, lt=1.0)
     reference_cells: int = param(320 * 240, ge=1)  # the paper's PC map: 320x240
+    input: Literal["paper", "blocks"] = "paper"
+    step: Literal["fixed", "normalised"] = "fixed"
+    # The normalised step's fraction: 0.5 makes each update a running average that weights its newest
+    # target by half, as the imagery's eta * a_win = 0.5 does (1 would copy the last, noisy target).
+    alpha: float = param(0.5, gt=0.0, lt=2.0)
 
 
 @dataclass(frozen=True)
