@@ -159,6 +159,7 @@ learn:                       # offline, from the datasets only (no simulator)
   map_height: 24
   hebbian:                   # equation 1, affordance (iCub C2 and C1, Fetch C1)
     eta: 0.15
+    rule: instar             # instar: gated by the PMC unit, toward the situation | printed: as the paper prints it
   imagery:                   # equation 2, supervised Kohonen (units: situation prototype x action)
     eta: 2.0                 # the paper's value ...
     winner_activation: 0.25  # ... with a_win 0.25: eta * a_win = 0.5 <= 1, a running average (1: the last seen)

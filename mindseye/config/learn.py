@@ -21,6 +21,9 @@ class HebbianConfig:
     toward the input pattern a_j."""
 
     eta: float = param(0.15, gt=0.0, le=1.0)
+    # instar: gated by the output (PMC) unit, toward the input pattern (ours); printed: gated by the
+    # input unit, toward the output pattern, as the paper prints equation 1 (mindseye.learn.hebbian)
+    rule: Literal["instar", "printed"] = "instar"
 
 
 @dataclass(frozen=True)

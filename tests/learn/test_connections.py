@@ -31,6 +31,19 @@ def test_repeated_pairs_converge_geometrically_to_the_input():
     np.testing.assert_allclose(w[0], (1 - 0.85**10) * pre)  # w_n = (1 - (1 - eta)^n) a
 
 
+def test_the_printed_rule_moves_an_active_inputs_weights_toward_the_output():
+    """Equation 1 as printed, dw_ij = eta a_i (a_j - w_ij) with a_i pre-synaptic: from zero, after n
+    presentations of one pair, w[i, j] = post_i (1 - (1 - eta pre_j)^n), closed form."""
+    pre, post = np.array([0.0, 1.0, 0.25]), np.array([1.0, 0.0])
+    cfg = HebbianConfig(eta=0.15, rule="printed")
+    w = train_hebbian(np.tile(pre, (10, 1)), np.tile(post, (10, 1)), 2, cfg)
+    np.testing.assert_allclose(w, post[:, None] * (1 - (1 - 0.15 * pre[None, :]) ** 10))
+    assert (w[:, 0] == 0).all()  # an input that never fired keeps its weights
+    # the instar, the same pairs: the active output's row is the input pattern's running average
+    w_in = train_hebbian(np.tile(pre, (10, 1)), np.tile(post, (10, 1)), 2, HebbianConfig(eta=0.15))
+    np.testing.assert_allclose(w_in, (1 - 0.85**10) * post[:, None] * pre[None, :])
+
+
 def test_activation_is_the_cosine_and_zero_for_a_unit_that_never_fired():
     w = np.array([[1.0, 0.0], [1.0, 1.0], [0.0, 0.0]])
     np.testing.assert_allclose(activate(w, np.array([2.0, 0.0])), [1.0, 1 / np.sqrt(2), 0.0])

@@ -1,0 +1,73 @@
+"""The convergence criterion of Q training: the greedy policy unchanged for ``patience`` cycles
+after the first reward."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mindseye.config.learn import ChoiceConfig, ImageryConfig, QConfig
+from mindseye.learn.convergence import greedy_policy, train_cycles
+from mindseye.learn.imagery import Imagery
+from mindseye.learn.qlearning import LinearQ
+from mindseye.learn.world import Layout, PlanningWorld, trial
+
+
+def _scripted(policies, rewards):
+    """A training whose policy after cycle c is policies[c - 1] and whose reward is rewards[c - 1]."""
+    q = LinearQ(1, 1)
+    state = {"c": 0}
+
+    def cycle(c):
+        state["c"] = c
+        q.w[0, 0] = c
+        return rewards[c - 1]
+
+    return q, cycle, lambda: policies[state["c"] - 1]
+
+
+def test_it_converges_once_the_policy_holds_for_patience_cycles():
+    policies = [(0,), (1,), (1,), (0,), (0,), (0,), (0,), (0,), (0,), (0,)]
+    q, cycle, policy = _scripted(policies, [False, True] + [True] * 8)
+    curve = train_cycles(cycle, q, policy, (1, 5, 10), patience=3, cap=10)
+    # rewarded from cycle 2; the policy changes at 4 and then holds at 5, 6, 7
+    assert curve.rewarded == 2 and curve.converged == 7
+    assert curve.weights[0, 0] == 7 and sorted(curve.checkpoints) == [1, 5, 10]  # trained on to the cap
+    assert curve.checkpoints[10][0, 0] == 10
+
+
+def test_no_reward_no_convergence():
+    q, cycle, policy = _scripted([(0,)] * 10, [False] * 10)
+    curve = train_cycles(cycle, q, policy, (10,), patience=3, cap=10)
+    assert curve.converged is None and curve.rewarded is None and curve.weights[0, 0] == 10
+
+
+def test_a_policy_that_keeps_changing_does_not_converge():
+    q, cycle, policy = _scripted([(c % 2,) for c in range(10)], [True] * 10)
+    assert train_cycles(cycle, q, policy, (), patience=2, cap=10).converged is None
+    with pytest.raises(ValueError):
+        train_cycles(cycle, q, policy, (), patience=0, cap=10)
+
+
+def test_planning_on_a_chain_converges_and_stops_changing():
+    """The toy at cell 0, 1 or 2 of a 1x1x3 map; action 0 moves it on, action 1 does nothing; the
+    goal is cell 2. With the normalised step the greedy policy (go, go) settles within 100 cycles."""
+    layout = Layout(1, 1, 3)
+    cells = np.eye(3)
+    im = Imagery(2, 3, ImageryConfig(eta=1.0, winner_activation=1.0))
+    for s in range(3):
+        im.update(cells[s], 0, cells[min(s + 1, 2)])
+        im.update(cells[s], 1, cells[s])
+    cfg = QConfig(input="blocks", step="normalised")
+    q = LinearQ(2, layout.q_dim(cfg), cfg)
+    world = PlanningWorld(im, lambda s: float(s[2] > 0.5))
+    rng = np.random.default_rng(0)
+    allowed = np.ones(2, bool)
+
+    def cycle(c):
+        return trial(world, q, cells[0], layout, allowed, 3, ChoiceConfig(temperature=0.1), rng).success
+
+    curve = train_cycles(cycle, q, lambda: greedy_policy(q, layout, cells[:2], allowed, None), (100,), 5, 100)
+    assert curve.converged is not None and curve.converged < 100
+    q.w = curve.weights
+    assert greedy_policy(q, layout, cells[:2], allowed, None) == (0, 0)
