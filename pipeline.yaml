@@ -34,7 +34,7 @@ collect:
     reach_x: 0.33            # reachable area: x < reach_x ...
     reach_half_width: 0.30   # ... and |y| below this: in front of the robot, where either hand reaches
     friction: 0.8
-    rolling_friction: 0.003  # m: a toppled toy stops rolling (MuJoCo has no rolling friction by default)
+    rolling_friction: 0.0    # m, toy on table (0: MuJoCo's default, none); 0.003 stops a toppled toy but removes north and south
   infants:                   # hypothesis 1: an infant's age is the number of events it can detect
     explored: 2              # infants explored in the simulator, each detecting max(n_events) events ...
     n_events: [2, 3, 4, 5, 6]   # ... and each giving one infant per group (pull, touch, n - 2 of its moves)

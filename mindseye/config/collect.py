@@ -120,9 +120,10 @@ class ICubToolSceneConfig:
     reach_half_width: float = param(0.30, gt=0.0)  # ... and |y| < reach_half_width (either hand)
     friction: float = param(0.8, gt=0.0)
     # m: the toy's rolling friction on the table (0: none, MuJoCo's default, with which a toppled
-    # cylinder rolls on until it leaves the table). At 3 mm a toy on its side rolling at 0.15 m/s
-    # stops within 0.5 s, 1.6 cm on (tests/collect/test_icub_scene.py).
-    rolling_friction: float = param(0.003, ge=0.0)
+    # cylinder rolls on until it stops at the settle time or leaves the table). At 3 mm a toy on its
+    # side rolling at 0.15 m/s stops within 0.5 s, 1.6 cm on (tests/collect/test_icub_scene.py), but
+    # north and south then almost never happen in babbling (README, "The world, measured"): off.
+    rolling_friction: float = param(0.0, ge=0.0)
 
     def __post_init__(self) -> None:
         (tx, ty), (sx, sy), (x, y) = self.table_center, self.table_size, self.toy_position

@@ -11,8 +11,8 @@ import pytest
 
 from mindseye.collect.control.dmp import integrate
 from mindseye.collect.sim.icub_postures import TIP_TARGETS, joint_margins, solve_posture
-from mindseye.collect.sim.icub_tool import ARM_JOINTS, POSTURES
-from mindseye.config.collect import DMPConfig, EventConfig, PCMapConfig
+from mindseye.collect.sim.icub_tool import ARM_JOINTS, POSTURES, ICubToolScene
+from mindseye.config.collect import DMPConfig, EventConfig, ICubToolSceneConfig, PCMapConfig
 from mindseye.errors import SimulationError
 from mindseye.perception.pc_map import color_masks
 from mindseye.vocab import POSTURES as POSTURE_NAMES
@@ -236,10 +236,11 @@ def test_camera_sees_tool_toy_and_table(small_scene):
     assert (img == s.render()).all()  # rendering is deterministic
 
 
-def test_a_toppled_toy_stops_rolling(small_scene):
-    """The toy on its side, rolling at 0.15 m/s: rolling friction stops it within 0.5 s and 2 cm
-    (without it, MuJoCo's cylinder would roll on until it left the table)."""
-    s = small_scene
+@pytest.mark.parametrize("rolling", [0.0, 0.003])
+def test_a_toppled_toy_stops_rolling_with_rolling_friction(rolling):
+    """The toy on its side, rolling at 0.15 m/s: 3 mm of rolling friction stops it within 0.5 s and
+    2 cm; without (the default), MuJoCo's cylinder rolls on."""
+    s = ICubToolScene(ICubToolSceneConfig(image_width=32, image_height=24, rolling_friction=rolling))
     s.reset("larger_gap")
     side = np.zeros(4)
     mujoco.mju_axisAngle2Quat(side, np.array([1.0, 0.0, 0.0]), np.pi / 2)
@@ -248,5 +249,9 @@ def test_a_toppled_toy_stops_rolling(small_scene):
     s.data.qvel[dof : dof + 6] = [0.15, 0.0, 0.0, 0.0, 0.15 / s.cfg.toy_radius, 0.0]
     mujoco.mj_forward(s.model, s.data)
     s.step(250)  # 0.5 s
-    assert np.linalg.norm(s.data.qvel[dof : dof + 3]) < 2e-3
-    assert abs(s.toy_pose().position[0] - 0.42) < 0.02
+    speed, travelled = np.linalg.norm(s.data.qvel[dof : dof + 3]), abs(s.toy_pose().position[0] - 0.42)
+    s.close()
+    if rolling:
+        assert speed < 2e-3 and travelled < 0.02
+    else:
+        assert speed > 0.08 and travelled > 0.05  # still rolling, 5 cm on
