@@ -42,6 +42,11 @@ def _pct(r: Rate | None) -> str:
     return f"{100 * r.rate:.0f} % [{100 * r.lo:.0f}, {100 * r.hi:.0f}] (n {r.n})"
 
 
+def _share(v: float) -> str:
+    """A fraction as a percentage; "-" for none (nan: nothing to count)."""
+    return "-" if not np.isfinite(v) else f"{100 * v:.0f} %"
+
+
 def _paper(hyp: str, situation: str, index: int) -> str:
     v = PAPER[hyp][situation][index]
     return "-" if v is None else f"{v:.0f} %"
@@ -213,13 +218,13 @@ def write_outputs(
             f"Every skill of every explored infant was replayed {n} times from each initial posture, with the tests' motor "
             "noise, and judged at rest by the physics; *possible* reads the same pairs off the logged experience repeats. "
             f"Of the {agree['retrieving_pairs']} (skill, posture) pairs that retrieved the toy in most of their logged repeats, "
-            f"{100 * agree['retrieving']:.0f} % retrieve it in most of their replays; of the other "
-            f"{agree['pairs'] - agree['retrieving_pairs']}, {100 * agree['failing']:.0f} % fail in most of their replays too "
+            f"{_share(agree['retrieving'])} retrieve it in most of their replays; of the other "
+            f"{agree['pairs'] - agree['retrieving_pairs']}, {_share(agree['failing'])} fail in most of their replays too "
             f"({100 * agree['all']:.0f} % of all {agree['pairs']} pairs agree; `replays.parquet` has them all).",
             "",
         ]
         headline.append(
-            f"tool use, skills replayed: {100 * agree['retrieving']:.0f} % of the {agree['retrieving_pairs']} logged retrievals "
+            f"tool use, skills replayed: {_share(agree['retrieving'])} of the {agree['retrieving_pairs']} logged retrievals "
             f"retrieve in most of {n} replays"
         )
     table, pngs = _robot_section(robots, folder)
