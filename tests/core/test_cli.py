@@ -150,8 +150,14 @@ def test_collect_then_inspect(write_config, tmp_path, capsys):
         ("/evidence", "mindseye.Evidence"),
     ]:
         assert any(line.split()[:2] == [topic, schema] for line in out.splitlines()), topic
-    assert f"{'/joint_states':<20} {'mindseye.JointState':<28} {n * 101:>8}" in out  # n episodes x 101 control steps
-    assert "time span:" in out and "episode length: 2.00-2.00 s" in out
+    # every control step of every episode, the settle phase after the movement included (at least the
+    # movement's 101 steps, 2 s + 0.02 s, per episode)
+    steps = sum(r["n_joint_states"] for r in Dataset(tmp_path / "data" / "icub_tool").rows)
+    assert steps >= n * 101 and f"{'/joint_states':<20} {'mindseye.JointState':<28} {steps:>8}" in out
+    rows = Dataset(tmp_path / "data" / "icub_tool").rows
+    lengths = [(r["end_ns"] - r["start_ns"]) / 1e9 for r in rows]
+    assert 2.0 <= min(lengths) <= max(lengths) <= 4.0 + 1e-6  # the movement's 2 s, then at most 2 s to come to rest
+    assert "time span:" in out and f"episode length: {min(lengths):.2f}-{max(lengths):.2f} s" in out
     assert "icub_tool individual 0 babbling:" in out
     assert "individual 0 detects [pull,touch]:" in out
     assert "visual event detection vs ground truth (agreement):" in out and "  babbling: " in out
