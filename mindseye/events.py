@@ -286,7 +286,7 @@ def toy_at_rest(times: np.ndarray, positions: np.ndarray, cfg: EventConfig) -> b
         return False
     j = int(np.searchsorted(times, times[-1] - cfg.rest_window + 1e-9, side="right")) - 1
     distance = float(np.linalg.norm(np.asarray(positions[-1], float) - np.asarray(positions[j], float)))
-    return distance < cfg.rest_speed * (times[-1] - times[j])
+    return bool(distance < cfg.rest_speed * (times[-1] - times[j]))
 
 
 def toy_in_reach(position: np.ndarray, scene: ICubSceneInfo) -> bool:
@@ -326,7 +326,7 @@ def judge_icub(rec: ICubRecord, scene: ICubSceneInfo, cfg: EventConfig, pc: PCMa
         felt,
         contact,
         min_distance,
-        at_rest and toy_in_reach(toy1, scene),
+        bool(at_rest and toy_in_reach(toy1, scene)),
         at_rest,
         final if final is not None and final.visible >= cfg.min_visible else None,
     )

@@ -76,10 +76,11 @@ def _experience(rows, skills):
 
 def test_a_four_event_infant_is_the_six_event_one_restricted_to_its_events(small_scene):
     seed = np.random.SeedSequence(11).spawn(1)[0]
-    events = ("pull", "touch", "east", "west")
+    # west is common in babbling and north rare: the six-event infant binds west, the four-event one cannot
+    events = ("pull", "touch", "east", "north")
     six, rows6 = _explore(small_scene, ("pull", "touch", "east", "north", "south", "west"), seed)
     four, rows4 = _explore(small_scene, events, seed)
-    assert len({s.event for s in four} & {"east", "west"}) >= 1, "80 babbling rollouts should bind a move"
+    assert "east" in {s.event for s in four}, "80 babbling rollouts should bind a move"
     kept = [s for s in six if s.event in events]
     assert [(s.event, s.babbling) for s in four] == [(s.event, s.babbling) for s in kept]
     for a, b in zip(four, kept):

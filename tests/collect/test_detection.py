@@ -22,7 +22,7 @@ YAW = (0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0)  # shoulder yaw: the blade swings to t
 STILL = (0.0,) * 7
 # Found by a search over straight reaches between the postures; each caused its event in all of 6
 # (touch: 5 of 6) reaches with goals perturbed by 0.03 rad, so the case is not at an edge of its event.
-NORTH = (-0.35, 0.0, -0.54, 0.39, 0.0, 0.0, 0.0)  # arm raised, swung right: the blade sweeps the toy away
+NORTH = (-0.44, 0.0, 0.02, 0.24, 0.0, 0.0, 0.0)  # toward the far posture, the arm raised: the blade pushes the toy away
 SOUTH = (0.56, 0.0, 0.36, 0.3, 0.0, 0.0, 0.0)  # arm lowered onto the toy's back, a short drag toward the robot
 CASES = [
     ("large_gap", "small_gap", STILL, "west"),  # the blade, right of the toy, sweeps through it to its left
@@ -31,7 +31,7 @@ CASES = [
     ("small_gap", "tool_behind_toy", STILL, "east"),
     ("tool_behind_toy", "small_gap", YAW, "pull"),  # the blade, behind the toy, drags it into reach
     ("larger_gap", "small_gap", YAW, "pull"),  # a straight reach to the same goal from far sweeps behind it
-    ("small_gap", "tool_behind_toy", NORTH, "north"),
+    ("small_gap", "larger_gap", NORTH, "north"),
     ("tool_behind_toy", "large_gap", SOUTH, "south"),
     ("tool_behind_toy", "large_gap", YAW, "touch"),
     ("large_gap", "large_gap", YAW, "touch"),

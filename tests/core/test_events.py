@@ -149,13 +149,13 @@ def test_silhouette_matches_the_rendered_toy(full_scene):
 
 # Toy positions that the arm or the tool hides in part (found by scanning the table).
 HIDDEN = [
-    ("tool_behind_toy", 0.54, -0.08),  # behind the blade, partly under it
-    ("tool_behind_toy", 0.54, -0.02),
-    ("small_gap", 0.46, -0.20),
-    ("small_gap", 0.46, -0.18),
-    ("large_gap", 0.44, -0.28),
-    ("larger_gap", 0.30, -0.30),  # under the forearm
-    ("larger_gap", 0.56, -0.38),  # beyond the blade
+    ("tool_behind_toy", 0.54, -0.14),  # behind the blade, partly under it
+    ("tool_behind_toy", 0.30, -0.20),  # under the forearm
+    ("small_gap", 0.46, -0.02),  # beyond the blade
+    ("small_gap", 0.46, 0.02),
+    ("large_gap", 0.42, -0.32),
+    ("larger_gap", 0.26, -0.28),  # under the forearm
+    ("larger_gap", 0.56, -0.36),  # beyond the blade
 ]
 
 
