@@ -56,3 +56,20 @@ def small_pipeline(
     for command in commands:
         assert main([command, "--config", str(path), *sets]) == 0
     return root / "data", path, sets
+
+
+def chain_imagery():
+    """A 1x1x3 "map" (the toy at cell 0, 1 or 2) whose imagery knows that action 0 moves the toy one
+    cell on and action 1 does nothing: (layout, the three cells' situations, the imagery)."""
+    import numpy as np
+
+    from mindseye.config.learn import ImageryConfig
+    from mindseye.learn.imagery import Imagery
+    from mindseye.learn.world import Layout
+
+    cells = np.eye(3)
+    im = Imagery(2, 3, ImageryConfig(eta=1.0, winner_activation=1.0))
+    for s in range(3):
+        im.update(cells[s], 0, cells[min(s + 1, 2)])
+        im.update(cells[s], 1, cells[s])
+    return Layout(1, 1, 3), cells, im

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from support import chain_imagery
 
 from mindseye.config.learn import ChoiceConfig, HebbianConfig, ImageryConfig, QConfig
 from mindseye.learn.choice import softmax
@@ -11,7 +12,7 @@ from mindseye.learn.goal import goal_reward, region_mask
 from mindseye.learn.hebbian import activate, hebbian_step, train_hebbian
 from mindseye.learn.imagery import Imagery, kohonen_step, relative_distance
 from mindseye.learn.qlearning import LinearQ, features
-from mindseye.learn.world import Layout, PlanningWorld, greedy, trial
+from mindseye.learn.world import PlanningWorld, greedy, trial
 from mindseye.perception.camera import CameraModel
 
 
@@ -147,13 +148,7 @@ def test_the_goal_region_is_where_the_cells_back_project():
 
 
 def test_planning_finds_the_two_step_plan_in_imagination():
-    # A 1x1x3 "map": the toy at cell 0, 1 or 2; action 0 moves it one cell on, action 1 does nothing.
-    layout = Layout(1, 1, 3)
-    cells = np.eye(3)
-    im = Imagery(2, 3, ImageryConfig(eta=1.0, winner_activation=1.0))
-    for s in range(3):
-        im.update(cells[s], 0, cells[min(s + 1, 2)])
-        im.update(cells[s], 1, cells[s])
+    layout, cells, im = chain_imagery()  # action 0 moves the toy one cell on, action 1 does nothing
     world = PlanningWorld(im, lambda s: float(s[2] > 0.5))
     q = LinearQ(2, 3, QConfig(eta=1e-4, reference_cells=3 * 10**4))
     rng = np.random.default_rng(0)

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from support import chain_imagery
 
-from mindseye.config.learn import ChoiceConfig, ImageryConfig, QConfig
+from mindseye.config.learn import ChoiceConfig, QConfig
 from mindseye.learn.convergence import greedy_policy, train_cycles
-from mindseye.learn.imagery import Imagery
 from mindseye.learn.qlearning import LinearQ
-from mindseye.learn.world import Layout, PlanningWorld, trial
+from mindseye.learn.world import PlanningWorld, trial
 
 
 def _scripted(policies, rewards):
@@ -52,12 +52,7 @@ def test_a_policy_that_keeps_changing_does_not_converge():
 def test_planning_on_a_chain_converges_and_stops_changing():
     """The toy at cell 0, 1 or 2 of a 1x1x3 map; action 0 moves it on, action 1 does nothing; the
     goal is cell 2. With the normalised step the greedy policy (go, go) settles within 100 cycles."""
-    layout = Layout(1, 1, 3)
-    cells = np.eye(3)
-    im = Imagery(2, 3, ImageryConfig(eta=1.0, winner_activation=1.0))
-    for s in range(3):
-        im.update(cells[s], 0, cells[min(s + 1, 2)])
-        im.update(cells[s], 1, cells[s])
+    layout, cells, im = chain_imagery()  # action 0 moves the toy one cell on, action 1 does nothing
     cfg = QConfig(input="blocks", step="normalised")
     q = LinearQ(2, layout.q_dim(cfg), cfg)
     world = PlanningWorld(im, lambda s: float(s[2] > 0.5))
