@@ -77,7 +77,7 @@ class ICubWorld:
         Raises SimulationError if the physics diverges."""
         s, ex = self.scene, self.cfg.exploration
         traj = integrate(theta, s.arm_qpos(), ex.control_dt, self.cfg.dmp, s.arm_range)
-        steps = sum(1 for _ in s.play(traj.position, self._substeps, int(round(ex.settle_time / ex.control_dt)), self.cfg.events))
+        steps = sum(1 for _ in s.play(traj.position, self._substeps, ex.settle_steps, self.cfg.events))
         self.physics_steps += (steps - 1) * self._substeps  # the first step is the start
         self.actions += 1
         self.at_rest = s.at_rest

@@ -201,7 +201,7 @@ def rollout(ctx: RolloutContext, theta: np.ndarray, image_rate: float, target: s
     y0 = scene.arm_qpos()
     traj = integrate(theta, y0, ex.control_dt, ctx.dmp, scene.arm_range)
     last = len(traj.time) - 1
-    settle_steps = int(round(ex.settle_time / ex.control_dt))
+    settle_steps = ex.settle_steps
     rec = ctx.begin(**meta, target_event=target or "", dmp_params=[float(v) for v in theta], dmp_clipped=traj.clipped)
     rec.record("action", 0.0, {"kind": "dmp", "theta": theta, "y0": y0, "duration": ctx.dmp.duration})
     t0 = scene.time

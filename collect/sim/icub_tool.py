@@ -162,8 +162,8 @@ def build_icub_tool_spec(cfg: ICubToolSceneConfig) -> mujoco.MjSpec:
         ("tool_tip", "table_top"),
         ("tool_handle", "table_top"),
     ]
-    # The toy rolls on the table with rolling friction: a toppled cylinder comes to rest instead of
-    # rolling until it leaves the table (MuJoCo's condim 3 has none).
+    # Optional rolling friction of the toy on the table (condim 6; off by default, see the config):
+    # it stops a toppled cylinder, which with MuJoCo's condim 3 rolls on.
     rolling = [("toy", "table_top", cfg.rolling_friction)] if cfg.rolling_friction > 0 else []
     add_pairs(scene, [(a, b, mu) for a, b in pairs], floor_object="toy", floor_friction=mu, rolling=rolling)
 

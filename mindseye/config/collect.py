@@ -202,14 +202,17 @@ class ExplorationConfig:
     success_margin: float = param(1.2, gt=0.0)  # reward the mean must reach (1 = event threshold)
     experience_repeats: int = param(2, ge=1)  # learn holds the last repeat out to score the imagery
     experience_depth: int = param(2, ge=1, le=2)
-    settle_time: float = param(
-        2.0, ge=0.0
-    )  # s at most after every movement, holding its last target, for the toy to come to rest
+    settle_time: float = param(2.0, ge=0.0)  # s at most after every movement, the arm held still, for the toy to rest
     motor_noise_goal: float = param(0.02, ge=0.0)  # rad, per execution in the experience phase
     motor_noise_weight: float = param(5.0, ge=0.0)
     control_dt: float = param(0.02, gt=0.0, le=0.2)  # s between DMP targets
     search_image_rate: float = param(0.0, ge=0.0)  # Hz during babbling and PI^BB (0: first and last frame)
     experience_image_rate: float = param(10.0, ge=0.0)  # Hz during experience
+
+    @property
+    def settle_steps(self) -> int:
+        """The settle time in control steps: at most this many after a movement, for the toy to rest."""
+        return int(round(self.settle_time / self.control_dt))
 
 
 # --- experiment 2: the Fetch object-classification scene ----------------------------------------
