@@ -29,13 +29,17 @@ class Table(NamedTuple):
 
 def start_spec(spec: mujoco.MjSpec, name: str, timestep: float, width: int, height: int) -> None:
     """Physics and rendering options every scene uses: implicit-fast integration at ``timestep``,
-    an offscreen buffer large enough for the camera, no shadow maps (the camera renders none)."""
+    an offscreen buffer large enough for the camera, no shadow maps (the camera renders none) and no
+    multisampling: a robot's camera image is not antialiased, and on a software renderer (Mesa's
+    llvmpipe, this project's CI) the 4 samples of MuJoCo's default made a 320x240 frame cost twice
+    as much (14 ms against 7.6 ms; the images differ on 4 % of their pixels, all on edges)."""
     spec.modelname = name
     spec.option.timestep = timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.visual.global_.offwidth = max(640, width)
     spec.visual.global_.offheight = max(480, height)
     spec.visual.quality.shadowsize = 0
+    spec.visual.quality.offsamples = 0
 
 
 def repaint(spec: mujoco.MjSpec, paint: Callable[[tuple[float, ...]], tuple[float, float, float, float]]) -> None:

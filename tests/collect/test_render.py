@@ -94,3 +94,17 @@ def test_physics_does_not_depend_on_the_hidden_geoms(scene_fixture, request):
         np.testing.assert_array_equal(s.get_state(), after)
     finally:
         s.model.geom_group[:] = groups
+
+
+def test_frames_are_not_multisampled(small_scene):
+    """A robot camera's frame is not antialiased: MuJoCo's default of 4 samples doubled the cost of a
+    frame on the software renderer (README, "Benchmarks")."""
+    from mindseye.collect.sim.fetch_sort import FetchScene
+    from mindseye.config.collect import FetchSceneConfig
+
+    fetch = FetchScene(FetchSceneConfig(image_width=160, image_height=120))
+    try:
+        for model in (small_scene.model, fetch.model):
+            assert model.vis.quality.offsamples == 0
+    finally:
+        fetch.close()
