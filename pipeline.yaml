@@ -155,6 +155,7 @@ collect:
 learn:                       # offline, from the datasets only (no simulator)
   datasets: [icub_tool, fetch_sort]   # folders under data_dir; models go to data_dir/models/<dataset>/
   workers: 2                 # worker processes; one explored infant (all its derived infants) or robot is one task
+  variants: [paper, ours]    # paper: the paper's Q inputs, eta and starts | ours: the q and planning settings below
   map_width: 32              # the PC map the connections learn on (the imagery is scored at 32x24 whatever this is)
   map_height: 24
   hebbian:                   # equation 1, affordance (iCub C2 and C1, Fetch C1)
@@ -169,8 +170,8 @@ learn:                       # offline, from the datasets only (no simulator)
     eta: 0.0001              # the paper's value, for its 320x240 maps ...
     gamma: 0.8
     reference_cells: 76800   # ... map inputs scaled by sqrt(76800 / map cells): the same step at any resolution
-    input: paper             # paper: the map (scaled) and the units as they are | blocks: each block of unit norm, belief x colour
-    step: fixed              # fixed: eta | normalised: alpha / |x|^2, Q(s, a) moves alpha of the way to its target
+    input: blocks            # ours: each block of unit norm, belief x colour | paper: the map (scaled) and the units as they are
+    step: normalised         # ours: alpha / |x|^2, Q(s, a) moves alpha of the way to its target | fixed: eta
     alpha: 0.5               # the normalised step: a running average weighting its newest target by half
   choice:
     temperature: 0.1         # softmax over the PMC activation (affordance + Q)
@@ -181,7 +182,10 @@ learn:                       # offline, from the datasets only (no simulator)
     max_steps: 3             # actions per trial: a two-skill plan and one spare
     cycles: 10               # hypothesis 1 and experiment 2
     cycles_h2: [2, 4, 6, 8, 10]   # hypothesis 2: the 6-event infants' training cycles
-    cycles_converged: 100    # experiment 2's variant: the Fetch robots trained until their policy settles
+    cycles_converged: 100    # the cap of the training to convergence (both strategies, both experiments)
+    patience: 5              # converged: the greedy policy unchanged for 5 cycles after the first reward
+    curve: [1, 2, 5, 10, 20, 50, 100]   # learning-curve checkpoints along the converged run
+    train_starts: all        # ours: train from all four postures (Fig. 6) | tests: the two test situations
 
 evaluate:                    # the experiments in the simulator, with the learn stage's models (and its learning config)
   datasets: [icub_tool, fetch_sort]   # with their models under data_dir/models/<dataset>/

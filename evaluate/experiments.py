@@ -35,7 +35,7 @@ import numpy as np
 
 from mindseye.collect.sim.fetch_sort import FetchScene
 from mindseye.collect.sim.icub_tool import ICubToolScene
-from mindseye.config.learn import LearnConfig
+from mindseye.config.learn import LearnConfig, variant_config
 from mindseye.config.params import to_mapping
 from mindseye.dataset.reader import Dataset
 from mindseye.errors import DatasetError, SimulationError
@@ -54,6 +54,7 @@ __all__ = ["SITUATIONS", "EvalTask", "Trace", "logged_test_tasks", "run_fetch", 
 # The test situations of section 4.6, by the name the results use, and the posture each starts from.
 SITUATIONS: dict[str, str] = {"tool_behind_toy": TOOL_BEHIND_TOY, "tool_far_from_toy": TOOL_FAR_FROM_TOY}
 _STRATEGY_CODE = {"reactive": 1, "planning": 2}
+CHOICES = ("softmax", "greedy")  # the paper's test chooses by softmax; greedy is the learned policy itself
 _TRAIN, _TEST, _REPLAY = 1, 2, 3
 
 
@@ -103,18 +104,30 @@ class Mind:
     def allowed(self) -> np.ndarray:
         return self.arrays["allowed"].astype(bool)
 
-    @property
-    def affordance(self) -> np.ndarray:
-        return self.arrays["affordance"]
+    def affordance(self, variant: str) -> np.ndarray:
+        return self.arrays[f"affordance_{variant}"]
 
-    def q(self, cycles: int, cfg: LearnConfig, trained: bool = True) -> LinearQ:
-        """The planning strategy's Q after ``cycles`` cycles in imagination, or (``trained`` False) a
-        fresh one of the same shape for the reactive strategy to train."""
-        w = self.arrays[f"q_{cycles}"]
+    def q(self, variant: str, key: str, cfg: LearnConfig, trained: bool = True) -> LinearQ:
+        """A variant's planning Q (``key``: the cycles, or "converged"), or (``trained`` False) a fresh
+        one of the same shape for the reactive strategy to train; ``cfg``: the variant's config."""
+        w = self.arrays[f"q_{variant}_{key}"]
         q = LinearQ(w.shape[0], w.shape[1], cfg.q)
         if trained:
             q.w = np.array(w, float)
         return q
+
+    def runs(self, variant: str, cap: int) -> list[tuple[int, str, bool]]:
+        """(cycles, array key, converged) of a variant's planning Q: the fixed counts, then the converged
+        run (its cycles: where it converged, or the cap)."""
+        run = self.card["variants"][variant]
+        return [(c, str(c), False) for c in run["cycles"]] + [(run["converged"] or cap, "converged", True)]
+
+    def settled(self, variant: str) -> bool:
+        """Whether the variant's converged run settled before the cap."""
+        return self.card["variants"][variant]["converged"] is not None
+
+    def planning_cost(self, variant: str, key: str) -> dict[str, float]:
+        return {"imagined": self.card["variants"][variant]["steps"][key], "cpu_s": self.card["planning_seconds"][variant][key]}
 
 
 def _mind(task: EvalTask, name: str, ds: Dataset) -> Mind:
@@ -158,13 +171,23 @@ class _Observer:
         self._frame = self.world.frame
 
 
-def _test(world: Any, mind: Mind, q: LinearQ, start: np.ndarray, cfg: LearnConfig, rng: np.random.Generator, observer: _Observer):
-    """One test: softmax choices over the PMC activation, no learning; returns (actions, whether
-    the individual saw its goal, the error if the physics diverged)."""
+def _test(
+    world: Any,
+    mind: Mind,
+    q: LinearQ,
+    start: np.ndarray,
+    cfg: LearnConfig,
+    rng: np.random.Generator,
+    observer: _Observer,
+    variant: str,
+    choice: str,
+):
+    """One test: ``softmax`` (the paper's) or ``greedy`` choices over the PMC activation, no learning;
+    returns (actions, whether the individual saw its goal, the error if the physics diverged)."""
     try:
         t = trial(
-            world, q, start, mind.layout, mind.allowed, cfg.planning.max_steps, cfg.choice, rng, mind.affordance,
-            update=False, observe=observer,
+            world, q, start, mind.layout, mind.allowed, cfg.planning.max_steps,
+            cfg.choice if choice == "softmax" else None, rng, mind.affordance(variant), update=False, observe=observer,
         )  # fmt: skip
     except SimulationError as exc:
         return (), False, str(exc)
@@ -183,13 +206,16 @@ def _imagined_goal(mind: Mind, start: np.ndarray, actions: tuple[int, ...], rewa
 
 
 # --- experiment 1 ---------------------------------------------------------------------------------
-def _train_reactive(task: EvalTask, world: ICubWorld, mind: Mind, cycles: int, rng: np.random.Generator) -> tuple[LinearQ, int]:
-    """The reactive strategy: ``cycles`` Q-learning cycles executed overtly, one trial from each test
-    situation per cycle (as the planning strategy trains in imagination); returns Q and the number of
-    trials the physics ended by diverging."""
-    lc, q, diverged = task.learn, mind.q(cycles, task.learn, trained=False), 0
+def _train_reactive(
+    world: ICubWorld, mind: Mind, variant: str, vc: LearnConfig, cycles: int, rng: np.random.Generator
+) -> tuple[LinearQ, int]:
+    """The reactive strategy: ``cycles`` Q-learning cycles executed overtly, one trial per cycle from
+    each start the variant trains from (as its planning strategy does in imagination); returns Q and
+    the number of trials the physics ended by diverging."""
+    lc, q, diverged = vc, mind.q(variant, str(cycles), vc, trained=False), 0
+    starts = POSTURES if vc.planning.train_starts == "all" else tuple(SITUATIONS.values())
     for _ in range(cycles):
-        for posture in SITUATIONS.values():
+        for posture in starts:
             try:
                 trial(
                     world,
@@ -200,7 +226,7 @@ def _train_reactive(task: EvalTask, world: ICubWorld, mind: Mind, cycles: int, r
                     lc.planning.max_steps,
                     lc.choice,
                     rng,
-                    mind.affordance,
+                    mind.affordance(variant),
                 )
             except SimulationError:
                 diverged += 1  # the trial ends there; Q keeps the updates made before
@@ -249,6 +275,46 @@ def _replays(
     return out
 
 
+def _icub_test(
+    tester: ICubWorld,
+    mind: Mind,
+    q: LinearQ,
+    posture: str,
+    vc: LearnConfig,
+    variant: str,
+    choice: str,
+    rng: np.random.Generator,
+    labels: list[str] | bool,
+    out: dict[str, Any],
+    test: str,
+) -> dict[str, Any]:
+    """One experiment-1 test from ``posture``, judged at rest by the physics and the camera; traced
+    for the recording when ``labels`` are given."""
+    scene, collect = tester.scene, tester.cfg
+    start = tester.reset(posture)
+    trace = None
+    if labels:
+        trace = Trace("tool_use", mind.name, test, list(labels), q.w.copy())
+        out["traces"].append(trace)
+    actions, goal_seen, error = _test(tester, mind, q, start, vc, rng, _Observer(tester, mind, trace), variant, choice)
+    judged = None
+    if not error:
+        judged = toy_retrieved(
+            scene.toy_pose().position, tester.at_rest, tester.frame, out["camera"], icub_scene_info(collect.icub_tool),
+            collect.events, collect.pc_map,
+        )  # fmt: skip
+    return {
+        "success": bool(judged and judged.physics),
+        "success_camera": bool(judged and judged.camera),
+        "goal_seen": bool(goal_seen),
+        "goal_imagined": _imagined_goal(mind, start, actions, tester.reward),
+        "steps": len(actions),
+        "neurons": [int(a) for a in actions],
+        "failed": bool(error),
+        "error": error,
+    }
+
+
 def run_icub(task: EvalTask) -> dict[str, Any]:
     ds = Dataset(task.root)
     collect, lc = ds.config.collect, task.learn
@@ -257,7 +323,6 @@ def run_icub(task: EvalTask) -> dict[str, Any]:
     possible = {w.infant: w for w in retrievals(ds.rows, skills, infants)}
     thetas = {int(s["neuron"]): np.asarray(s["dmp_params"], float) for s in skills}
     events = {int(s["neuron"]): s["event"] for s in skills}
-    info = icub_scene_info(collect.icub_tool)
     scene = ICubToolScene(collect.icub_tool)
     camera = scene.camera_model()
     out: dict[str, Any] = {"rows": [], "traces": [], "costs": [], "camera": camera, "replays": []}
@@ -272,65 +337,40 @@ def run_icub(task: EvalTask) -> dict[str, Any]:
             mind = _mind(task, f"infant-{inf['infant']:03d}", ds)
             reward = icub_goal(collect, camera, mind.layout, lc.goal.fraction)
             labels = [f"{n}:{events.get(n, '-')}" for n in range(len(mind.allowed))]
-            for c in mind.card["cycles"]:
-                for strategy in task.strategies:
-                    code = (inf["infant"], c, _STRATEGY_CODE[strategy])
-                    cost = {"infant": inf["infant"], "n_events": inf["n_events"], "cycles": c, "strategy": strategy}
-                    if strategy == "planning":
-                        q = mind.q(c, lc)
-                        steps, seconds = mind.card["planning_steps"][str(c)], mind.card["planning_seconds"][str(c)]
-                        cost.update(physics_steps=0, actions=0, imagined=steps, cpu_s=seconds, diverged=0)
-                    else:
-                        t0, trainer = time.process_time(), world(mind, reward, _TRAIN, *code, 0)
-                        q, diverged = _train_reactive(task, trainer, mind, c, _rng(task, _TRAIN, *code, 1))
-                        cost.update(physics_steps=trainer.physics_steps, actions=trainer.actions, imagined=0)
-                        cost.update(cpu_s=time.process_time() - t0, diverged=diverged)
-                    out["costs"].append(cost)
-                    for k, (situation, posture) in enumerate(SITUATIONS.items()):
-                        tester = world(mind, reward, _TEST, *code, k, 0)
-                        start = tester.reset(posture)
-                        trace = None
-                        if inf["infant"] in task.recorded and c == lc.planning.cycles:
-                            trace = Trace("tool_use", mind.name, f"{strategy}_{situation}", labels, q.w.copy())
-                            out["traces"].append(trace)
-                        actions, goal_seen, error = _test(
-                            tester, mind, q, start, lc, _rng(task, _TEST, *code, k, 1), _Observer(tester, mind, trace)
-                        )
-                        judged = (
-                            None
-                            if error
-                            else toy_retrieved(
-                                scene.toy_pose().position,
-                                tester.at_rest,
-                                tester.frame,
-                                camera,
-                                info,
-                                collect.events,
-                                collect.pc_map,
-                            )
-                        )
-                        w = possible.get(inf["infant"])
-                        out["rows"].append(
-                            {
-                                "experiment": "tool_use",
-                                "individual": task.individual,
-                                "infant": inf["infant"],
-                                "n_events": inf["n_events"],
-                                "cycles": c,
-                                "strategy": strategy,
-                                "situation": situation,
-                                "success": bool(judged and judged.physics),
-                                "success_camera": bool(judged and judged.camera),
-                                "goal_seen": bool(goal_seen),
-                                "goal_imagined": _imagined_goal(mind, start, actions, reward),
-                                "steps": len(actions),
-                                "actions": [events.get(int(a), "") for a in actions],  # the skills' events
-                                "neurons": [int(a) for a in actions],
-                                "possible": None if w is None else bool(w.possible(posture, lc.planning.max_steps)),
-                                "failed": bool(error),
-                                "error": error,
-                            }
-                        )
+            for v, (variant, vc) in enumerate((name, variant_config(lc, name)) for name in lc.variants):
+                for c, key, converged in mind.runs(variant, vc.planning.cycles_converged):
+                    for strategy in task.strategies:
+                        if strategy == "reactive" and converged:
+                            continue  # the reactive strategy trains the fixed numbers of cycles only
+                        code = (inf["infant"], v, 0 if converged else c, _STRATEGY_CODE[strategy])
+                        cost = {"infant": inf["infant"], "n_events": inf["n_events"], "variant": variant}
+                        cost.update(cycles=c, converged=converged, settled=converged and mind.settled(variant), strategy=strategy)
+                        if strategy == "planning":
+                            q = mind.q(variant, key, vc)
+                            cost.update(physics_steps=0, actions=0, diverged=0, **mind.planning_cost(variant, key))
+                        else:
+                            t0, trainer = time.process_time(), world(mind, reward, _TRAIN, *code, 0)
+                            q, diverged = _train_reactive(trainer, mind, variant, vc, c, _rng(task, _TRAIN, *code, 1))
+                            cost.update(physics_steps=trainer.physics_steps, actions=trainer.actions, imagined=0)
+                            cost.update(cpu_s=time.process_time() - t0, diverged=diverged)
+                        out["costs"].append(cost)
+                        for k, (situation, posture) in enumerate(SITUATIONS.items()):
+                            for h, choice in enumerate(CHOICES):
+                                traced = inf["infant"] in task.recorded and c == lc.planning.cycles and not converged
+                                traced = traced and v == 0 and choice == "softmax"
+                                result = _icub_test(
+                                    world(mind, reward, _TEST, *code, k, h, 0), mind, q, posture, vc, variant, choice,
+                                    _rng(task, _TEST, *code, k, h, 1), traced and labels, out, f"{strategy}_{situation}",
+                                )  # fmt: skip
+                                w = possible.get(inf["infant"])
+                                row = {
+                                    "experiment": "tool_use", "individual": task.individual, "infant": inf["infant"],
+                                    "n_events": inf["n_events"], "variant": variant, "choice": choice,
+                                    "converged": converged, "cycles": c, "strategy": strategy, "situation": situation,
+                                    **result, "actions": [events.get(int(a), "") for a in result["neurons"]],
+                                    "possible": None if w is None else bool(w.possible(posture, lc.planning.max_steps)),
+                                }  # fmt: skip
+                                out["rows"].append(row)
     finally:
         scene.close()
     return out
@@ -351,6 +391,51 @@ def logged_test_tasks(ds: Dataset, robot: int) -> list[dict[str, Any]]:
     ]
 
 
+def _fetch_test(
+    tester: FetchWorld,
+    mind: Mind,
+    q: LinearQ,
+    t: dict[str, Any],
+    vc: LearnConfig,
+    variant: str,
+    choice: str,
+    rng: np.random.Generator,
+    traced: bool,
+    out: dict[str, Any],
+    side_offset: float,
+) -> dict[str, Any]:
+    """One experiment-2 test task ``t``, judged by the physics and the camera."""
+    scene, f = tester.scene, tester.cfg.fetch_sort
+    start = tester.reset(t["color"], np.array([t["x"], t["y"]]))
+    p0 = scene.object_pose().position
+    trace = None
+    if traced:
+        trace = Trace("sorting", mind.name, f"task-{t['task']:02d}-{t['color']}", list(ACTIONS), q.w.copy())
+        out["traces"].append(trace)
+    observer = _Observer(tester, mind, trace)
+    actions, goal_seen, error = _test(tester, mind, q, start, vc, rng, observer, variant, choice)
+    p1 = scene.object_pose().position
+    judged = None
+    if not error:
+        judged = fetch_sorted(p0, p1, tester.frame, out["camera"], t["color"], f, tester.cfg.pc_map, side_offset)
+    first = observer.first if observer.first is not None else np.full(len(ACTIONS), np.nan)
+    return {
+        "task": t["task"],
+        "color": t["color"],
+        "object_x": t["x"],
+        "object_y": t["y"],
+        "success": bool(judged and judged.physics),
+        "success_camera": bool(judged and judged.camera),
+        "goal_seen": bool(goal_seen),
+        "goal_imagined": _imagined_goal(mind, start, actions, tester.reward),
+        "steps": len(actions),
+        "actions": [ACTIONS[a] for a in actions],
+        "activation_init": [float(v) for v in first],
+        "failed": bool(error),
+        "error": error,
+    }
+
+
 def run_fetch(task: EvalTask) -> dict[str, Any]:
     ds = Dataset(task.root)
     collect, lc = ds.config.collect, task.learn
@@ -364,53 +449,27 @@ def run_fetch(task: EvalTask) -> dict[str, Any]:
     reward = fetch_goal(collect, camera, mind.layout, lc.goal.fraction, lc.goal.side_offset)
     out: dict[str, Any] = {"rows": [], "traces": [], "costs": [], "camera": camera}
     try:
-        for c in mind.card["cycles"]:
-            q = mind.q(c, lc)
-            steps, seconds = mind.card["planning_steps"][str(c)], mind.card["planning_seconds"][str(c)]
-            out["costs"].append(
-                {"robot": task.individual, "cycles": c, "strategy": "planning", "physics_steps": 0, "actions": 0}
-                | {"imagined": steps, "cpu_s": seconds, "diverged": 0}
-            )
-            for t in tasks:
-                key = (task.individual, c, t["task"])
-                tester = FetchWorld(scene, collect, mind.layout, reward, _rng(task, _TEST, *key, 0) if task.motor_noise else None)
-                start = tester.reset(t["color"], np.array([t["x"], t["y"]]))
-                p0 = scene.object_pose().position
-                trace = None
-                if task.individual in task.recorded and c == lc.planning.cycles:
-                    trace = Trace("sorting", mind.name, f"task-{t['task']:02d}-{t['color']}", list(ACTIONS), q.w.copy())
-                    out["traces"].append(trace)
-                observer = _Observer(tester, mind, trace)
-                actions, goal_seen, error = _test(tester, mind, q, start, lc, _rng(task, _TEST, *key, 1), observer)
-                p1 = scene.object_pose().position
-                judged = (
-                    None
-                    if error
-                    else fetch_sorted(p0, p1, tester.frame, camera, t["color"], f, collect.pc_map, lc.goal.side_offset)
+        for v, (variant, vc) in enumerate((name, variant_config(lc, name)) for name in lc.variants):
+            for c, key, converged in mind.runs(variant, vc.planning.cycles_converged):
+                q = mind.q(variant, key, vc)
+                out["costs"].append(
+                    {"robot": task.individual, "variant": variant, "cycles": c, "converged": converged, "strategy": "planning"}
+                    | {"settled": converged and mind.settled(variant), "physics_steps": 0, "actions": 0, "diverged": 0}
+                    | mind.planning_cost(variant, key)
                 )
-                first = observer.first if observer.first is not None else np.full(len(ACTIONS), np.nan)
-                out["rows"].append(
-                    {
-                        "experiment": "sorting",
-                        "individual": task.individual,
-                        "robot": task.individual,
-                        "cycles": c,
-                        "strategy": "planning",
-                        "task": t["task"],
-                        "color": t["color"],
-                        "object_x": t["x"],
-                        "object_y": t["y"],
-                        "success": bool(judged and judged.physics),
-                        "success_camera": bool(judged and judged.camera),
-                        "goal_seen": bool(goal_seen),
-                        "goal_imagined": _imagined_goal(mind, start, actions, reward),
-                        "steps": len(actions),
-                        "actions": [ACTIONS[a] for a in actions],
-                        "activation_init": [float(v) for v in first],
-                        "failed": bool(error),
-                        "error": error,
-                    }
-                )
+                for t in tasks:
+                    for h, choice in enumerate(CHOICES):
+                        k = (task.individual, v, 0 if converged else c, t["task"], h)
+                        traced = task.individual in task.recorded and c == lc.planning.cycles and not converged
+                        traced = traced and v == 0 and choice == "softmax"
+                        noise = _rng(task, _TEST, *k, 0) if task.motor_noise else None
+                        row = _fetch_test(
+                            FetchWorld(scene, collect, mind.layout, reward, noise), mind, q, t, vc, variant, choice,
+                            _rng(task, _TEST, *k, 1), traced, out, lc.goal.side_offset,
+                        )  # fmt: skip
+                        head = {"experiment": "sorting", "individual": task.individual, "robot": task.individual}
+                        head |= {"variant": variant, "choice": choice, "converged": converged, "cycles": c}
+                        out["rows"].append(head | {"strategy": "planning"} | row)
     finally:
         scene.close()
     return out

@@ -18,11 +18,14 @@ from mindseye.evaluate.summary import (
     PAPER,
     PAPER_PERFECT_ROBOTS,
     CellFigures,
+    ConvergedFigures,
     RobotFigures,
+    converged_figures,
     cost_figures,
     judgement_agreement,
     replay_agreement,
     robot_figures,
+    select,
     tool_use_figures,
 )
 from mindseye.vocab import ACTIONS
@@ -73,11 +76,12 @@ def _cell_table(cells: list[CellFigures], hyp: str) -> list[str]:
     return lines
 
 
-def _development_plot(cells: list[CellFigures], hyp: str, folder: Path) -> str:
+def _development_plot(cells: list[CellFigures], hyp: str, folder: Path, variant: str) -> str:
     mine = [c for c in cells if c.hypothesis == hyp]
     if not mine:
         return ""
     title, png, _ = _HYPOTHESES[hyp]
+    png, title = png.replace(".png", f"_{variant}.png"), f"{title}, variant {variant}"
     xs = sorted({c.x for c in mine})
     ages = [next(c.age for c in mine if c.x == x) for x in xs]
     rows = [
@@ -95,7 +99,7 @@ def _development_plot(cells: list[CellFigures], hyp: str, folder: Path) -> str:
     return png
 
 
-def _robot_section(figs: list[RobotFigures], folder: Path) -> tuple[list[str], list[str]]:
+def _robot_section(figs: list[RobotFigures], folder: Path, variant: str) -> tuple[list[str], list[str]]:
     if not figs:
         return [], []
     lines = [
@@ -108,10 +112,8 @@ def _robot_section(figs: list[RobotFigures], folder: Path) -> tuple[list[str], l
             f"| {f.cycles} | {len(f.rates)} | {_pct(f.perfect)} | about {100 * PAPER_PERFECT_ROBOTS:.0f} % | "
             f"{_pct(f.tests)} | {100 * cam:.0f} % |"
         )
-    plots.robot_rates(
-        {f"{f.cycles} cycles": list(f.rates.values()) for f in figs}, folder / "robot_rates.png", PAPER_PERFECT_ROBOTS
-    )
-    pngs = ["robot_rates.png"]
+    pngs = [f"robot_rates_{variant}.png"]
+    plots.robot_rates({f"{f.cycles} cycles": list(f.rates.values()) for f in figs}, folder / pngs[0], PAPER_PERFECT_ROBOTS)
     f = figs[0]  # the paper's setting (10 cycles), Fig. 12
     bars = {}
     if f.proper is not None:
@@ -119,8 +121,9 @@ def _robot_section(figs: list[RobotFigures], folder: Path) -> tuple[list[str], l
     if f.improper is not None:
         bars[f"b) improper: robot {f.improper} ({100 * f.rates[f.improper]:.0f} %)"] = f.activation[f.improper]
     if bars and all(np.isfinite(v).all() for v in bars.values()):
-        plots.pmc_bars(bars, ACTIONS, folder / "fig12_pmc.png", f"PMC at Init, first test task ({f.cycles} cycles)")
-        pngs.append("fig12_pmc.png")
+        png = f"fig12_pmc_{variant}.png"
+        plots.pmc_bars(bars, ACTIONS, folder / png, f"PMC at Init, first test task ({f.cycles} cycles, variant {variant})")
+        pngs.append(png)
     return lines, pngs
 
 
@@ -151,29 +154,25 @@ def _record(path: Path, run: str, traces: Sequence[Trace], cameras: Mapping[str,
             rec.success("sorting", f"robots_at_100/{f.cycles}_cycles", f.cycles, f.perfect.rate, f.perfect.lo, f.perfect.hi)
 
 
-def write_outputs(
-    folder: Path,
-    run: str,
-    cfg: PipelineConfig,
+def _variant_sections(
+    variant: str,
     rows: list[dict[str, Any]],
     costs: list[dict[str, Any]],
-    traces: list[Trace],
-    cameras: Mapping[str, Any],
-    resolved_config: str,
-    replays: Sequence[Mapping[str, Any]] = (),
-) -> list[str]:
-    """Write the plots, ``report.md`` and ``recording.rrd`` into ``folder``; returns the headline lines."""
+    cfg: PipelineConfig,
+    folder: Path,
+    headline: list[str],
+) -> tuple[list[str], list[CellFigures], list[RobotFigures]]:
+    """Both experiments' sections for one variant's softmax tests at fixed cycles (the paper's form)."""
     p, e = cfg.learn.planning, cfg.evaluate
     cells = tool_use_figures(rows, p.cycles, p.cycles_h2, e.level, e.margin)
     robots = robot_figures(rows, e.level)
-    md = [f"# mindseye evaluation: {run}", ""]
-    headline: list[str] = []
+    md: list[str] = []
     if cells:
         md += [
-            "## Experiment 1: tool use (iCub, sections 4.6-4.7)",
+            f"## Experiment 1: tool use (iCub, sections 4.6-4.7), variant `{variant}`",
             "",
             f"Each infant is tested once per situation and strategy (at most {p.max_steps} skills, softmax choice, "
-            "no learning during the test). Success is judged by the physics (the toy ends in the reachable area); "
+            "no learning during the test). Success is judged by the physics (the toy at rest in the reachable area); "
             "the camera's judgement is beside it. *possible*: the fraction of the cell's infants for whom some "
             f"sequence of at most {p.max_steps} of their skills retrieved the toy in the logged experience (the same "
             "function as `mindseye inspect`'s world figures). The interval of the paired difference decides "
@@ -182,14 +181,12 @@ def write_outputs(
         ]
         for hyp in ("h1", "h2"):
             if any(c.hypothesis == hyp for c in cells):
-                png = _development_plot(cells, hyp, folder)
+                png = _development_plot(cells, hyp, folder, variant)
                 md += [f"### {_HYPOTHESES[hyp][0]}", "", *_cell_table(cells, hyp), "", f"![{hyp}]({png})", ""]
-        far = [c for c in cells if c.hypothesis == "h1" and c.situation == "tool_far_from_toy"]
-        for c in far:
-            pl = c.rates.get("planning")
+        for c in (c for c in cells if c.hypothesis == "h1" and c.situation == "tool_far_from_toy"):
             headline.append(
-                f"tool use, h1, {c.x} events, tool far from toy: planning {_pct(pl)}, reactive {_pct(c.rates.get('reactive'))}, "
-                f"possible {'-' if c.possible is None else f'{100 * c.possible:.0f} %'}"
+                f"{variant}: tool use, h1, {c.x} events, tool far from toy: planning {_pct(c.rates.get('planning'))}, "
+                f"reactive {_pct(c.rates.get('reactive'))}, possible {'-' if c.possible is None else f'{100 * c.possible:.0f} %'}"
             )
         cost = cost_figures([c for c in costs if "infant" in c], p.cycles)
         if cost:
@@ -207,8 +204,74 @@ def write_outputs(
             if "reactive" in cost and "planning" in cost and cost["planning"]["cpu_s"] > 0:
                 ratio = cost["reactive"]["cpu_s"] / cost["planning"]["cpu_s"]
                 md += ["", f"Reactive training costs {ratio:.0f}x the CPU time of planning, and all of its simulator steps."]
-                headline.append(f"training cost: reactive / planning CPU time = {ratio:.0f}x")
+                headline.append(f"{variant}: training cost: reactive / planning CPU time = {ratio:.0f}x")
             md.append("")
+    table, pngs = _robot_section(robots, folder, variant)
+    if table:
+        md += [
+            f"## Experiment 2: object classification (Fetch, section 5.5), variant `{variant}`",
+            "",
+            "Each robot is trained at the centre in imagination and tested on its 10 logged test tasks in the simulator.",
+            "",
+            *table,
+            "",
+            *[f"![{png}]({png})" for png in pngs],
+            "",
+        ]
+        for f in robots:
+            headline.append(f"{variant}: sorting, {f.cycles} cycles: robots at 100 % {_pct(f.perfect)}, tests {_pct(f.tests)}")
+    return md, cells, robots
+
+
+def _converged_section(figs: list[ConvergedFigures], headline: list[str]) -> list[str]:
+    """The planning strategy trained until its greedy policy settled, every variant and choice."""
+    if not figs:
+        return []
+    md = [
+        "## Trained to convergence (planning)",
+        "",
+        "Each individual's Q trained in imagination until its greedy policy on the probe situations stayed the same "
+        "for the configured number of cycles after the first reward (or the cap), then tested with each choice. "
+        "Experiment 1 pools the ages; *possible* is the share of those tests whose infant could have retrieved the toy.",
+        "",
+        "| experiment | variant | choice | situation | success [95 %] | robots at 100 % | possible | cycles (min / median / max) "
+        "| settled before the cap |",
+        "|" + " --- |" * 9,
+    ]
+    for f in figs:
+        lo, mid, hi = f.cycles
+        md.append(
+            f"| {f.experiment} | {f.variant} | {f.choice} | {_SITUATION_NAMES.get(f.situation, '-')} | {_pct(f.success)} | "
+            f"{_pct(f.perfect)} | {'-' if f.possible is None else f'{100 * f.possible:.0f} %'} | "
+            f"{lo:.0f} / {mid:.0f} / {hi:.0f} | {100 * f.converged:.0f} % |"
+        )
+        if f.choice == "greedy":
+            what = f.situation.replace("_", " ") if f.situation else f"robots at 100 % {_pct(f.perfect)}, tests"
+            headline.append(f"{f.variant}: converged, greedy, {f.experiment}, {what} {_pct(f.success)}")
+    return [*md, ""]
+
+
+def write_outputs(
+    folder: Path,
+    run: str,
+    cfg: PipelineConfig,
+    rows: list[dict[str, Any]],
+    costs: list[dict[str, Any]],
+    traces: list[Trace],
+    cameras: Mapping[str, Any],
+    resolved_config: str,
+    replays: Sequence[Mapping[str, Any]] = (),
+) -> list[str]:
+    """Write the plots, ``report.md`` and ``recording.rrd`` into ``folder``; returns the headline lines."""
+    e = cfg.evaluate
+    md = [f"# mindseye evaluation: {run}", ""]
+    headline: list[str] = []
+    recorded: dict[str, tuple[list[CellFigures], list[RobotFigures]]] = {}
+    for variant in cfg.learn.variants:
+        lines, cells, robots = _variant_sections(variant, select(rows, variant), select(costs, variant), cfg, folder, headline)
+        md += lines
+        recorded[variant] = (cells, robots)
+    md += _converged_section(converged_figures(rows, costs, e.level), headline)
     agree = replay_agreement(replays)
     if agree:
         n = int(replays[0]["replays"])
@@ -227,20 +290,6 @@ def write_outputs(
             f"tool use, skills replayed: {_share(agree['retrieving'])} of the {agree['retrieving_pairs']} logged retrievals "
             f"retrieve in most of {n} replays"
         )
-    table, pngs = _robot_section(robots, folder)
-    if table:
-        md += [
-            "## Experiment 2: object classification (Fetch, section 5.5)",
-            "",
-            "Each robot is trained at the centre in imagination and tested on its 10 logged test tasks in the simulator.",
-            "",
-            *table,
-            "",
-            *[f"![{png}]({png})" for png in pngs],
-            "",
-        ]
-        for f in robots:
-            headline.append(f"sorting, {f.cycles} cycles: robots at 100 % {_pct(f.perfect)}, tests {_pct(f.tests)}")
     for experiment in ("tool_use", "sorting"):
         a = judgement_agreement(rows, experiment)
         if a:
@@ -253,5 +302,6 @@ def write_outputs(
             ]
     md += ["## Resolved configuration", "", "```yaml", resolved_config.rstrip(), "```", ""]
     (folder / "report.md").write_text("\n".join(md))
-    _record(folder / "recording.rrd", run, traces, cameras, cells, robots)
+    first = recorded[cfg.learn.variants[0]] if cfg.learn.variants else ([], [])
+    _record(folder / "recording.rrd", run, traces, cameras, *first)
     return headline

@@ -8,6 +8,11 @@
 * The cost of training per individual, planning against reactive.
 * Experiment 2, per number of training cycles: each robot's success rate over its tests, the
   fraction of robots at 100 %, and a proper and an improper robot's PMC activation at Init.
+* Trained to convergence, per variant and choice: experiment 1's success per situation pooled over
+  the ages beside "possible", experiment 2's robots at 100 % and tests, with the cycles it took.
+
+Every figure but the converged ones is of one variant's softmax tests at fixed cycles
+(:func:`select`), as the paper reports them.
 
 Ages follow section 4.6: hypothesis 1, 2-6 events = 14-22 months; hypothesis 2, the configured
 training cycles in increasing order (2, 4, 6, 8, 10) = 14-22 months.
@@ -28,6 +33,9 @@ from mindseye.vocab import EVENTS
 __all__ = [
     "PAPER",
     "CellFigures",
+    "ConvergedFigures",
+    "converged_figures",
+    "select",
     "RobotFigures",
     "age_of_cycles",
     "age_of_events",
@@ -44,6 +52,18 @@ PAPER: dict[str, dict[str, list[float | None]]] = {
     "h2": {"tool_behind_toy": [60, None, None, None, None], "tool_far_from_toy": [20, None, None, None, None]},
 }
 PAPER_PERFECT_ROBOTS = 0.10  # section 5.5: about 10 % of the robots complete all 10 tests
+
+
+def select(rows: Iterable[Mapping[str, Any]], variant: str, choice: str = "softmax", converged: bool = False) -> list:
+    """The rows (or costs) of one variant's tests with one choice, at fixed cycles or converged
+    (rows written before the variants existed count as the paper's softmax tests)."""
+    return [
+        r
+        for r in rows
+        if r.get("variant", "paper") == variant
+        and r.get("choice", "softmax") == choice
+        and bool(r.get("converged", False)) == converged
+    ]
 
 
 def age_of_events(n_events: int) -> int:
@@ -184,6 +204,62 @@ def robot_figures(rows: Iterable[Mapping[str, Any]], level: float = 0.95) -> lis
                 perfect[0] if perfect else None,
                 worst if worst is not None and rates[worst] < 1.0 else None,
                 first,
+            )
+        )
+    return out
+
+
+@dataclass(frozen=True)
+class ConvergedFigures:
+    experiment: str  # "tool_use" | "sorting"
+    variant: str
+    choice: str
+    situation: str  # experiment 1's test situation; "" for experiment 2
+    success: Rate  # experiment 1: the tests; experiment 2: all tests pooled
+    perfect: Rate | None  # experiment 2: robots at 100 % of their tests
+    possible: float | None  # experiment 1: the fraction of the tests whose infant could have retrieved the toy
+    cycles: tuple[float, float, float]  # min, median, max training cycles (where converged, or the cap)
+    converged: float  # fraction of the individuals whose policy settled before the cap
+
+
+def converged_figures(
+    rows: Iterable[Mapping[str, Any]], costs: Iterable[Mapping[str, Any]], level: float = 0.95
+) -> list[ConvergedFigures]:
+    """The planning strategy trained to convergence, per experiment, variant, choice (and situation),
+    pooled over ages; ``costs`` say whether each individual's run settled before the cap."""
+    settled: dict[tuple[str, str, int], bool] = {}
+    for c in costs:
+        if c.get("converged") and c["strategy"] == "planning":
+            experiment, who = ("tool_use", c["infant"]) if "infant" in c else ("sorting", c["robot"])
+            settled[(experiment, c["variant"], who)] = bool(c.get("settled"))
+    groups: dict[tuple[str, str, str, str], list[Mapping[str, Any]]] = defaultdict(list)
+    for r in rows:
+        if r.get("converged") and r["strategy"] == "planning":
+            situation = r["situation"] if r["experiment"] == "tool_use" else ""
+            groups[(r["experiment"], r["variant"], r["choice"], situation)].append(r)
+    out = []
+    for (experiment, variant, choice, situation), mine in sorted(groups.items()):
+        who = "infant" if experiment == "tool_use" else "robot"
+        cycles = np.array([r["cycles"] for r in mine], float)
+        ids = sorted({r[who] for r in mine})
+        perfect = None
+        if experiment == "sorting":
+            per = defaultdict(list)
+            for r in mine:
+                per[r["robot"]].append(r["success"])
+            perfect = wilson(sum(all(v) for v in per.values()), len(per), level)
+        known = [r["possible"] for r in mine if r.get("possible") is not None]
+        out.append(
+            ConvergedFigures(
+                experiment,
+                variant,
+                choice,
+                situation,
+                wilson(sum(r["success"] for r in mine), len(mine), level),
+                perfect,
+                float(np.mean(known)) if known else None,
+                (float(cycles.min()), float(np.median(cycles)), float(cycles.max())),
+                float(np.mean([settled.get((experiment, variant, i), False) for i in ids])) if ids else 0.0,
             )
         )
     return out

@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["format_learn", "summarise"]
+__all__ = ["format_learn", "greedy_results", "summarise"]
 
 
 def _mean(values: list[float | None]) -> float | None:
@@ -14,21 +14,24 @@ def _mean(values: list[float | None]) -> float | None:
     return float(np.mean(kept)) if kept else None
 
 
+def greedy_results(card: dict[str, Any]) -> dict[str, bool]:
+    """A card's greedy successes in imagination, "<variant> <cycles | converged> <start>" -> success."""
+    return {
+        f"{v} {k} {start}": bool(g["success"])
+        for v, runs in card["metrics"]["greedy_in_imagination"].items()
+        for k, starts in runs.items()
+        for start, g in starts.items()
+    }
+
+
 def summarise(cards: list[dict[str, Any]]) -> dict[str, Any]:
-    """Means over individuals of the imagery scores; greedy successes in imagination per start."""
+    """Means over individuals of the imagery scores; greedy successes in imagination per variant,
+    training and start."""
     keys = sorted({k for c in cards for k, v in c["metrics"]["imagery"].items() if k.endswith(("_iou", "_no_change"))})
     out: dict[str, Any] = {k: _mean([c["metrics"]["imagery"].get(k) for c in cards]) for k in keys}
-    starts = sorted({s for c in cards for s in c["metrics"]["greedy_in_imagination"]})
-    out["greedy"] = {
-        s: _mean(
-            [
-                float(c["metrics"]["greedy_in_imagination"][s]["success"])
-                for c in cards
-                if s in c["metrics"]["greedy_in_imagination"]
-            ]
-        )
-        for s in starts
-    }
+    greedy = [greedy_results(c) for c in cards]
+    labels = sorted({k for g in greedy for k in g})
+    out["greedy"] = {k: _mean([float(g[k]) for g in greedy if k in g]) for k in labels}
     out["held_out"] = int(sum(c["metrics"]["imagery"]["transitions"] for c in cards))
     out["moved"] = int(sum(c["metrics"]["imagery"]["moved"] for c in cards))
     return out
@@ -54,7 +57,7 @@ def format_learn(results: dict[str, list[dict[str, Any]]]) -> str:
             m = c["metrics"]["imagery"]
             cols = " ".join(f"{_f(m.get(f'all_{ch}_iou')):>10} {_f(m.get(f'all_{ch}_no_change')):>7}" for ch in channels)
             mv = moved[0] if moved else ""
-            greedy = ", ".join(f"{s} {'yes' if g['success'] else 'no'}" for s, g in c["metrics"]["greedy_in_imagination"].items())
+            greedy = ", ".join(f"{k} {'yes' if ok else 'no'}" for k, ok in greedy_results(c).items())
             lines.append(
                 f"{c['name']:<12} {c['metrics']['train_transitions']:>6} {m['transitions']:>5} {cols} "
                 f"{_f(m.get(mv)):>10} {_f(m.get(mv.replace('_iou', '_no_change'))):>7}  {greedy}"

@@ -15,7 +15,7 @@ import json
 import logging
 import os
 import shutil
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -36,7 +36,7 @@ from mindseye.learn.transitions import Transitions, fetch_transitions, icub_tran
 from mindseye.learn.world import Layout
 from mindseye.perception.camera import CameraModel
 from mindseye.perception.pc_map import OBJECT, TOY
-from mindseye.vocab import ACTIONS, BELIEFS, COLORS, EVENTS, TOOL_BEHIND_TOY, TOOL_FAR_FROM_TOY
+from mindseye.vocab import ACTIONS, BELIEFS, COLORS, EVENTS, POSTURES, TOOL_BEHIND_TOY, TOOL_FAR_FROM_TOY
 
 __all__ = ["MODELS_DIR", "LearnResult", "fetch_goal", "icub_goal", "imagery_from_arrays", "index_hash", "learn", "load_model"]
 
@@ -51,8 +51,13 @@ def index_hash(root: Path) -> str:
     return hashlib.sha256((Path(root) / INDEX_PATH).read_bytes()).hexdigest()
 
 
-def _rng(seed: int, scene: str, individual: int, cycles: int) -> np.random.Generator:
-    return np.random.default_rng(np.random.SeedSequence([seed, _SCENE_CODE[scene], individual, cycles]))
+_VARIANT_CODE = {"paper": 1, "ours": 2}
+
+
+def _rng(seed: int, scene: str, individual: int, variant: str, cycles: int | str) -> np.random.Generator:
+    """The generator of one Q training: ``cycles`` an int, or ``"converged"`` for the converged run."""
+    key = 0 if cycles == "converged" else int(cycles)  # fixed counts are at least 1
+    return np.random.default_rng(np.random.SeedSequence([seed, _SCENE_CODE[scene], individual, _VARIANT_CODE[variant], key]))
 
 
 @dataclass(frozen=True)
@@ -81,7 +86,10 @@ def _metrics(
         "train_transitions": len(train),
         "imagery": imagery_scores(model.imagery, test, channels, moved_channel),
         "prototypes": len(model.imagery.prototypes),
-        "greedy_in_imagination": greedy_success(model, cfg.planning.cycles, starts, reward, cfg),
+        "greedy_in_imagination": {
+            v: {k: greedy_success(model, v, k, starts, reward, cfg) for k in (str(cfg.planning.cycles), "converged")}
+            for v in cfg.variants
+        },
     }
 
 
@@ -109,7 +117,7 @@ def _camera(ds: Dataset, individual: int):
     return camera
 
 
-def _starts(tr: Transitions, names: tuple[str, ...]) -> dict[str, np.ndarray]:
+def _starts(tr: Transitions, names: Sequence[str]) -> dict[str, np.ndarray]:
     """The first training situation of each named start (posture or colour)."""
     out = {}
     for name in names:
@@ -147,7 +155,7 @@ def _run_icub(task: Task) -> list[dict[str, Any]]:
         tr = _restrict(everything, neurons)
         train, test = tr.select(~tr.held_out), tr.select(tr.held_out)
         allowed = np.isin(np.arange(n_neurons), list(neurons))
-        starts = _starts(train, (TOOL_BEHIND_TOY, TOOL_FAR_FROM_TOY))
+        starts = {"tests": _starts(train, (TOOL_BEHIND_TOY, TOOL_FAR_FROM_TOY)), "all": _starts(train, POSTURES)}
         cycles = sorted({cfg.planning.cycles, *(cfg.planning.cycles_h2 if inf["n_events"] == len(EVENTS) else ())})
         model = train_model(
             train,
@@ -156,18 +164,18 @@ def _run_icub(task: Task) -> list[dict[str, Any]]:
             starts,
             reward,
             cfg,
-            lambda c, i=inf["infant"]: _rng(task.seed, "icub_tool", i, c),
+            lambda v, c, i=inf["infant"]: _rng(task.seed, "icub_tool", i, v, c),
             cycles,
             train.layout.map_size,
             n_events=len(EVENTS),
         )
-        model.metrics = _metrics(model, train, test, ("tool", "toy"), TOY, starts, reward, cfg)
+        model.metrics = _metrics(model, train, test, ("tool", "toy"), TOY, starts["tests"], reward, cfg)
         card = {
             "individual": task.individual,
             "infant": inf["infant"],
             "n_events": inf["n_events"],
             "neurons": sorted(neurons),
-            "start_situations": list(starts),
+            "start_situations": list(starts["tests"]),
             "cycles": cycles,
         }
         results.append(_write(task, f"infant-{inf['infant']:03d}", model, card))
@@ -208,15 +216,15 @@ def _run_fetch(task: Task) -> list[dict[str, Any]]:
     reward = fetch_goal(ds.config.collect, tr.camera, tr.layout, cfg.goal.fraction, cfg.goal.side_offset)
     train, test = tr.select(~tr.held_out), tr.select(tr.held_out)
     starts = _starts(train, COLORS)
-    cycles = sorted({cfg.planning.cycles, cfg.planning.cycles_converged})
+    cycles = [cfg.planning.cycles]
     model = train_model(
         train,
         len(ACTIONS),
         np.ones(len(ACTIONS), bool),
-        starts,
+        {"tests": starts, "all": starts},
         reward,
         cfg,
-        lambda c: _rng(task.seed, "fetch_sort", task.individual, c),
+        lambda v, c: _rng(task.seed, "fetch_sort", task.individual, v, c),
         cycles,
         train.layout.dim,
     )
@@ -248,8 +256,8 @@ def _write(task: Task, name: str, model: Model, card: dict[str, Any]) -> dict[st
             "extra": model.layout.n_extra,
             "blocks": list(model.layout.blocks),
         },
-        "planning_steps": {str(c): n for c, n in model.planning_steps.items()},
-        "planning_seconds": {str(c): t for c, t in model.planning_seconds.items()},
+        "variants": {v: run.card() for v, run in model.runs.items()},
+        "planning_seconds": {v: run.seconds for v, run in model.runs.items()},
         "config": to_mapping(task.cfg),
         **card,
         "metrics": model.metrics,

@@ -4,8 +4,11 @@
   caused its event; Fetch C1 (PC + beliefs + object units -> PMC) on the centre episodes whose
   action had its effect (:mod:`mindseye.learn.transitions`);
 * the imagery (supervised Kohonen) on every training transition;
-* the planning strategy's Q: ``cycles`` training cycles in the planning world, each one trial from
-  every start situation; trained again from zero for every number of cycles asked for.
+* per variant (``paper``, ``ours``: :func:`mindseye.config.learn.variant_config`), the affordance on
+  that variant's input, and the planning strategy's Q: ``cycles`` training cycles in the planning
+  world, each one trial from every start situation, trained again from zero for every number of
+  cycles asked for; and one run trained until its greedy policy settles
+  (:mod:`mindseye.learn.convergence`), with the learning curve's checkpoints along it.
 """
 
 from __future__ import annotations
@@ -17,16 +20,31 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from mindseye.config.learn import LearnConfig
+from mindseye.config.learn import LearnConfig, variant_config
+from mindseye.learn.convergence import greedy_policy, train_cycles
 from mindseye.learn.hebbian import train_hebbian
 from mindseye.learn.imagery import Imagery
 from mindseye.learn.qlearning import LinearQ
 from mindseye.learn.transitions import Transitions, one_hot
-from mindseye.learn.world import Layout, PlanningWorld, greedy, trial
+from mindseye.learn.world import Layout, PlanningWorld, affordance_input, greedy, trial
 
-__all__ = ["Model", "SCORE_SHAPE", "imagery_scores", "iou", "train_model"]
+__all__ = ["SCORE_SHAPE", "Model", "Run", "greedy_success", "imagery_scores", "iou", "probe_situations", "train_model"]
 
 SCORE_SHAPE = (24, 32)  # the imagery is scored at this map size (height, width), whatever the configured one
+
+
+@dataclass
+class Run:
+    """One variant's Q training for one individual (its figures go to the model card)."""
+
+    cycles: list[int]  # the fixed numbers of cycles trained from zero (hypotheses 1 and 2, experiment 2)
+    converged: int | None = None  # the cycle at which the converged run's policy settled (None: the cap)
+    rewarded: int | None = None  # its first cycle with a trial at the goal
+    steps: dict[str, int] = field(default_factory=dict)  # "10", "converged", "curve_5" -> imagined actions used
+    seconds: dict[str, float] = field(default_factory=dict)  # the same keys -> CPU seconds of that training
+
+    def card(self) -> dict:
+        return {"cycles": self.cycles, "converged": self.converged, "rewarded": self.rewarded, "steps": self.steps}
 
 
 @dataclass
@@ -35,21 +53,22 @@ class Model:
 
     layout: Layout
     allowed: np.ndarray  # (n_neurons,) bool: neurons with a bound skill (the Fetch: all eight actions)
-    affordance: np.ndarray  # (n_neurons, n_inputs)
     imagery: Imagery
-    q: dict[int, np.ndarray]  # training cycles -> Q weights (n_neurons, q inputs)
+    probes: np.ndarray  # (P, D) the situations whose greedy choice decides convergence
+    affordance: dict[str, np.ndarray] = field(default_factory=dict)  # variant -> (n_neurons, its inputs)
+    q: dict[str, np.ndarray] = field(default_factory=dict)  # "<variant>_<10 | converged | curve_5>" -> Q weights
+    runs: dict[str, Run] = field(default_factory=dict)  # variant -> its training
     event: np.ndarray | None = None  # iCub C1: (n_events, map size)
     metrics: dict = field(default_factory=dict)
-    planning_steps: dict[int, int] = field(default_factory=dict)  # cycles -> imagined actions used
-    planning_seconds: dict[int, float] = field(default_factory=dict)  # cycles -> CPU time of the training in imagination
 
     def arrays(self) -> dict[str, np.ndarray]:
         out = {
             "allowed": self.allowed,
-            "affordance": self.affordance,
+            "probes": self.probes,
             **{f"imagery_{k}": v for k, v in self.imagery.arrays().items()},
         }
-        out.update({f"q_{c}": w for c, w in self.q.items()})
+        out.update({f"affordance_{v}": w for v, w in self.affordance.items()})
+        out.update({f"q_{k}": w for k, w in self.q.items()})
         if self.event is not None:
             out["event"] = self.event
         return out
@@ -93,60 +112,108 @@ def imagery_scores(imagery: Imagery, test: Transitions, channel_names: Sequence[
     return out
 
 
+def probe_situations(train: Transitions, starts: dict[str, np.ndarray]) -> np.ndarray:
+    """The convergence probes: the start situations and every situation one logged action after them
+    (the training transitions from those starts), (P, D)."""
+    after = train.after[np.isin(train.start, list(starts))]
+    return np.concatenate([np.stack(list(starts.values())), after]) if starts else after
+
+
+def _cycle(world: PlanningWorld, q: LinearQ, starts: dict[str, np.ndarray], model: Model, affordance, cfg, g) -> bool:
+    """One training cycle in imagination: a trial from every start; whether any reached the goal."""
+    hit = False
+    for start in starts.values():
+        hit |= trial(world, q, start, model.layout, model.allowed, cfg.planning.max_steps, cfg.choice, g, affordance).success
+    return hit
+
+
+def _train_converged(
+    model: Model, variant: str, vc: LearnConfig, starts: dict[str, np.ndarray], world: PlanningWorld, g: np.random.Generator
+) -> None:
+    """A variant's Q trained in imagination until its greedy policy settles, with the curve's checkpoints."""
+    run, p, affordance = model.runs[variant], vc.planning, model.affordance[variant]
+    q, t0 = LinearQ(len(model.allowed), model.layout.q_dim(vc.q), vc.q), time.process_time()
+
+    def cycle(c: int) -> bool:
+        hit = _cycle(world, q, starts, model, affordance, vc, g)
+        if c in p.curve:
+            run.steps[f"curve_{c}"], run.seconds[f"curve_{c}"] = world.steps, time.process_time() - t0
+        return hit
+
+    def policy() -> tuple[int, ...]:
+        return greedy_policy(q, model.layout, model.probes, model.allowed, affordance)
+
+    curve = train_cycles(cycle, q, policy, p.curve, p.patience, p.cycles_converged)
+    run.converged, run.rewarded = curve.converged, curve.rewarded
+    model.q[f"{variant}_converged"] = curve.weights
+    model.q.update({f"{variant}_curve_{c}": w for c, w in curve.checkpoints.items()})
+    run.steps["converged"], run.seconds["converged"] = world.steps, time.process_time() - t0
+
+
 def train_model(
     train: Transitions,
     n_neurons: int,
     allowed: np.ndarray,
-    starts: dict[str, np.ndarray],
+    starts: dict[str, dict[str, np.ndarray]],
     reward: Callable[[np.ndarray], float],
     cfg: LearnConfig,
-    rng: Callable[[int], np.random.Generator],
+    rng: Callable[[str, int | str], np.random.Generator],
     cycles: Sequence[int],
     affordance_inputs: int,
     n_events: int = 0,
 ) -> Model:
-    """Train one individual: affordance, (event,) imagery, and Q for each number of ``cycles``.
+    """Train one individual: (event,) imagery, and for every variant its affordance, its Q for each
+    number of ``cycles`` (each from zero) and its Q trained to convergence with the learning curve's
+    checkpoints.
 
-    ``starts``: start situations by name; ``rng(c)``: the generator of the Q training with c cycles
-    (so each count is reproducible on its own); ``affordance_inputs``: how many leading situation
-    values the affordance reads (the iCub's map; the Fetch's map, beliefs and units).
+    ``starts``: ``"tests"`` and ``"all"`` -> start situations by name (a variant trains from the ones its
+    ``planning.train_starts`` names; the probes come from all); ``rng(variant, c)``: the generator of a
+    variant's training with c cycles (``"converged"`` for the converged run), so each is reproducible
+    on its own; ``affordance_inputs``: how many leading situation values the paper's affordance
+    reads (the iCub's map; the Fetch's map, beliefs and units).
     """
     layout = train.layout
     caused = train.select(train.effect)
     post = np.stack([one_hot(int(a), n_neurons) for a in caused.action]) if len(caused) else np.zeros((0, n_neurons))
-    affordance = train_hebbian(caused.before[:, :affordance_inputs], post, n_neurons, cfg.hebbian)
     event = None
     if n_events:
         seen = train.select(train.event >= 0)
         hip = np.stack([one_hot(int(e), n_events) for e in seen.event]) if len(seen) else np.zeros((0, n_events))
         event = train_hebbian(seen.before[:, : layout.map_size], hip, n_events, cfg.hebbian)
     imagery = Imagery(n_neurons, layout.dim, cfg.imagery).fit(train.before, train.action, train.after)
-    model = Model(layout, np.asarray(allowed, bool), affordance, imagery, {}, event)
-    p = cfg.planning
-    for c in cycles:
-        t0 = time.process_time()
-        world = PlanningWorld(imagery, reward)
-        q = LinearQ(n_neurons, layout.q_dim(cfg.q), cfg.q)
-        g = rng(c)
-        for _ in range(c):
-            for start in starts.values():
-                trial(world, q, start, layout, model.allowed, p.max_steps, cfg.choice, g, affordance)
-        model.q[c] = q.w
-        model.planning_steps[c] = world.steps
-        model.planning_seconds[c] = time.process_time() - t0
+    model = Model(layout, np.asarray(allowed, bool), imagery, probe_situations(train, starts["all"]), event=event)
+    for variant in cfg.variants:
+        vc = variant_config(cfg, variant)
+        pre = [affordance_input(s, layout, vc.q, affordance_inputs) for s in caused.before]
+        width = layout.q_dim(vc.q) if vc.q.input == "blocks" else affordance_inputs
+        affordance = train_hebbian(np.stack(pre) if pre else np.zeros((0, width)), post, n_neurons, vc.hebbian)
+        model.affordance[variant] = affordance
+        mine = starts[vc.planning.train_starts]
+        run = model.runs[variant] = Run(sorted(cycles))
+        for c in run.cycles:
+            t0, world = time.process_time(), PlanningWorld(imagery, reward)
+            q, g = LinearQ(n_neurons, layout.q_dim(vc.q), vc.q), rng(variant, c)
+            for _ in range(c):
+                _cycle(world, q, mine, model, affordance, vc, g)
+            model.q[f"{variant}_{c}"] = q.w
+            run.steps[str(c)], run.seconds[str(c)] = world.steps, time.process_time() - t0
+        _train_converged(model, variant, vc, mine, PlanningWorld(imagery, reward), rng(variant, "converged"))
     return model
 
 
 def greedy_success(
-    model: Model, cycles: int, starts: dict[str, np.ndarray], reward: Callable[[np.ndarray], float], cfg: LearnConfig
+    model: Model, variant: str, key: str, starts: dict[str, np.ndarray], reward: Callable[[np.ndarray], float], cfg: LearnConfig
 ) -> dict:
-    """Whether the learned Q (with ``cycles`` training cycles) reaches the goal greedily in imagination."""
-    q = LinearQ(*model.q[cycles].shape, cfg.q)
-    q.w = model.q[cycles]
+    """Whether a variant's learned Q (``key``: "10", "converged", ...) reaches the goal greedily in imagination."""
+    vc = variant_config(cfg, variant)
+    w = model.q[f"{variant}_{key}"]
+    q = LinearQ(*w.shape, vc.q)
+    q.w = w
     out = {}
     for name, start in starts.items():
         t = greedy(
-            PlanningWorld(model.imagery, reward), q, start, model.layout, model.allowed, cfg.planning.max_steps, model.affordance
-        )
+            PlanningWorld(model.imagery, reward), q, start, model.layout, model.allowed, vc.planning.max_steps,
+            model.affordance[variant],
+        )  # fmt: skip
         out[name] = {"success": t.success, "actions": list(t.actions)}
     return out

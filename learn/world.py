@@ -23,7 +23,7 @@ from mindseye.learn.hebbian import activate
 from mindseye.learn.imagery import Imagery
 from mindseye.learn.qlearning import LinearQ, features, input_size
 
-__all__ = ["Layout", "PlanningWorld", "Step", "Trial", "World", "activation", "greedy", "trial"]
+__all__ = ["Layout", "PlanningWorld", "Step", "Trial", "World", "activation", "affordance_input", "greedy", "trial"]
 
 
 @dataclass(frozen=True)
@@ -108,12 +108,19 @@ class Step(NamedTuple):
     reward: float
 
 
+def affordance_input(s: np.ndarray, layout: Layout, cfg: QConfig, n_inputs: int) -> np.ndarray:
+    """What the affordance reads of a situation: the Q input itself when its blocks are of equal
+    weight (C1 and C3 then weigh the same input the same), otherwise the first ``n_inputs`` values."""
+    return layout.q_input(s, cfg) if cfg.input == "blocks" else np.asarray(s)[:n_inputs]
+
+
 def activation(s: np.ndarray, layout: Layout, q: LinearQ, affordance: np.ndarray | None) -> np.ndarray:
     """The PMC activation in situation ``s``: the affordance's response (cosine, equation 1's
     weights) plus the Q values (section 4.5)."""
-    act = q.values(layout.q_input(s, q.cfg))
+    x = layout.q_input(s, q.cfg)
+    act = q.values(x)
     if affordance is not None:
-        act = act + activate(affordance, s[: affordance.shape[1]])
+        act = act + activate(affordance, x if q.cfg.input == "blocks" else s[: affordance.shape[1]])
     return act
 
 

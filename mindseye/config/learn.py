@@ -7,12 +7,22 @@ the supervised-Kohonen imagery (equation 2), Q-learning (equation 3), the softma
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 from mindseye.config.params import check_folder_names, param
 
-__all__ = ["ChoiceConfig", "GoalConfig", "HebbianConfig", "ImageryConfig", "LearnConfig", "PlanningConfig", "QConfig"]
+__all__ = [
+    "VARIANTS",
+    "ChoiceConfig",
+    "GoalConfig",
+    "HebbianConfig",
+    "ImageryConfig",
+    "LearnConfig",
+    "PlanningConfig",
+    "QConfig",
+    "variant_config",
+]
 
 
 @dataclass(frozen=True)
@@ -60,8 +70,9 @@ class QConfig:
     eta: float = param(1e-4, gt=0.0)
     gamma: float = param(0.8, ge=0.0, lt=1.0)
     reference_cells: int = param(320 * 240, ge=1)  # the paper's PC map: 320x240
-    input: Literal["paper", "blocks"] = "paper"
-    step: Literal["fixed", "normalised"] = "fixed"
+    # The `ours` variant's form (the `paper` variant always uses paper / fixed).
+    input: Literal["paper", "blocks"] = "blocks"
+    step: Literal["fixed", "normalised"] = "normalised"
     # The normalised step's fraction: 0.5 makes each update a running average that weights its newest
     # target by half, as the imagery's eta * a_win = 0.5 does (1 would copy the last, noisy target).
     alpha: float = param(0.5, gt=0.0, lt=2.0)
@@ -91,12 +102,22 @@ class PlanningConfig:
     max_steps: int = param(3, ge=1, le=20)  # a two-skill plan and one spare
     cycles: int = param(10, ge=1)  # hypothesis 1 and experiment 2: 10 training cycles
     cycles_h2: tuple[int, ...] = param((2, 4, 6, 8, 10), ge=1)  # hypothesis 2: the 6-event infants' ages
-    cycles_converged: int = param(100, ge=1)  # experiment 2's variant: the Fetch robots trained to convergence
+    cycles_converged: int = param(100, ge=1)  # the cap of the training to convergence, for both strategies
+    # Converged: the greedy policy on the probe situations unchanged for this many cycles after the
+    # first reward (5: every start tried five times without a change; mindseye.learn.convergence).
+    patience: int = param(5, ge=1)
+    curve: tuple[int, ...] = param((1, 2, 5, 10, 20, 50, 100), ge=1)  # learning-curve checkpoints of the converged run
+    # The `ours` variant's training starts: every initial posture of experiment 1 (our reading of Fig. 6)
+    # or only the test situations (the `paper` variant always trains from the test situations).
+    train_starts: Literal["all", "tests"] = "all"
 
 
 @dataclass(frozen=True)
 class LearnConfig:
     datasets: tuple[str, ...] = ("icub_tool", "fetch_sort")  # folders under data_dir, written by collect
+    # The learners trained and evaluated side by side: `paper` (the paper's inputs, eta and starts) and
+    # `ours` (q.input / q.step, planning.train_starts); see variant_config.
+    variants: tuple[str, ...] = ("paper", "ours")
     workers: int = param(2, ge=1, le=64)  # worker processes; one individual is one task
     map_width: int = param(32, ge=1, le=4096)  # the PC map the connections learn on
     map_height: int = param(24, ge=1, le=4096)
@@ -109,3 +130,20 @@ class LearnConfig:
 
     def __post_init__(self) -> None:
         check_folder_names("datasets", self.datasets)
+        unknown = [v for v in self.variants if v not in VARIANTS]
+        if unknown or not self.variants or len(set(self.variants)) != len(self.variants):
+            raise ValueError(f"variants: {list(self.variants)}; each of {list(VARIANTS)} at most once")
+
+
+VARIANTS = ("paper", "ours")
+
+
+def variant_config(cfg: LearnConfig, variant: str) -> LearnConfig:
+    """The learn configuration one variant trains and is tested with: ``paper`` is the paper's form
+    of equation 3 (its inputs, eta = 1e-4) trained from the test situations; ``ours`` is ``cfg`` as it
+    is."""
+    if variant == "paper":
+        return replace(cfg, q=replace(cfg.q, input="paper", step="fixed"), planning=replace(cfg.planning, train_starts="tests"))
+    if variant == "ours":
+        return cfg
+    raise ValueError(f"unknown variant {variant!r}; known: {', '.join(VARIANTS)}")

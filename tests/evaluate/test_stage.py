@@ -35,17 +35,25 @@ def test_one_row_per_test_of_every_infant_strategy_situation_and_robot_task(eval
     rows = pq.read_table(data / "results" / "small" / "results.parquet").to_pylist()
     infants = Dataset(data / "icub_tool").table("infants")
     tool = [r for r in rows if r["experiment"] == "tool_use"]
-    assert len(tool) == len(infants) * 2 * 2  # 10 cycles (no 6-event infant: no hypothesis 2), two strategies, two situations
-    assert {(r["strategy"], r["situation"]) for r in tool} == {
-        (s, p) for s in ("reactive", "planning") for p in ("tool_behind_toy", "tool_far_from_toy")
-    }
+    # per variant: 10 cycles (no 6-event infant: no hypothesis 2) with both strategies, and the planning
+    # strategy trained to convergence; each tested from both situations with both choices
+    situations = ("tool_behind_toy", "tool_far_from_toy")
+    runs = [(False, "reactive"), (False, "planning"), (True, "planning")]
+    expected = {(v, h, c, s, p) for v in ("paper", "ours") for h in ("softmax", "greedy") for c, s in runs for p in situations}
+    assert len(tool) == len(infants) * len(expected)
+    assert {(r["variant"], r["choice"], r["converged"], r["strategy"], r["situation"]) for r in tool} == expected
+    assert {r["cycles"] for r in tool if not r["converged"]} == {10}
+    assert all(1 <= r["cycles"] <= 20 for r in tool if r["converged"])  # where it settled, at most the cap
     for r in tool:
         own = next(i for i in infants if i["infant"] == r["infant"])
         assert set(r["neurons"]) <= set(own["neurons"])  # only its own skills are ever played
         assert r["steps"] == len(r["actions"]) <= 3 and not r["failed"]
         assert r["possible"] in (True, False)
     sorting = [r for r in rows if r["experiment"] == "sorting"]
-    assert sorted((r["cycles"], r["task"]) for r in sorting) == [(10, 0), (10, 1), (20, 0), (20, 1)]
+    fixed = sorted((r["variant"], r["choice"], r["task"]) for r in sorting if not r["converged"])
+    assert fixed == sorted((v, h, t) for v in ("paper", "ours") for h in ("softmax", "greedy") for t in (0, 1))
+    assert {r["cycles"] for r in sorting if not r["converged"]} == {10}
+    assert len([r for r in sorting if r["converged"]]) == 8
     assert all(len(r["activation_init"]) == 8 and np.isfinite(r["activation_init"]).all() for r in sorting)
 
 
@@ -87,10 +95,14 @@ def test_report_plots_and_a_recording_rerun_accepts(evaluated):
     data, _, _ = evaluated
     out = data / "results" / "small"
     report = (out / "report.md").read_text()
-    assert "## Experiment 1: tool use" in report and "## Experiment 2: object classification" in report
+    for variant in ("paper", "ours"):  # both variants' sections, in the configured order
+        assert f"## Experiment 1: tool use (iCub, sections 4.6-4.7), variant `{variant}`" in report
+        assert f"## Experiment 2: object classification (Fetch, section 5.5), variant `{variant}`" in report
+        for png in ("fig7_skills", "robot_rates", "fig12_pmc"):
+            assert f"]({png}_{variant}.png)" in report and (out / f"{png}_{variant}.png").stat().st_size > 1000
+    assert report.index("variant `paper`") < report.index("variant `ours`")
+    assert "## Trained to convergence (planning)" in report
     assert "| 14 | 2 | tool behind toy |" in report and "## Resolved configuration" in report
-    for png in ("fig7_skills.png", "robot_rates.png", "fig12_pmc.png"):
-        assert f"]({png})" in report and (out / png).stat().st_size > 1000
     done = subprocess.run([rerun_command(), "rrd", "verify", str(out / "recording.rrd")], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     entities = {chunk.entity_path for chunk in rr.chunk.RrdReader(out / "recording.rrd").stream()}

@@ -95,7 +95,7 @@ def test_the_image_depends_on_the_situation_as_well_as_the_action():
 def test_q_learning_on_a_chain_converges_to_the_known_values():
     # states 0 -> 1 -> 2 (goal, reward 1) by action 0; action 1 stays put. Tabular features.
     gamma = 0.8
-    q = LinearQ(2, 3, QConfig(eta=0.5, gamma=gamma))
+    q = LinearQ(2, 3, QConfig(eta=0.5, gamma=gamma, input="paper", step="fixed"))
     x = np.eye(3)
     rng = np.random.default_rng(0)
     for _ in range(300):
@@ -113,7 +113,7 @@ def test_q_learning_on_a_chain_converges_to_the_known_values():
 
 
 def test_the_effective_q_step_is_the_same_at_two_pc_resolutions():
-    cfg = QConfig()
+    cfg = QConfig(input="paper", step="fixed")  # the paper's eta on the scaled map
     steps = []
     for h, w in ((24, 32), (48, 64)):
         pc = np.zeros((2, h, w))
@@ -150,7 +150,7 @@ def test_the_goal_region_is_where_the_cells_back_project():
 def test_planning_finds_the_two_step_plan_in_imagination():
     layout, cells, im = chain_imagery()  # action 0 moves the toy one cell on, action 1 does nothing
     world = PlanningWorld(im, lambda s: float(s[2] > 0.5))
-    q = LinearQ(2, 3, QConfig(eta=1e-4, reference_cells=3 * 10**4))
+    q = LinearQ(2, 3, QConfig(eta=1e-4, reference_cells=3 * 10**4, input="paper", step="fixed"))
     rng = np.random.default_rng(0)
     for _ in range(30):
         trial(world, q, cells[0], layout, np.ones(2, bool), 3, ChoiceConfig(temperature=0.1), rng)

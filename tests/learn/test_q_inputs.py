@@ -11,6 +11,7 @@ from mindseye.learn.qlearning import LinearQ, features
 from mindseye.learn.world import Layout
 
 BLOCKS = QConfig(input="blocks", step="normalised")
+PAPER = QConfig(input="paper", step="fixed")
 RESOLUTIONS = [(3, 4), (24, 32), (240, 320)]
 
 
@@ -38,9 +39,9 @@ def test_every_block_carries_a_quarter_of_the_fetch_input(h, w, area):
 @pytest.mark.parametrize(("h", "w"), RESOLUTIONS)
 def test_the_papers_input_is_dominated_by_the_map(h, w):
     layout = Layout(1, h, w, 7, (4, 3))
-    x = layout.q_input(layout.pack(_map(h, w, 0.0016), np.r_[np.eye(4)[0], np.eye(3)[0]]), QConfig())
+    x = layout.q_input(layout.pack(_map(h, w, 0.0016), np.r_[np.eye(4)[0], np.eye(3)[0]]), PAPER)
     units = x[h * w :] @ x[h * w :]
-    assert x.size == layout.q_dim(QConfig()) == h * w + 7 and units == 2.0  # the units as they are
+    assert x.size == layout.q_dim(PAPER) == h * w + 7 and units == 2.0  # the units as they are
     # the map's share depends on the area it covers, scaled to the paper's 76,800 cells
     np.testing.assert_allclose(x[: h * w] @ x[: h * w], 76800 * _map(h, w, 0.0016).sum() / (h * w), rtol=1e-12)
 
@@ -81,7 +82,7 @@ def test_one_normalised_update_moves_q_alpha_of_the_way():
 
 
 def test_the_paper_step_is_eta_times_the_input():
-    cfg = QConfig()
+    cfg = PAPER
     x = features(_map(24, 32, 0.1), cfg)
     q = LinearQ(1, x.size, cfg)
     q.update(x, 0, 1.0, None)
