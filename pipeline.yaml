@@ -161,6 +161,7 @@ learn:                       # offline, from the datasets only (no simulator)
   hebbian:                   # equation 1, affordance (iCub C2 and C1, Fetch C1)
     eta: 0.15
     rule: instar             # instar: gated by the PMC unit, toward the situation | printed: as the paper prints it
+    order: shuffled          # the examples' order: shuffled by the individual's generator | logged (the paper variant)
   imagery:                   # equation 2, supervised Kohonen (units: situation prototype x action)
     eta: 2.0                 # the paper's value ...
     winner_activation: 0.25  # ... with a_win 0.25: eta * a_win = 0.5 <= 1, a running average (1: the last seen)
@@ -195,6 +196,11 @@ evaluate:                    # the experiments in the simulator, with the learn 
   motor_noise: true          # skills run with the exploration's motor noise (iCub experience, Fetch motor_noise)
   record_individuals: 2      # per group: individuals whose tests the Rerun recording shows step by step
   replays: 5                 # each skill replayed this often from every posture: logged vs simulated (0: skip)
+  curves: true               # learning curves at learn.planning.curve's checkpoints (greedy tests): experiment 1 on
+                             # the largest n_events group, planning and reactive; experiment 2 on the first robots
+  curve_robots: 10           # experiment 2's learning curve: this many robots (10 simulated tests per checkpoint)
+  reactive_converged: [ours] # variants whose reactive strategy also trains to convergence (the paper's: fixed cycles)
+  curve_levels: [0.5, 0.8]   # success levels of the report's cost-to-level table
   margin: 0.10               # "appear identical" when the paired difference's interval lies within this
   level: 0.95                # confidence level of every interval
 

@@ -42,6 +42,7 @@ from mindseye.errors import DatasetError, SimulationError
 from mindseye.evaluate.judge import fetch_sorted, toy_retrieved
 from mindseye.evaluate.worlds import FetchWorld, ICubWorld
 from mindseye.events import icub_scene_info
+from mindseye.learn.convergence import greedy_policy, train_cycles
 from mindseye.learn.imagery import Imagery
 from mindseye.learn.qlearning import LinearQ
 from mindseye.learn.stage import fetch_goal, icub_goal, imagery_from_arrays, load_model
@@ -55,7 +56,7 @@ __all__ = ["SITUATIONS", "EvalTask", "Trace", "logged_test_tasks", "run_fetch", 
 SITUATIONS: dict[str, str] = {"tool_behind_toy": TOOL_BEHIND_TOY, "tool_far_from_toy": TOOL_FAR_FROM_TOY}
 _STRATEGY_CODE = {"reactive": 1, "planning": 2}
 CHOICES = ("softmax", "greedy")  # the paper's test chooses by softmax; greedy is the learned policy itself
-_TRAIN, _TEST, _REPLAY = 1, 2, 3
+_TRAIN, _TEST, _REPLAY, _CURVE = 1, 2, 3, 4
 
 
 @dataclass(frozen=True)
@@ -71,6 +72,9 @@ class EvalTask:
     motor_noise: bool
     recorded: frozenset[int]  # infants (robots) whose tests are traced for the recording
     replays: int = 0  # experiment 1: replays of every skill from every initial posture (0: none)
+    curve: bool = False  # test at the learning curve's checkpoints (experiment 1: the curve_n_events infants)
+    curve_n_events: int = 0  # experiment 1: the n_events group the learning curve is measured on
+    reactive_converged: tuple[str, ...] = ()  # the variants whose reactive strategy trains to convergence
 
 
 @dataclass
@@ -206,31 +210,77 @@ def _imagined_goal(mind: Mind, start: np.ndarray, actions: tuple[int, ...], rewa
 
 
 # --- experiment 1 ---------------------------------------------------------------------------------
+def _checkpoints(vc: LearnConfig) -> list[int]:
+    """The learning curve's checkpoints a converged run reaches (those within its cap)."""
+    return [c for c in vc.planning.curve if c <= vc.planning.cycles_converged]
+
+
+def _reactive_cycle(
+    world: ICubWorld, q: LinearQ, mind: Mind, variant: str, vc: LearnConfig, rng: np.random.Generator
+) -> tuple[bool, int]:
+    """One reactive training cycle, executed overtly: a trial from each start the variant trains from
+    (as its planning strategy does in imagination); whether any reached the goal, and how many trials
+    the physics ended by diverging (the trial ends there; Q keeps the updates made before)."""
+    hit, diverged = False, 0
+    for posture in POSTURES if vc.planning.train_starts == "all" else tuple(SITUATIONS.values()):
+        try:
+            t = trial(
+                world, q, world.reset(posture), mind.layout, mind.allowed, vc.planning.max_steps, vc.choice, rng,
+                mind.affordance(variant),
+            )  # fmt: skip
+            hit |= t.success
+        except SimulationError:
+            diverged += 1
+    return hit, diverged
+
+
 def _train_reactive(
     world: ICubWorld, mind: Mind, variant: str, vc: LearnConfig, cycles: int, rng: np.random.Generator
 ) -> tuple[LinearQ, int]:
-    """The reactive strategy: ``cycles`` Q-learning cycles executed overtly, one trial per cycle from
-    each start the variant trains from (as its planning strategy does in imagination); returns Q and
-    the number of trials the physics ended by diverging."""
-    lc, q, diverged = vc, mind.q(variant, str(cycles), vc, trained=False), 0
-    starts = POSTURES if vc.planning.train_starts == "all" else tuple(SITUATIONS.values())
+    """The reactive strategy: ``cycles`` Q-learning cycles from zero; returns Q and the diverged trials."""
+    q, diverged = mind.q(variant, str(cycles), vc, trained=False), 0
     for _ in range(cycles):
-        for posture in starts:
-            try:
-                trial(
-                    world,
-                    q,
-                    world.reset(posture),
-                    mind.layout,
-                    mind.allowed,
-                    lc.planning.max_steps,
-                    lc.choice,
-                    rng,
-                    mind.affordance(variant),
-                )
-            except SimulationError:
-                diverged += 1  # the trial ends there; Q keeps the updates made before
+        diverged += _reactive_cycle(world, q, mind, variant, vc, rng)[1]
     return q, diverged
+
+
+@dataclass
+class ReactiveRun:
+    """The reactive strategy trained to convergence (:func:`mindseye.learn.convergence.train_cycles`,
+    the planning run's criterion, probes and cap), with its cost at every cycle it ran."""
+
+    q: LinearQ  # at convergence (at the last cycle run when it did not converge)
+    converged: int | None
+    cycles: int  # cycles run
+    checkpoints: dict[int, np.ndarray]  # the learning curve's checkpoints reached -> Q weights
+    costs: dict[int, dict[str, float]]  # cycle -> physics_steps, actions, cpu_s so far
+    diverged: int
+
+
+def _train_reactive_converged(
+    world: ICubWorld, mind: Mind, variant: str, vc: LearnConfig, rng: np.random.Generator, curve: bool
+) -> ReactiveRun:
+    """Train reactively until the greedy policy on the learn stage's probes settles; on to the last
+    checkpoint of the learning curve when ``curve``, else stopping at convergence (or the cap)."""
+    p, q, t0 = vc.planning, mind.q(variant, "converged", vc, trained=False), time.process_time()
+    costs: dict[int, dict[str, float]] = {}
+    diverged = 0
+
+    def cycle(c: int) -> bool:
+        nonlocal diverged
+        hit, d = _reactive_cycle(world, q, mind, variant, vc, rng)
+        diverged += d
+        costs[c] = {"physics_steps": world.physics_steps, "actions": world.actions, "cpu_s": time.process_time() - t0}
+        return hit
+
+    def policy() -> tuple[int, ...]:
+        return greedy_policy(q, mind.layout, mind.arrays["probes"], mind.allowed, mind.affordance(variant))
+
+    checkpoints = _checkpoints(vc) if curve else []
+    run = train_cycles(cycle, q, policy, checkpoints, p.patience, p.cycles_converged, max(checkpoints, default=0))
+    done = LinearQ(q.n_actions, q.dim, vc.q)
+    done.w = np.array(run.weights, float)
+    return ReactiveRun(done, run.converged, max(costs), run.checkpoints, costs, diverged)
 
 
 def _replays(
@@ -325,7 +375,7 @@ def run_icub(task: EvalTask) -> dict[str, Any]:
     events = {int(s["neuron"]): s["event"] for s in skills}
     scene = ICubToolScene(collect.icub_tool)
     camera = scene.camera_model()
-    out: dict[str, Any] = {"rows": [], "traces": [], "costs": [], "camera": camera, "replays": []}
+    out: dict[str, Any] = {"rows": [], "traces": [], "costs": [], "camera": camera, "replays": [], "curves": []}
 
     def world(mind: Mind, reward: Callable[[np.ndarray], float], *key: int) -> ICubWorld:
         return ICubWorld(scene, collect, thetas, mind.layout, reward, _rng(task, *key) if task.motor_noise else None)
@@ -337,40 +387,80 @@ def run_icub(task: EvalTask) -> dict[str, Any]:
             mind = _mind(task, f"infant-{inf['infant']:03d}", ds)
             reward = icub_goal(collect, camera, mind.layout, lc.goal.fraction)
             labels = [f"{n}:{events.get(n, '-')}" for n in range(len(mind.allowed))]
+            w = possible.get(inf["infant"])
+            head = {"experiment": "tool_use", "individual": task.individual, "infant": inf["infant"], "n_events": inf["n_events"]}
+
+            def test(q: LinearQ, vc: LearnConfig, variant: str, choice: str, key: tuple[int, ...], traced: bool, name: str,
+                     situation: str, posture: str, mind=mind, reward=reward, labels=labels, head=head, w=w):  # fmt: skip
+                result = _icub_test(
+                    world(mind, reward, *key, 0), mind, q, posture, vc, variant, choice, _rng(task, *key, 1),
+                    traced and labels, out, name,
+                )  # fmt: skip
+                return {
+                    **head, "variant": variant, "choice": choice, "situation": situation, **result,
+                    "actions": [events.get(int(a), "") for a in result["neurons"]],
+                    "possible": None if w is None else bool(w.possible(posture, lc.planning.max_steps)),
+                }  # fmt: skip
+
+            curve_infant = task.curve_n_events > 0 and inf["n_events"] == task.curve_n_events
             for v, (variant, vc) in enumerate((name, variant_config(lc, name)) for name in lc.variants):
+                reactive_run = None
                 for c, key, converged in mind.runs(variant, vc.planning.cycles_converged):
                     for strategy in task.strategies:
-                        if strategy == "reactive" and converged:
-                            continue  # the reactive strategy trains the fixed numbers of cycles only
+                        if strategy == "reactive" and converged and variant not in task.reactive_converged:
+                            continue  # this variant's reactive strategy trains the fixed numbers of cycles only
                         code = (inf["infant"], v, 0 if converged else c, _STRATEGY_CODE[strategy])
                         cost = {"infant": inf["infant"], "n_events": inf["n_events"], "variant": variant}
-                        cost.update(cycles=c, converged=converged, settled=converged and mind.settled(variant), strategy=strategy)
+                        cost.update(converged=converged, settled=converged and mind.settled(variant), strategy=strategy)
                         if strategy == "planning":
                             q = mind.q(variant, key, vc)
-                            cost.update(physics_steps=0, actions=0, diverged=0, **mind.planning_cost(variant, key))
+                            cost.update(cycles=c, physics_steps=0, actions=0, diverged=0, **mind.planning_cost(variant, key))
+                        elif converged:
+                            trainer = world(mind, reward, _TRAIN, *code, 0)
+                            reactive_run = _train_reactive_converged(
+                                trainer, mind, variant, vc, _rng(task, _TRAIN, *code, 1), curve_infant and task.curve
+                            )  # fmt: skip
+                            q, c = reactive_run.q, reactive_run.converged or vc.planning.cycles_converged
+                            spent = reactive_run.costs[min(c, reactive_run.cycles)]
+                            cost.update(cycles=c, settled=reactive_run.converged is not None, imagined=0, **spent)
+                            cost.update(diverged=reactive_run.diverged)
                         else:
                             t0, trainer = time.process_time(), world(mind, reward, _TRAIN, *code, 0)
                             q, diverged = _train_reactive(trainer, mind, variant, vc, c, _rng(task, _TRAIN, *code, 1))
-                            cost.update(physics_steps=trainer.physics_steps, actions=trainer.actions, imagined=0)
+                            cost.update(cycles=c, physics_steps=trainer.physics_steps, actions=trainer.actions, imagined=0)
                             cost.update(cpu_s=time.process_time() - t0, diverged=diverged)
                         out["costs"].append(cost)
                         for k, (situation, posture) in enumerate(SITUATIONS.items()):
                             for h, choice in enumerate(CHOICES):
                                 traced = inf["infant"] in task.recorded and c == lc.planning.cycles and not converged
                                 traced = traced and v == 0 and choice == "softmax"
-                                result = _icub_test(
-                                    world(mind, reward, _TEST, *code, k, h, 0), mind, q, posture, vc, variant, choice,
-                                    _rng(task, _TEST, *code, k, h, 1), traced and labels, out, f"{strategy}_{situation}",
-                                )  # fmt: skip
-                                w = possible.get(inf["infant"])
-                                row = {
-                                    "experiment": "tool_use", "individual": task.individual, "infant": inf["infant"],
-                                    "n_events": inf["n_events"], "variant": variant, "choice": choice,
-                                    "converged": converged, "cycles": c, "strategy": strategy, "situation": situation,
-                                    **result, "actions": [events.get(int(a), "") for a in result["neurons"]],
-                                    "possible": None if w is None else bool(w.possible(posture, lc.planning.max_steps)),
-                                }  # fmt: skip
-                                out["rows"].append(row)
+                                row = test(q, vc, variant, choice, (_TEST, *code, k, h), traced, f"{strategy}_{situation}",
+                                           situation, posture)  # fmt: skip
+                                out["rows"].append(row | {"converged": converged, "cycles": c, "strategy": strategy})
+                                if curve_infant and task.curve and converged and choice == "greedy":
+                                    spent = {k: cost.get(k, 0) for k in ("physics_steps", "imagined", "cpu_s")}
+                                    out["curves"].append(row | {"cycles": c, "converged": True, "strategy": strategy, **spent})
+                if not (curve_infant and task.curve):
+                    continue
+                # The learning curve: greedy tests at every checkpoint of the converged runs.
+                for strategy in task.strategies:
+                    if strategy == "planning":
+                        points = {c: mind.q(variant, f"curve_{c}", vc) for c in _checkpoints(vc)}
+                        spent = {c: mind.planning_cost(variant, f"curve_{c}") | {"physics_steps": 0} for c in points}
+                    elif reactive_run is not None:
+                        points = {}
+                        for c, wc in reactive_run.checkpoints.items():
+                            points[c] = LinearQ(reactive_run.q.n_actions, reactive_run.q.dim, vc.q)
+                            points[c].w = np.array(wc, float)
+                        spent = {c: {"physics_steps": reactive_run.costs[c]["physics_steps"], "imagined": 0,
+                                     "cpu_s": reactive_run.costs[c]["cpu_s"]} for c in points}  # fmt: skip
+                    else:
+                        continue
+                    for c, q in points.items():
+                        for k, (situation, posture) in enumerate(SITUATIONS.items()):
+                            code = (_CURVE, inf["infant"], v, c, _STRATEGY_CODE[strategy], k)
+                            row = test(q, vc, variant, "greedy", code, False, "", situation, posture)
+                            out["curves"].append(row | {"cycles": c, "converged": False, "strategy": strategy, **spent[c]})
     finally:
         scene.close()
     return out
@@ -447,7 +537,16 @@ def run_fetch(task: EvalTask) -> dict[str, Any]:
     scene = FetchScene(f.scene)
     camera = scene.camera_model()
     reward = fetch_goal(collect, camera, mind.layout, lc.goal.fraction, lc.goal.side_offset)
-    out: dict[str, Any] = {"rows": [], "traces": [], "costs": [], "camera": camera}
+    out: dict[str, Any] = {"rows": [], "traces": [], "costs": [], "camera": camera, "curves": []}
+
+    def test(q: LinearQ, vc: LearnConfig, variant: str, choice: str, key: tuple[int, ...], traced: bool, t: dict[str, Any]):
+        noise = _rng(task, *key, 0) if task.motor_noise else None
+        row = _fetch_test(
+            FetchWorld(scene, collect, mind.layout, reward, noise), mind, q, t, vc, variant, choice,
+            _rng(task, *key, 1), traced, out, lc.goal.side_offset,
+        )  # fmt: skip
+        return {"experiment": "sorting", "individual": task.individual, "robot": task.individual, "strategy": "planning"} | row
+
     try:
         for v, (variant, vc) in enumerate((name, variant_config(lc, name)) for name in lc.variants):
             for c, key, converged in mind.runs(variant, vc.planning.cycles_converged):
@@ -462,14 +561,20 @@ def run_fetch(task: EvalTask) -> dict[str, Any]:
                         k = (task.individual, v, 0 if converged else c, t["task"], h)
                         traced = task.individual in task.recorded and c == lc.planning.cycles and not converged
                         traced = traced and v == 0 and choice == "softmax"
-                        noise = _rng(task, _TEST, *k, 0) if task.motor_noise else None
-                        row = _fetch_test(
-                            FetchWorld(scene, collect, mind.layout, reward, noise), mind, q, t, vc, variant, choice,
-                            _rng(task, _TEST, *k, 1), traced, out, lc.goal.side_offset,
-                        )  # fmt: skip
-                        head = {"experiment": "sorting", "individual": task.individual, "robot": task.individual}
-                        head |= {"variant": variant, "choice": choice, "converged": converged, "cycles": c}
-                        out["rows"].append(head | {"strategy": "planning"} | row)
+                        row = test(q, vc, variant, choice, (_TEST, *k), traced, t)
+                        head = {"variant": variant, "choice": choice, "converged": converged, "cycles": c}
+                        out["rows"].append(row | head)
+                        if task.curve and converged and choice == "greedy":
+                            spent = mind.planning_cost(variant, key) | {"physics_steps": 0}
+                            out["curves"].append(row | head | {"strategy": "planning", **spent})
+            if not task.curve:
+                continue
+            for c in _checkpoints(vc):  # the learning curve: greedy tests at every checkpoint
+                q, spent = mind.q(variant, f"curve_{c}", vc), mind.planning_cost(variant, f"curve_{c}") | {"physics_steps": 0}
+                for t in tasks:
+                    row = test(q, vc, variant, "greedy", (_CURVE, task.individual, v, c, t["task"]), False, t)
+                    head = {"variant": variant, "choice": "greedy", "converged": False, "cycles": c}
+                    out["curves"].append(row | head | {"strategy": "planning", **spent})
     finally:
         scene.close()
     return out

@@ -14,12 +14,13 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-__all__ = ["DPI", "SITUATIONS", "STRATEGIES", "development", "pmc_bars", "robot_rates"]
+__all__ = ["DPI", "SITUATIONS", "STRATEGIES", "development", "learning_curves", "pmc_bars", "robot_rates"]
 
 DPI = 120
 STRATEGIES: tuple[str, ...] = ("reactive", "planning")  # panel order of Figs. 7 and 8
@@ -244,4 +245,69 @@ def pmc_bars(
     for ax in axes[::columns]:
         ax.set_ylabel("activation")
     fig.suptitle(title)
+    return _save(fig, path)
+
+
+_CURVE_STYLES: dict[tuple[str, str], tuple[str, str]] = {  # (variant, strategy) -> (colour, line style)
+    ("ours", "planning"): ("tab:green", "-"),
+    ("ours", "reactive"): ("tab:purple", "-"),
+    ("paper", "planning"): ("tab:green", ":"),
+    ("paper", "reactive"): ("tab:purple", ":"),
+}
+
+
+def learning_curves(points: Sequence, path: Path, checkpoints: Sequence[int]) -> Figure:
+    """Success against training cycles, one panel per experiment-1 situation and one for experiment 2.
+
+    ``points`` are :class:`mindseye.evaluate.summary.CurvePoint` (per situation); each curve is drawn
+    over equally spaced ``checkpoints`` with its Wilson band, and its converged point (where each
+    individual's run settled, the cycles' median in its label) one step to the right. Experiment 1's
+    panels carry the share of tests that were possible as a dashed grey line.
+    """
+    panels = [("tool_use", s) for s in SITUATIONS] + [("sorting", "")]
+    panels = [p for p in panels if any((q.experiment, q.situation) == p for q in points)]
+    fig = _new_figure(4.2 * max(1, len(panels)), 3.8)
+    axes = fig.subplots(1, max(1, len(panels)), sharey=True, squeeze=False)[0]
+    x_of = {c: k for k, c in enumerate(checkpoints)}
+    conv_x = len(checkpoints)
+    handles: dict[str, Any] = {}
+    for ax, (experiment, situation) in zip(axes, panels):
+        mine = [q for q in points if (q.experiment, q.situation) == (experiment, situation)]
+        keys = sorted({(q.variant, q.strategy) for q in mine})
+        for n, key in enumerate(keys):
+            dx = 0.08 * (n - (len(keys) - 1) / 2)  # side by side, so that equal rates stay visible
+            curve = sorted((q for q in mine if (q.variant, q.strategy) == key and not q.converged and q.cycles in x_of),
+                           key=lambda q: q.cycles)  # fmt: skip
+            colour, style = _CURVE_STYLES.get(key, ("0.3", "--"))
+            label, gid = f"{key[0]}, {key[1]}", f"{experiment}/{situation or 'all'}/{key[0]}/{key[1]}"
+            if curve:
+                x = np.array([x_of[q.cycles] for q in curve], float) + dx
+                rate = np.array([100 * q.success.rate for q in curve])
+                (line,) = ax.plot(x, rate, style, color=colour, marker="o", ms=3, label=label, gid=f"{gid}/rate")
+                ax.fill_between(x, [100 * q.success.lo for q in curve], [100 * q.success.hi for q in curve],
+                                color=colour, alpha=0.15, linewidth=0, gid=f"{gid}/band")  # fmt: skip
+                handles.setdefault(label, line)
+            for q in mine:
+                if (q.variant, q.strategy) == key and q.converged:
+                    lo, hi = 100 * (q.success.rate - q.success.lo), 100 * (q.success.hi - q.success.rate)
+                    ax.errorbar([conv_x + dx], [100 * q.success.rate], yerr=[[max(lo, 0)], [max(hi, 0)]], fmt="s", color=colour,
+                                ms=5, capsize=3, gid=f"{gid}/converged")  # fmt: skip
+        possible = [q.possible for q in mine if q.possible is not None]
+        if possible:
+            line = ax.axhline(
+                100 * float(np.mean(possible)), color=_PAPER_GREY, ls="--", lw=1, gid=f"{experiment}/{situation}/possible"
+            )
+            handles.setdefault("possible", line)
+        ax.set_title(SITUATIONS[situation][0] if situation else "sorting (experiment 2)")
+        ax.set_xticks(list(range(len(checkpoints))) + [conv_x], labels=[str(c) for c in checkpoints] + ["conv."])
+        ax.set_xlim(-0.4, conv_x + 0.4)
+        ax.set_ylim(-4, 104)
+        ax.set_yticks(range(0, 101, 20))
+        ax.set_xlabel("training cycles (greedy tests)")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("success rate [%]")
+    fig.suptitle("Learning curves (95 % Wilson bands; conv.: each individual at convergence)")
+    if handles:
+        fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncol=len(handles), fontsize="small",
+                   frameon=False)  # fmt: skip
     return _save(fig, path)

@@ -22,6 +22,8 @@ from mindseye.evaluate.summary import (
     RobotFigures,
     converged_figures,
     cost_figures,
+    cost_to_level,
+    curve_figures,
     judgement_agreement,
     replay_agreement,
     robot_figures,
@@ -224,30 +226,80 @@ def _variant_sections(
 
 
 def _converged_section(figs: list[ConvergedFigures], headline: list[str]) -> list[str]:
-    """The planning strategy trained until its greedy policy settled, every variant and choice."""
+    """Each strategy trained until its greedy policy settled, every variant and choice."""
     if not figs:
         return []
     md = [
-        "## Trained to convergence (planning)",
+        "## Trained to convergence",
         "",
-        "Each individual's Q trained in imagination until its greedy policy on the probe situations stayed the same "
-        "for the configured number of cycles after the first reward (or the cap), then tested with each choice. "
-        "Experiment 1 pools the ages; *possible* is the share of those tests whose infant could have retrieved the toy.",
+        "Each individual's Q trained (planning: in imagination; reactive: in the simulator, for the variants of "
+        "`evaluate.reactive_converged`) until its greedy policy on the probe situations stayed the same for the configured "
+        "number of cycles after the first reward (or the cap), then tested with each choice. Experiment 1 pools the "
+        "ages; *possible* is the share of those tests whose infant could have retrieved the toy.",
         "",
-        "| experiment | variant | choice | situation | success [95 %] | robots at 100 % | possible | cycles (min / median / max) "
-        "| settled before the cap |",
-        "|" + " --- |" * 9,
+        "| experiment | variant | strategy | choice | situation | success [95 %] | robots at 100 % | possible "
+        "| cycles (min / median / max) | settled before the cap |",
+        "|" + " --- |" * 10,
     ]
     for f in figs:
         lo, mid, hi = f.cycles
         md.append(
-            f"| {f.experiment} | {f.variant} | {f.choice} | {_SITUATION_NAMES.get(f.situation, '-')} | {_pct(f.success)} | "
-            f"{_pct(f.perfect)} | {'-' if f.possible is None else f'{100 * f.possible:.0f} %'} | "
+            f"| {f.experiment} | {f.variant} | {f.strategy} | {f.choice} | {_SITUATION_NAMES.get(f.situation, '-')} | "
+            f"{_pct(f.success)} | {_pct(f.perfect)} | {'-' if f.possible is None else f'{100 * f.possible:.0f} %'} | "
             f"{lo:.0f} / {mid:.0f} / {hi:.0f} | {100 * f.converged:.0f} % |"
         )
         if f.choice == "greedy":
             what = f.situation.replace("_", " ") if f.situation else f"robots at 100 % {_pct(f.perfect)}, tests"
-            headline.append(f"{f.variant}: converged, greedy, {f.experiment}, {what} {_pct(f.success)}")
+            headline.append(f"{f.variant}: converged, {f.strategy}, greedy, {f.experiment}, {what} {_pct(f.success)}")
+    return [*md, ""]
+
+
+def _curves_section(curves: Sequence[Mapping[str, Any]], cfg: PipelineConfig, folder: Path, headline: list[str]) -> list[str]:
+    """Learning curves: success against training cycles (a plot), and the cost of reaching a success level."""
+    if not curves:
+        return []
+    e, p = cfg.evaluate, cfg.learn.planning
+    checkpoints = [c for c in p.curve if c <= p.cycles_converged]
+    plots.learning_curves(curve_figures(curves, e.level), folder / "learning_curves.png", checkpoints)
+    pooled = curve_figures(curves, e.level, pooled=True)
+    md = [
+        "## Learning curves",
+        "",
+        "Greedy tests of Q trained for each checkpoint of the converged run (planning: the learn stage's checkpoints in "
+        "imagination; reactive: trained on in the simulator) and at convergence. Experiment 1: the infants of its largest "
+        f"n_events group, both test situations; experiment 2: the first {e.curve_robots} robots, their 10 test tasks. "
+        "Bands: 95 % Wilson intervals; the dashed line is the share of the tests that were possible.",
+        "",
+        "![learning curves](learning_curves.png)",
+        "",
+        "| experiment | variant | strategy | " + " | ".join(str(c) for c in checkpoints) + " | converged (median cycles) |",
+        "|" + " --- |" * (4 + len(checkpoints)),
+    ]
+    for key in sorted({(q.experiment, q.variant, q.strategy) for q in pooled}):
+        mine = [q for q in pooled if (q.experiment, q.variant, q.strategy) == key]
+        at = {q.cycles: q for q in mine if not q.converged}
+        conv = next((q for q in mine if q.converged), None)
+        cells = [f"{100 * at[c].success.rate:.0f} %" if c in at else "-" for c in checkpoints]
+        last = f"{100 * conv.success.rate:.0f} % ({conv.cycles:.0f})" if conv else "-"
+        md.append(f"| {key[0]} | {key[1]} | {key[2]} | " + " | ".join(cells) + f" | {last} |")
+    md += [
+        "",
+        "**The cost of reaching a success level** (the first checkpoint whose pooled success reaches it; per individual, "
+        "the mean of its training: simulator steps and CPU seconds for reactive training, imagined actions and CPU "
+        "seconds for planning):",
+        "",
+        "| experiment | variant | strategy | level | cycles | simulator steps | imagined actions | CPU s |",
+        "|" + " --- |" * 8,
+    ]
+    for point, experiment, variant, strategy, lv in cost_to_level(pooled, e.curve_levels):
+        if point is None:
+            md.append(f"| {experiment} | {variant} | {strategy} | {100 * lv:.0f} % | not reached | - | - | - |")
+            continue
+        md.append(
+            f"| {experiment} | {variant} | {strategy} | {100 * lv:.0f} % | {point.cycles:.0f} | {point.physics_steps:,.0f} | "
+            f"{point.imagined:,.0f} | {point.cpu_s:.2f} |"
+        )
+        headline.append(f"{variant}: {experiment} {strategy} reaches {100 * lv:.0f} % after {point.cycles:.0f} cycles")
     return [*md, ""]
 
 
@@ -261,6 +313,7 @@ def write_outputs(
     cameras: Mapping[str, Any],
     resolved_config: str,
     replays: Sequence[Mapping[str, Any]] = (),
+    curves: Sequence[Mapping[str, Any]] = (),
 ) -> list[str]:
     """Write the plots, ``report.md`` and ``recording.rrd`` into ``folder``; returns the headline lines."""
     e = cfg.evaluate
@@ -272,6 +325,7 @@ def write_outputs(
         md += lines
         recorded[variant] = (cells, robots)
     md += _converged_section(converged_figures(rows, costs, e.level), headline)
+    md += _curves_section(curves, cfg, folder, headline)
     agree = replay_agreement(replays)
     if agree:
         n = int(replays[0]["replays"])

@@ -80,10 +80,28 @@ def _tasks(cfg: PipelineConfig, data_dir: Path, name: str) -> list[EvalTask]:
     strategies = e.strategies if ds.scene == "icub_tool" else ("planning",)
     models = data_dir / MODELS_DIR / name
     replays = e.replays if ds.scene == "icub_tool" else 0
+    if ds.scene == "icub_tool":  # the learning curve on the largest n_events group, every one of its infants
+        curve_n_events = max((r["n_events"] for r in owners), default=0) if e.curves else 0
+        curve = {i: e.curves for i in individuals}
+    else:
+        curve_n_events, curve = 0, {i: e.curves and k < e.curve_robots for k, i in enumerate(individuals)}
     return [
         EvalTask(
-            name, ds.scene, root, models, i, cfg.seed, cfg.learn, strategies, e.motor_noise, recorded.get(i, frozenset()), replays
-        )
+            name,
+            ds.scene,
+            root,
+            models,
+            i,
+            cfg.seed,
+            cfg.learn,
+            strategies,
+            e.motor_noise,
+            recorded.get(i, frozenset()),
+            replays,
+            curve[i],
+            curve_n_events,
+            e.reactive_converged,
+        )  # fmt: skip
         for i in individuals
     ]
 
@@ -120,6 +138,7 @@ def _save_task(folder: Path, task: EvalTask, result: dict[str, Any]) -> None:
         "rows": result["rows"],
         "costs": result["costs"],
         "replays": result.get("replays", []),
+        "curves": result.get("curves", []),
         "traces": traces,
         "camera": {
             "width": cam.width,
@@ -153,7 +172,8 @@ def _load_task(folder: Path, task: EvalTask) -> dict[str, Any] | None:
         traces.append(Trace(t["experiment"], t["individual"], t["test"], t["labels"], arrays[f"{i}/q"], steps))
     c = meta["camera"]
     camera = CameraModel(c["width"], c["height"], c["fovy"], np.array(c["position"]), np.array(c["rotation"]))
-    return {"rows": meta["rows"], "costs": meta["costs"], "replays": meta["replays"], "traces": traces, "camera": camera}
+    out = {"rows": meta["rows"], "costs": meta["costs"], "replays": meta["replays"], "curves": meta["curves"]}
+    return out | {"traces": traces, "camera": camera}
 
 
 def _run_saving(folder: Path, task: EvalTask) -> dict[str, Any]:
@@ -213,6 +233,7 @@ def evaluate(cfg: PipelineConfig, *, data_dir: Path, run: str, resolved_config: 
     rows: list[dict[str, Any]] = []
     costs: list[dict[str, Any]] = []
     replays: list[dict[str, Any]] = []
+    curves: list[dict[str, Any]] = []
     traces: list[Trace] = []
     cameras: dict[str, Any] = {}
     for name in cfg.evaluate.datasets:
@@ -235,6 +256,7 @@ def evaluate(cfg: PipelineConfig, *, data_dir: Path, run: str, resolved_config: 
             rows += result["rows"]
             costs += result["costs"]
             replays += result.get("replays", [])
+            curves += result.get("curves", [])
             traces += result["traces"]
             cameras[tasks[0].scene] = result["camera"]
     key = ("experiment", "individual", "infant", "robot", "cycles", "strategy", "situation", "task")
@@ -244,7 +266,10 @@ def evaluate(cfg: PipelineConfig, *, data_dir: Path, run: str, resolved_config: 
     pq.write_table(_table(costs), partial / "costs.parquet")
     if replays:
         pq.write_table(_table(replays), partial / "replays.parquet")
-    lines = write_outputs(partial, run, cfg, rows, costs, traces, cameras, resolved_config, replays)
+    if curves:
+        curves.sort(key=lambda r: tuple(str(r.get(k, "")).zfill(8) for k in (*key, "variant", "converged")))
+        pq.write_table(_table(curves), partial / "curves.parquet")
+    lines = write_outputs(partial, run, cfg, rows, costs, traces, cameras, resolved_config, replays, curves)
     for path in partial.rglob("*"):
         if path.is_file():
             with open(path, "rb") as f:

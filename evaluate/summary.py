@@ -34,7 +34,10 @@ __all__ = [
     "PAPER",
     "CellFigures",
     "ConvergedFigures",
+    "CurvePoint",
     "converged_figures",
+    "cost_to_level",
+    "curve_figures",
     "select",
     "RobotFigures",
     "age_of_cycles",
@@ -213,6 +216,7 @@ def robot_figures(rows: Iterable[Mapping[str, Any]], level: float = 0.95) -> lis
 class ConvergedFigures:
     experiment: str  # "tool_use" | "sorting"
     variant: str
+    strategy: str  # "planning" | "reactive" (experiment 1, the variants of evaluate.reactive_converged)
     choice: str
     situation: str  # experiment 1's test situation; "" for experiment 2
     success: Rate  # experiment 1: the tests; experiment 2: all tests pooled
@@ -225,20 +229,20 @@ class ConvergedFigures:
 def converged_figures(
     rows: Iterable[Mapping[str, Any]], costs: Iterable[Mapping[str, Any]], level: float = 0.95
 ) -> list[ConvergedFigures]:
-    """The planning strategy trained to convergence, per experiment, variant, choice (and situation),
+    """Each strategy trained to convergence, per experiment, variant, strategy, choice (and situation),
     pooled over ages; ``costs`` say whether each individual's run settled before the cap."""
-    settled: dict[tuple[str, str, int], bool] = {}
+    settled: dict[tuple[str, str, str, int], bool] = {}
     for c in costs:
-        if c.get("converged") and c["strategy"] == "planning":
-            experiment, who = ("tool_use", c["infant"]) if "infant" in c else ("sorting", c["robot"])
-            settled[(experiment, c["variant"], who)] = bool(c.get("settled"))
-    groups: dict[tuple[str, str, str, str], list[Mapping[str, Any]]] = defaultdict(list)
+        if c.get("converged"):
+            experiment, who = ("tool_use", c["infant"]) if c.get("infant") is not None else ("sorting", c["robot"])
+            settled[(experiment, c["variant"], c["strategy"], who)] = bool(c.get("settled"))
+    groups: dict[tuple[str, str, str, str, str], list[Mapping[str, Any]]] = defaultdict(list)
     for r in rows:
-        if r.get("converged") and r["strategy"] == "planning":
+        if r.get("converged"):
             situation = r["situation"] if r["experiment"] == "tool_use" else ""
-            groups[(r["experiment"], r["variant"], r["choice"], situation)].append(r)
+            groups[(r["experiment"], r["variant"], r["strategy"], r["choice"], situation)].append(r)
     out = []
-    for (experiment, variant, choice, situation), mine in sorted(groups.items()):
+    for (experiment, variant, strategy, choice, situation), mine in sorted(groups.items()):
         who = "infant" if experiment == "tool_use" else "robot"
         cycles = np.array([r["cycles"] for r in mine], float)
         ids = sorted({r[who] for r in mine})
@@ -253,13 +257,79 @@ def converged_figures(
             ConvergedFigures(
                 experiment,
                 variant,
+                strategy,
                 choice,
                 situation,
                 wilson(sum(r["success"] for r in mine), len(mine), level),
                 perfect,
                 float(np.mean(known)) if known else None,
                 (float(cycles.min()), float(np.median(cycles)), float(cycles.max())),
-                float(np.mean([settled.get((experiment, variant, i), False) for i in ids])) if ids else 0.0,
+                float(np.mean([settled.get((experiment, variant, strategy, i), False) for i in ids])) if ids else 0.0,
             )
         )
+    return out
+
+
+@dataclass(frozen=True)
+class CurvePoint:
+    """One point of a learning curve: greedy tests of Q trained for ``cycles`` (a checkpoint of the
+    converged run; ``converged``: where each individual's run settled, ``cycles`` then the median)."""
+
+    experiment: str
+    variant: str
+    strategy: str
+    situation: str  # experiment 1's test situation, "" pooled (and for experiment 2)
+    cycles: float
+    converged: bool
+    success: Rate
+    possible: float | None  # experiment 1: the share of these tests whose infant could have retrieved the toy
+    physics_steps: float  # mean per individual: the simulator steps its training took to get here
+    imagined: float  # mean per individual: the imagined actions
+    cpu_s: float  # mean per individual: the CPU seconds of training
+
+
+def curve_figures(curves: Iterable[Mapping[str, Any]], level: float = 0.95, pooled: bool = False) -> list[CurvePoint]:
+    """The learning curves from ``curves.parquet``'s rows, per experiment, variant, strategy, situation
+    (experiment 1's situations pooled when ``pooled``) and checkpoint, the converged point last."""
+    groups: dict[tuple[str, str, str, str, bool, int], list[Mapping[str, Any]]] = defaultdict(list)
+    for r in curves:
+        situation = "" if pooled or r["experiment"] != "tool_use" else r["situation"]
+        converged = bool(r["converged"])
+        groups[(r["experiment"], r["variant"], r["strategy"], situation, converged, 0 if converged else int(r["cycles"]))].append(
+            r
+        )
+    out = []
+    for (experiment, variant, strategy, situation, converged, cycles), mine in sorted(groups.items()):
+        who = "infant" if experiment == "tool_use" else "robot"
+        per: dict[Any, Mapping[str, Any]] = {r[who]: r for r in mine}  # the training cost: one per individual
+        known = [r["possible"] for r in mine if r.get("possible") is not None]
+        out.append(
+            CurvePoint(
+                experiment,
+                variant,
+                strategy,
+                situation,
+                float(np.median([r["cycles"] for r in per.values()])) if converged else float(cycles),
+                converged,
+                wilson(sum(bool(r["success"]) for r in mine), len(mine), level),
+                float(np.mean(known)) if known else None,
+                *(float(np.mean([float(r.get(k) or 0.0) for r in per.values()])) for k in ("physics_steps", "imagined", "cpu_s")),
+            )
+        )
+    return out
+
+
+def cost_to_level(points: Iterable[CurvePoint], levels: Sequence[float]) -> list[tuple[CurvePoint | None, str, str, str, float]]:
+    """For each curve (experiment, variant, strategy, situation) and success level: the first checkpoint
+    whose success rate reaches the level (None: none of them does). Returns (point, experiment,
+    variant, strategy, level) rows."""
+    curves: dict[tuple[str, str, str, str], list[CurvePoint]] = defaultdict(list)
+    for p in points:
+        if not p.converged:
+            curves[(p.experiment, p.variant, p.strategy, p.situation)].append(p)
+    out = []
+    for (experiment, variant, strategy, _), mine in sorted(curves.items()):
+        mine.sort(key=lambda p: p.cycles)
+        for lv in levels:
+            out.append((next((p for p in mine if p.success.rate >= lv), None), experiment, variant, strategy, lv))
     return out

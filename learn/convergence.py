@@ -6,8 +6,9 @@ situations and what the individual saw one action after them), unchanged for ``p
 consecutive cycles. Stability counts only from the first cycle in which some trial reached the goal:
 before any reward Q is zero and the policy is the affordance's, which is unchanged for a trivial
 reason. A TD-error bound would not do: under motor noise the reactive targets never stop moving.
-Training always runs the full ``cap`` cycles so that the learning curve has every checkpoint; the
-weights at convergence are kept apart.
+Training runs the full ``cap`` cycles so that the learning curve has every checkpoint (the weights
+at convergence are kept apart), unless ``until`` says it may stop once it has converged: the
+reactive strategy, whose cycles cost simulator time, stops there when no curve needs the cycles after.
 """
 
 from __future__ import annotations
@@ -44,9 +45,11 @@ def train_cycles(
     checkpoints: Sequence[int],
     patience: int,
     cap: int,
+    until: int | None = None,
 ) -> Curve:
     """Run ``cycle(c)`` for c = 1..cap (it trains ``q`` and says whether some trial reached the goal)
-    and watch ``policy()`` after each; see the module docstring for the criterion."""
+    and watch ``policy()`` after each; see the module docstring for the criterion. With ``until``,
+    stop at the first cycle c >= ``until`` by which the policy has converged (None: run the cap)."""
     if patience < 1 or cap < 1:
         raise ValueError(f"patience {patience} and cap {cap} must be at least 1")
     saved: dict[int, np.ndarray] = {}
@@ -64,4 +67,6 @@ def train_cycles(
             converged, weights = c, q.w.copy()
         if c in wanted:
             saved[c] = q.w.copy()
+        if until is not None and converged is not None and c >= until:
+            break
     return Curve(saved, converged, q.w.copy() if weights is None else weights, rewarded)

@@ -54,9 +54,13 @@ def index_hash(root: Path) -> str:
 _VARIANT_CODE = {"paper": 1, "ours": 2}
 
 
+_AFFORDANCE_KEY = 1_000_000  # the affordance's order: apart from every number of cycles
+
+
 def _rng(seed: int, scene: str, individual: int, variant: str, cycles: int | str) -> np.random.Generator:
-    """The generator of one Q training: ``cycles`` an int, or ``"converged"`` for the converged run."""
-    key = 0 if cycles == "converged" else int(cycles)  # fixed counts are at least 1
+    """The generator of one Q training: ``cycles`` an int, or ``"converged"`` for the converged run, or
+    ``"affordance"`` for the order of the affordance's examples."""
+    key = {"converged": 0, "affordance": _AFFORDANCE_KEY}.get(str(cycles)) if isinstance(cycles, str) else int(cycles)
     return np.random.default_rng(np.random.SeedSequence([seed, _SCENE_CODE[scene], individual, _VARIANT_CODE[variant], key]))
 
 

@@ -168,7 +168,8 @@ def train_model(
 
     ``starts``: ``"tests"`` and ``"all"`` -> start situations by name (a variant trains from the ones its
     ``planning.train_starts`` names; the probes come from all); ``rng(variant, c)``: the generator of a
-    variant's training with c cycles (``"converged"`` for the converged run), so each is reproducible
+    variant's training with c cycles (``"converged"`` for the converged run, ``"affordance"`` for the
+    order of the affordance's examples when ``hebbian.order`` is ``shuffled``), so each is reproducible
     on its own; ``affordance_inputs``: how many leading situation values the paper's affordance
     reads (the iCub's map; the Fetch's map, beliefs and units).
     """
@@ -186,7 +187,11 @@ def train_model(
         vc = variant_config(cfg, variant)
         pre = [affordance_input(s, layout, vc.q, affordance_inputs) for s in caused.before]
         width = layout.q_dim(vc.q) if vc.q.input == "blocks" else affordance_inputs
-        affordance = train_hebbian(np.stack(pre) if pre else np.zeros((0, width)), post, n_neurons, vc.hebbian)
+        order = np.arange(len(pre))
+        if vc.hebbian.order == "shuffled":
+            order = rng(variant, "affordance").permutation(len(pre))
+        pre_x = np.stack(pre)[order] if pre else np.zeros((0, width))
+        affordance = train_hebbian(pre_x, post[order], n_neurons, vc.hebbian)
         model.affordance[variant] = affordance
         mine = starts[vc.planning.train_starts]
         run = model.runs[variant] = Run(sorted(cycles))

@@ -128,7 +128,8 @@ def fetch_units(color: str) -> np.ndarray:
 
 
 def fetch_transitions(ds: Dataset, individual: int, width: int, height: int) -> Transitions:
-    """The training transitions of one Fetch robot (its centre episodes; test tasks are never read).
+    """The transitions of one Fetch robot: its exploration tree and its random sequences (the odd-
+    numbered sequences held out to score the imagery); the test tasks are never read.
 
     The situation is the object map, then the belief (Table 2) and the object-information units. An
     action had its effect (the affordance's evidence, section 5.2) when ML or MR moved the object
@@ -139,6 +140,12 @@ def fetch_transitions(ds: Dataset, individual: int, width: int, height: int) -> 
     layout = Layout(1, height, width, len(BELIEFS) + len(COLORS), (len(BELIEFS), len(COLORS)))
     rows = [r for r in ds.rows if r["individual"] == individual and r["split"] == "train" and not r["failed"]]
     units = object_units(rows)
+    # The random sequences: the even-numbered train (the affordance, the imagery and Q learn from the
+    # robot's own experience), the odd-numbered are held out to score the imagery.
+    sequence, k = {}, -1
+    for r in sorted((r for r in rows if r["phase"] == "random"), key=lambda r: r["episode_id"]):
+        k += r["depth"] == 1
+        sequence[r["episode_id"]] = k
     wanted = {r["episode_id"] for r in rows}
     threshold = cfg.fetch_sort.moved_threshold
     min_pixels = cfg.fetch_sort.min_object_pixels
@@ -163,7 +170,7 @@ def fetch_transitions(ds: Dataset, individual: int, width: int, height: int) -> 
                     object_map(ep.images[-1], pc),
                     np.r_[one_hot(BELIEFS.index(belief_after(action)), len(BELIEFS)), fetch_units(after_units)],
                 ),
-                "held_out": m["phase"] == "random",
+                "held_out": sequence.get(m["episode_id"], 0) % 2 == 1,
                 "moved": float(np.hypot(m["object_dx"], m["object_dy"])) >= threshold,
                 "effect": effect and m["belief"] != "N/A",
                 "event": -1,

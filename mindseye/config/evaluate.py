@@ -30,6 +30,17 @@ class EvaluateConfig:
     # experiment 1: every skill replayed this many times from every initial posture, to check that the
     # logged experience ("possible") and the simulator agree on what one skill does (0: skip)
     replays: int = param(5, ge=0)
+    # The learning curves: success at every checkpoint of learn.planning.curve, greedy tests. Experiment 1
+    # on the infants of the largest n_events group (planning from the learn stage's checkpoints, reactive
+    # trained on to the last checkpoint); experiment 2 on the first `curve_robots` robots (each robot's
+    # curve costs 10 simulated tests per checkpoint and variant).
+    curves: bool = True
+    curve_robots: int = param(10, ge=0)
+    # The variants whose reactive strategy is also trained to convergence (every infant; learn.planning's
+    # cap and patience). The paper variant's reactive strategy trains its fixed cycles, as in the paper:
+    # training it to the cap in the simulator for every infant would be most of the evaluation's cost.
+    reactive_converged: tuple[str, ...] = ("ours",)
+    curve_levels: tuple[float, ...] = param((0.5, 0.8), gt=0.0, le=1.0)  # success levels of the cost-to-level table
     margin: float = param(0.10, gt=0.0, le=1.0)  # "appear identical": the paired difference's interval within this
     level: float = param(0.95, gt=0.0, lt=1.0)  # confidence level of every interval
 
@@ -40,3 +51,6 @@ class EvaluateConfig:
         unknown = sorted(set(self.strategies) - {"reactive", "planning"})
         if unknown or not self.strategies:
             raise ValueError(f"evaluate.strategies: {unknown or 'none'}; choose from reactive, planning")
+        bad = [v for v in self.reactive_converged if v not in ("paper", "ours")]
+        if bad:
+            raise ValueError(f"evaluate.reactive_converged: {bad}; choose from paper, ours")

@@ -34,6 +34,10 @@ class HebbianConfig:
     # instar: gated by the output (PMC) unit, toward the input pattern (ours); printed: gated by the
     # input unit, toward the output pattern, as the paper prints equation 1 (mindseye.learn.hebbian)
     rule: Literal["instar", "printed"] = "instar"
+    # The order the affordance's examples are presented in: equation 1's running average weighs the
+    # later ones more, and a log's order is the exploration's (the Fetch's tree explores red, then blue).
+    # shuffled: by the individual's own generator (ours); logged: as logged (the paper variant).
+    order: Literal["shuffled", "logged"] = "shuffled"
 
 
 @dataclass(frozen=True)
@@ -140,10 +144,15 @@ VARIANTS = ("paper", "ours")
 
 def variant_config(cfg: LearnConfig, variant: str) -> LearnConfig:
     """The learn configuration one variant trains and is tested with: ``paper`` is the paper's form
-    of equation 3 (its inputs, eta = 1e-4) trained from the test situations; ``ours`` is ``cfg`` as it
-    is."""
+    of equation 3 (its inputs, eta = 1e-4) trained from the test situations, its affordance from the
+    examples in their logged order; ``ours`` is ``cfg`` as it is."""
     if variant == "paper":
-        return replace(cfg, q=replace(cfg.q, input="paper", step="fixed"), planning=replace(cfg.planning, train_starts="tests"))
+        return replace(
+            cfg,
+            hebbian=replace(cfg.hebbian, order="logged"),
+            q=replace(cfg.q, input="paper", step="fixed"),
+            planning=replace(cfg.planning, train_starts="tests"),
+        )
     if variant == "ours":
         return cfg
     raise ValueError(f"unknown variant {variant!r}; known: {', '.join(VARIANTS)}")

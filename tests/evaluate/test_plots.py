@@ -233,3 +233,38 @@ def test_plotting_never_imports_pyplot(tmp_path):
     out = subprocess.run([sys.executable, "-c", _CHILD, str(tmp_path / "p.png")], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
     assert (tmp_path / "p.png").is_file()
+
+
+def _find(fig, gid):
+    return [
+        a for ax in fig.axes for a in [*ax.lines, *ax.collections, *ax.containers] if getattr(a, "get_gid", lambda: None)() == gid
+    ]
+
+
+def test_learning_curves_draw_each_curve_its_band_and_converged_point(tmp_path):
+    """One panel per experiment-1 situation and one for experiment 2; each line's y values are its
+    rates in checkpoint order, its band spans the Wilson interval, and a possible share is drawn."""
+    from mindseye.evaluate.stats import wilson
+    from mindseye.evaluate.summary import CurvePoint
+
+    def point(exp, sit, variant, strategy, cycles, k, n, conv=False, possible=None):
+        return CurvePoint(exp, variant, strategy, sit, cycles, conv, wilson(k, n), possible, 0.0, 0.0, 0.0)
+
+    pts = [point("tool_use", "tool_behind_toy", "ours", "planning", c, k, 10, possible=0.9) for c, k in ((1, 2), (2, 5), (5, 9))]
+    pts += [point("tool_use", "tool_behind_toy", "ours", "planning", 4, 8, 10, conv=True)]
+    pts += [point("sorting", "", "paper", "planning", c, k, 20) for c, k in ((1, 1), (5, 3), (2, 2))]  # out of order
+    fig = plots.learning_curves(pts, tmp_path / "curves.png", (1, 2, 5))
+    assert [ax.get_title() for ax in fig.axes] == ["tool behind toy", "sorting (experiment 2)"]
+    (line,) = _find(fig, "tool_use/tool_behind_toy/ours/planning/rate")
+    np.testing.assert_allclose(line.get_ydata(), [20, 50, 90])
+    (sorting,) = _find(fig, "sorting/all/paper/planning/rate")
+    np.testing.assert_allclose(sorting.get_ydata(), [5, 10, 15])  # in checkpoint order
+    (band,) = _find(fig, "tool_use/tool_behind_toy/ours/planning/band")
+    ys = band.get_paths()[0].vertices[:, 1]
+    assert math.isclose(ys.min(), 100 * wilson(2, 10).lo, abs_tol=1e-9) and math.isclose(
+        ys.max(), 100 * wilson(9, 10).hi, abs_tol=1e-9
+    )
+    assert _find(fig, "tool_use/tool_behind_toy/ours/planning/converged")
+    (possible,) = _find(fig, "tool_use/tool_behind_toy/possible")
+    assert possible.get_ydata()[0] == pytest.approx(90)
+    assert imread(tmp_path / "curves.png").shape[0] > 100

@@ -36,10 +36,12 @@ def test_one_row_per_test_of_every_infant_strategy_situation_and_robot_task(eval
     infants = Dataset(data / "icub_tool").table("infants")
     tool = [r for r in rows if r["experiment"] == "tool_use"]
     # per variant: 10 cycles (no 6-event infant: no hypothesis 2) with both strategies, and the planning
-    # strategy trained to convergence; each tested from both situations with both choices
+    # strategy trained to convergence (the reactive one too for `ours`, evaluate.reactive_converged);
+    # each tested from both situations with both choices
     situations = ("tool_behind_toy", "tool_far_from_toy")
-    runs = [(False, "reactive"), (False, "planning"), (True, "planning")]
-    expected = {(v, h, c, s, p) for v in ("paper", "ours") for h in ("softmax", "greedy") for c, s in runs for p in situations}
+    runs = {"paper": [(False, "reactive"), (False, "planning"), (True, "planning")]}
+    runs["ours"] = [*runs["paper"], (True, "reactive")]
+    expected = {(v, h, c, s, p) for v in runs for h in ("softmax", "greedy") for c, s in runs[v] for p in situations}
     assert len(tool) == len(infants) * len(expected)
     assert {(r["variant"], r["choice"], r["converged"], r["strategy"], r["situation"]) for r in tool} == expected
     assert {r["cycles"] for r in tool if not r["converged"]} == {10}
@@ -82,6 +84,35 @@ def test_every_skill_is_replayed_from_every_posture_beside_its_logged_repeats(ev
     )
 
 
+def test_learning_curves_test_every_checkpoint_within_the_cap(evaluated):
+    """Greedy tests at the checkpoints 1, 2, 5, 10, 20 (the test's cap is 20) and at convergence:
+    experiment 1's largest n_events group, planning for both variants and reactive for `ours`, with the
+    training's cost so far (reactive: simulator steps that grow along the curve); experiment 2's robots."""
+    data, _, _ = evaluated
+    curves = pq.read_table(data / "results" / "small" / "curves.parquet").to_pylist()
+    infants = Dataset(data / "icub_tool").table("infants")
+    top = max(i["n_events"] for i in infants)
+    oldest = {i["infant"] for i in infants if i["n_events"] == top}
+    tool = [r for r in curves if r["experiment"] == "tool_use"]
+    assert {r["infant"] for r in tool} == oldest and {r["choice"] for r in curves} == {"greedy"}
+    lines = {("paper", "planning"), ("ours", "planning"), ("ours", "reactive")}
+    assert {(r["variant"], r["strategy"]) for r in tool} == lines
+    for variant, strategy in lines:
+        mine = [r for r in tool if (r["variant"], r["strategy"]) == (variant, strategy)]
+        fixed = sorted({r["cycles"] for r in mine if not r["converged"]})
+        assert fixed == [1, 2, 5, 10, 20] and len(mine) == len(oldest) * 2 * 6  # two situations, five points + converged
+        if strategy == "reactive":
+            for i in oldest:
+                steps = [next(r["physics_steps"] for r in mine if r["infant"] == i and r["cycles"] == c) for c in fixed]
+                assert all(a < b for a, b in zip(steps, steps[1:]))  # the cost of each checkpoint is cumulative
+        else:
+            assert all(r["physics_steps"] == 0 and r["imagined"] > 0 for r in mine)
+    sorting = [r for r in curves if r["experiment"] == "sorting"]
+    robots = {r["individual"] for r in Dataset(data / "fetch_sort").rows}
+    assert {r["robot"] for r in sorting} == robots  # fewer than evaluate.curve_robots
+    assert sorted({r["cycles"] for r in sorting if not r["converged"]}) == [1, 2, 5, 10, 20]
+
+
 def test_reactive_training_costs_simulator_steps_and_planning_none(evaluated):
     data, _, _ = evaluated
     costs = pq.read_table(data / "results" / "small" / "costs.parquet").to_pylist()
@@ -101,7 +132,8 @@ def test_report_plots_and_a_recording_rerun_accepts(evaluated):
         for png in ("fig7_skills", "robot_rates", "fig12_pmc"):
             assert f"]({png}_{variant}.png)" in report and (out / f"{png}_{variant}.png").stat().st_size > 1000
     assert report.index("variant `paper`") < report.index("variant `ours`")
-    assert "## Trained to convergence (planning)" in report
+    assert "## Trained to convergence" in report and "| tool_use | ours | reactive | greedy |" in report
+    assert "## Learning curves" in report and (out / "learning_curves.png").stat().st_size > 1000
     assert "| 14 | 2 | tool behind toy |" in report and "## Resolved configuration" in report
     done = subprocess.run([rerun_command(), "rrd", "verify", str(out / "recording.rrd")], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr

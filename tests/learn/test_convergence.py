@@ -36,6 +36,25 @@ def test_it_converges_once_the_policy_holds_for_patience_cycles():
     assert curve.checkpoints[10][0, 0] == 10
 
 
+def test_until_stops_at_convergence_once_the_curve_needs_no_more_cycles():
+    policies = [(0,), (1,), (1,), (0,), (0,), (0,), (0,), (0,), (0,), (0,)]
+    ran = []
+
+    def run(until):
+        q, cycle, policy = _scripted(policies, [False, True] + [True] * 8)
+        counted = lambda c: ran.append(c) or cycle(c)  # noqa: E731
+        return train_cycles(counted, q, policy, (1, 5, 9), patience=3, cap=10, until=until)
+
+    curve = run(0)  # converged at 7: stops there, the checkpoint at 9 never reached
+    assert curve.converged == 7 and ran[-1] == 7 and sorted(curve.checkpoints) == [1, 5]
+    ran.clear()
+    curve = run(9)  # a curve that needs cycle 9 trains on to it, and keeps the weights of cycle 7
+    assert ran[-1] == 9 and curve.weights[0, 0] == 7 and sorted(curve.checkpoints) == [1, 5, 9]
+    ran.clear()
+    q, cycle, policy = _scripted([(c % 2,) for c in range(10)], [True] * 10)
+    assert train_cycles(cycle, q, policy, (), patience=2, cap=10, until=0).converged is None  # never: the cap
+
+
 def test_no_reward_no_convergence():
     q, cycle, policy = _scripted([(0,)] * 10, [False] * 10)
     curve = train_cycles(cycle, q, policy, (10,), patience=3, cap=10)

@@ -72,3 +72,28 @@ def test_learning_again_gives_the_same_models(learned, tmp_path):
     assert main(["learn", "--config", str(path), *sets, "--set", "learn.datasets=[fetch_sort]", "--set", "learn.workers=1"]) == 0
     again = {p.name: (p / "weights.npz").read_bytes() for p in (data / "models" / "fetch_sort").iterdir()}
     assert first == again
+
+
+def test_the_fetch_learns_from_its_random_sequences_and_holds_out_every_other_one(learned):
+    """The even-numbered random sequences train (the affordance reads the robot's own experience), the
+    odd-numbered score the imagery, the exploration tree trains, the test tasks are never read."""
+    from mindseye.learn.transitions import fetch_transitions
+
+    data, _, _ = learned
+    ds = Dataset(data / "fetch_sort")
+    tr = fetch_transitions(ds, 0, 32, 24)
+    rows = {r["episode_id"]: r for r in ds.rows if r["individual"] == 0}
+    assert all(rows[int(e)]["split"] == "train" for e in tr.episode_id)
+    random = {e for e, r in rows.items() if r["phase"] == "random" and r["split"] == "train"}
+
+    def root(e):  # a random sequence is a chain of parent episodes from its first action
+        while rows[e]["parent_episode"] in random:
+            e = rows[e]["parent_episode"]
+        return e
+
+    roots = sorted({root(e) for e in random})
+    sequence = {e: roots.index(root(e)) for e in random}
+    assert len(roots) >= 2
+    for e, held in zip(tr.episode_id, tr.held_out):
+        assert held == (int(e) in sequence and sequence[int(e)] % 2 == 1)
+    assert (~tr.held_out & np.isin(tr.episode_id, list(sequence))).any()  # some random episodes train

@@ -1,0 +1,65 @@
+"""The affordance (equation 1, C1) learns from an individual's own experience: two robots with the
+same exploration tree but different random sequences get different affordances; the same
+experience in the same order gives the same one; ``ours`` shuffles the examples' order, the paper
+variant keeps the logged one."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from mindseye.config.learn import LearnConfig
+from mindseye.learn.train import train_model
+from mindseye.learn.transitions import Transitions
+from mindseye.learn.world import Layout
+
+_LAYOUT = Layout(1, 4, 5, 10, (8, 2))  # a 5x4 object map, 8 beliefs, 2 colours
+_CFG = LearnConfig()
+_CFG = replace(_CFG, planning=replace(_CFG.planning, cycles_converged=2, curve=(1, 2), patience=1))
+
+
+def _experience(seed: int, n: int) -> Transitions:
+    """n transitions that all had their effect, in 8 actions, with random maps and one-hot units."""
+    rng = np.random.default_rng(seed)
+    before = np.zeros((n, _LAYOUT.dim))
+    before[:, : _LAYOUT.map_size] = rng.random((n, _LAYOUT.map_size)) < 0.3
+    before[np.arange(n), _LAYOUT.map_size + rng.integers(0, 8, n)] = 1.0  # a belief
+    before[np.arange(n), _LAYOUT.map_size + 8 + rng.integers(0, 2, n)] = 1.0  # a colour
+    return Transitions(
+        _LAYOUT, np.arange(n), rng.integers(0, 8, n), before, before.copy(), np.zeros(n, bool), np.zeros(n, bool),
+        np.ones(n, bool), -np.ones(n, np.int64), np.array([""] * n, object), -np.ones(n, np.int64), None,
+    )  # fmt: skip
+
+
+def _join(a: Transitions, b: Transitions) -> Transitions:
+    fields = {k: np.concatenate([getattr(a, k), getattr(b, k)]) for k in ("episode_id", "action", "before", "after")}
+    fields |= {k: np.concatenate([getattr(a, k), getattr(b, k)]) for k in ("held_out", "moved", "effect", "event", "start")}
+    fields["parent_action"] = np.concatenate([a.parent_action, b.parent_action])
+    return replace(a, **fields)
+
+
+def _affordances(tr: Transitions, individual: int) -> dict[str, np.ndarray]:
+    starts = {"red": tr.before[0]}
+    keys = {"paper": 1, "ours": 2, "converged": 0, "affordance": 99}
+    rng = lambda v, c: np.random.default_rng([individual, keys[v], keys.get(str(c), c)])  # noqa: E731
+    model = train_model(tr, 8, np.ones(8, bool), {"tests": starts, "all": starts}, lambda s: 0.0, _CFG, rng, [1], _LAYOUT.dim)
+    return model.affordance
+
+
+def test_robots_with_different_experience_have_different_affordances():
+    tree = _experience(0, 40)  # the exploration tree every robot runs
+    mine, theirs = _join(tree, _experience(1, 12)), _join(tree, _experience(2, 12))  # their random sequences
+    a, b = _affordances(mine, 0), _affordances(theirs, 0)
+    for variant in ("paper", "ours"):
+        assert np.abs(a[variant] - b[variant]).max() > 0.01
+    same = _affordances(mine, 0)  # the same experience and generator: the same affordance
+    for variant in ("paper", "ours"):
+        np.testing.assert_array_equal(same[variant], a[variant])
+
+
+def test_ours_shuffles_the_order_and_the_paper_variant_keeps_it():
+    tr = _join(_experience(0, 40), _experience(1, 12))
+    one, other = _affordances(tr, 0), _affordances(tr, 1)  # two individuals' generators
+    np.testing.assert_array_equal(one["paper"], other["paper"])  # the logged order: no generator involved
+    assert np.abs(one["ours"] - other["ours"]).max() > 0.01  # each individual's own order
