@@ -199,7 +199,8 @@ evaluate:                    # the experiments in the simulator, with the learn 
   curves: true               # learning curves at learn.planning.curve's checkpoints (greedy tests): experiment 1 on
                              # the largest n_events group, planning and reactive; experiment 2 on the first robots
   curve_robots: 10           # experiment 2's learning curve: this many robots (10 simulated tests per checkpoint)
-  reactive_converged: [ours] # variants whose reactive strategy also trains to convergence (the paper's: fixed cycles)
+  reactive_converged: [ours] # variants whose reactive strategy also trains to convergence (the paper's: fixed cycles) ...
+  reactive_converged_infants: curve   # ... on the curve's infants (largest n_events group) | all (~20 CPU s per infant)
   curve_levels: [0.5, 0.8]   # success levels of the report's cost-to-level table
   margin: 0.10               # "appear identical" when the paired difference's interval lies within this
   level: 0.95                # confidence level of every interval

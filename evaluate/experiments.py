@@ -74,7 +74,8 @@ class EvalTask:
     replays: int = 0  # experiment 1: replays of every skill from every initial posture (0: none)
     curve: bool = False  # test at the learning curve's checkpoints (experiment 1: the curve_n_events infants)
     curve_n_events: int = 0  # experiment 1: the n_events group the learning curve is measured on
-    reactive_converged: tuple[str, ...] = ()  # the variants whose reactive strategy trains to convergence
+    reactive_converged: tuple[str, ...] = ()  # the variants whose reactive strategy trains to convergence ...
+    reactive_converged_all: bool = False  # ... for every infant (else the curve's infants only)
 
 
 @dataclass
@@ -405,10 +406,12 @@ def run_icub(task: EvalTask) -> dict[str, Any]:
             curve_infant = task.curve_n_events > 0 and inf["n_events"] == task.curve_n_events
             for v, (variant, vc) in enumerate((name, variant_config(lc, name)) for name in lc.variants):
                 reactive_run = None
-                for c, key, converged in mind.runs(variant, vc.planning.cycles_converged):
+                for run_cycles, key, converged in mind.runs(variant, vc.planning.cycles_converged):
                     for strategy in task.strategies:
-                        if strategy == "reactive" and converged and variant not in task.reactive_converged:
-                            continue  # this variant's reactive strategy trains the fixed numbers of cycles only
+                        if strategy == "reactive" and converged and not (variant in task.reactive_converged and (
+                                curve_infant or task.reactive_converged_all)):  # fmt: skip
+                            continue  # this variant's (infant's) reactive strategy trains the fixed numbers of cycles only
+                        c = run_cycles  # a converged reactive run replaces it by its own
                         code = (inf["infant"], v, 0 if converged else c, _STRATEGY_CODE[strategy])
                         cost = {"infant": inf["infant"], "n_events": inf["n_events"], "variant": variant}
                         cost.update(converged=converged, settled=converged and mind.settled(variant), strategy=strategy)

@@ -290,8 +290,9 @@ def learning_curves(points: Sequence, path: Path, checkpoints: Sequence[int]) ->
             for q in mine:
                 if (q.variant, q.strategy) == key and q.converged:
                     lo, hi = 100 * (q.success.rate - q.success.lo), 100 * (q.success.hi - q.success.rate)
-                    ax.errorbar([conv_x + dx], [100 * q.success.rate], yerr=[[max(lo, 0)], [max(hi, 0)]], fmt="s", color=colour,
-                                ms=5, capsize=3, gid=f"{gid}/converged")  # fmt: skip
+                    ax.errorbar([conv_x + dx], [100 * q.success.rate], yerr=[[max(lo, 0)], [max(hi, 0)]],
+                                fmt="s" if key[0] == "ours" else "D", color=colour, ms=5, capsize=3,
+                                gid=f"{gid}/converged")  # fmt: skip
         possible = [q.possible for q in mine if q.possible is not None]
         if possible:
             line = ax.axhline(

@@ -101,7 +101,8 @@ def _tasks(cfg: PipelineConfig, data_dir: Path, name: str) -> list[EvalTask]:
             curve[i],
             curve_n_events,
             e.reactive_converged,
-        )  # fmt: skip
+            e.reactive_converged_infants == "all",
+        )
         for i in individuals
     ]
 

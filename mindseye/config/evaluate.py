@@ -10,6 +10,7 @@ exactly what the planning strategy trained with in imagination.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 from mindseye.config.params import check_folder_names, param
 
@@ -40,6 +41,9 @@ class EvaluateConfig:
     # cap and patience). The paper variant's reactive strategy trains its fixed cycles, as in the paper:
     # training it to the cap in the simulator for every infant would be most of the evaluation's cost.
     reactive_converged: tuple[str, ...] = ("ours",)
+    # ... on the learning curve's infants (the largest n_events group), or on every infant (all): a
+    # converged reactive run costs about 20 CPU s per infant here (30-60 cycles in the simulator).
+    reactive_converged_infants: Literal["curve", "all"] = "curve"
     curve_levels: tuple[float, ...] = param((0.5, 0.8), gt=0.0, le=1.0)  # success levels of the cost-to-level table
     margin: float = param(0.10, gt=0.0, le=1.0)  # "appear identical": the paired difference's interval within this
     level: float = param(0.95, gt=0.0, lt=1.0)  # confidence level of every interval

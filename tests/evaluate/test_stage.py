@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 
@@ -36,16 +37,23 @@ def test_one_row_per_test_of_every_infant_strategy_situation_and_robot_task(eval
     infants = Dataset(data / "icub_tool").table("infants")
     tool = [r for r in rows if r["experiment"] == "tool_use"]
     # per variant: 10 cycles (no 6-event infant: no hypothesis 2) with both strategies, and the planning
-    # strategy trained to convergence (the reactive one too for `ours`, evaluate.reactive_converged);
-    # each tested from both situations with both choices
+    # strategy trained to convergence (the reactive one too for `ours` on the infants of the largest
+    # n_events group, evaluate.reactive_converged); each tested from both situations with both choices
     situations = ("tool_behind_toy", "tool_far_from_toy")
-    runs = {"paper": [(False, "reactive"), (False, "planning"), (True, "planning")]}
-    runs["ours"] = [*runs["paper"], (True, "reactive")]
-    expected = {(v, h, c, s, p) for v in runs for h in ("softmax", "greedy") for c, s in runs[v] for p in situations}
-    assert len(tool) == len(infants) * len(expected)
-    assert {(r["variant"], r["choice"], r["converged"], r["strategy"], r["situation"]) for r in tool} == expected
+    top = max(i["n_events"] for i in infants)
+    for inf in infants:
+        runs = {"paper": [(False, "reactive"), (False, "planning"), (True, "planning")]}
+        runs["ours"] = [*runs["paper"], *([(True, "reactive")] if inf["n_events"] == top else [])]
+        expected = {(v, h, c, s, p) for v in runs for h in ("softmax", "greedy") for c, s in runs[v] for p in situations}
+        mine = [r for r in tool if r["infant"] == inf["infant"]]
+        assert len(mine) == len(expected)
+        assert {(r["variant"], r["choice"], r["converged"], r["strategy"], r["situation"]) for r in mine} == expected
     assert {r["cycles"] for r in tool if not r["converged"]} == {10}
     assert all(1 <= r["cycles"] <= 20 for r in tool if r["converged"])  # where it settled, at most the cap
+    for r in tool:  # a converged planning row's cycles are its own run's, whatever the reactive one took
+        if r["converged"] and r["strategy"] == "planning":
+            card = json.loads((data / "models" / "icub_tool" / f"infant-{r['infant']:03d}" / "card.json").read_text())
+            assert r["cycles"] == (card["variants"][r["variant"]]["converged"] or 20)
     for r in tool:
         own = next(i for i in infants if i["infant"] == r["infant"])
         assert set(r["neurons"]) <= set(own["neurons"])  # only its own skills are ever played
