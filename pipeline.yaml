@@ -143,7 +143,8 @@ collect:
     random_sequences: 4      # training: random sequences per colour
     random_length: 3
     test_positions: 10       # test tasks per robot (section 5.5), colours alternating red, blue
-    test_depth: 1            # at a test task: every sequence up to this length from Init
+    test_depth: 2            # at a test task: sequences up to this length from Init, every action first ...
+    test_then: [ML, MR]      # ... then only these (the X>M pairs: what was possible at each test); []: every action
     placement_noise: 0.005   # m: std of the object's placement around the centre, per trial
     motor_noise: 0.003       # m: std per axis of the target the arm is sent to
     moved_threshold: 0.05    # m; less along x and y is "not moved"

@@ -47,7 +47,7 @@ from mindseye.learn.imagery import Imagery
 from mindseye.learn.qlearning import LinearQ
 from mindseye.learn.stage import fetch_goal, icub_goal, imagery_from_arrays, load_model
 from mindseye.learn.world import Layout, PlanningWorld, Step, trial
-from mindseye.possible import retrievals
+from mindseye.possible import retrievals, sorting_possible
 from mindseye.vocab import ACTIONS, POSTURES, TOOL_BEHIND_TOY, TOOL_FAR_FROM_TOY
 
 __all__ = ["SITUATIONS", "EvalTask", "Trace", "logged_test_tasks", "run_fetch", "run_icub"]
@@ -541,6 +541,11 @@ def run_fetch(task: EvalTask) -> dict[str, Any]:
     camera = scene.camera_model()
     reward = fetch_goal(collect, camera, mind.layout, lc.goal.fraction, lc.goal.side_offset)
     out: dict[str, Any] = {"rows": [], "traces": [], "costs": [], "camera": camera, "curves": []}
+    # What was possible at each test task, from its logged sequences (none logged past the first action
+    # in a dataset collected with test_depth 1: then unknown).
+    possible: dict[int, bool] = {}
+    if f.test_depth >= min(2, lc.planning.max_steps):
+        possible = sorting_possible(ds.rows, task.individual, f.goals, f.moved_threshold, lc.planning.max_steps)
 
     def test(q: LinearQ, vc: LearnConfig, variant: str, choice: str, key: tuple[int, ...], traced: bool, t: dict[str, Any]):
         noise = _rng(task, *key, 0) if task.motor_noise else None
@@ -548,7 +553,8 @@ def run_fetch(task: EvalTask) -> dict[str, Any]:
             FetchWorld(scene, collect, mind.layout, reward, noise), mind, q, t, vc, variant, choice,
             _rng(task, *key, 1), traced, out, lc.goal.side_offset,
         )  # fmt: skip
-        return {"experiment": "sorting", "individual": task.individual, "robot": task.individual, "strategy": "planning"} | row
+        head = {"experiment": "sorting", "individual": task.individual, "robot": task.individual, "strategy": "planning"}
+        return head | row | {"possible": possible.get(t["task"])}
 
     try:
         for v, (variant, vc) in enumerate((name, variant_config(lc, name)) for name in lc.variants):

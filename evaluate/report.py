@@ -105,14 +105,17 @@ def _robot_section(figs: list[RobotFigures], folder: Path, variant: str) -> tupl
     if not figs:
         return [], []
     lines = [
-        "| training cycles | robots | at 100 % [95 %] | paper | tests succeeded [95 %] | camera's judgement |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| training cycles | robots | at 100 % [95 %] | paper | tests succeeded [95 %] | camera's judgement "
+        "| possible: tasks (robots with every task possible) |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for f in figs:
         cam = float(np.mean(list(f.camera_rates.values()))) if f.camera_rates else float("nan")
+        known = list(f.possible.values())
+        possible = f"{100 * np.mean(known):.0f} % ({sum(v == 1.0 for v in known)} of {len(known)})" if known else "-"
         lines.append(
             f"| {f.cycles} | {len(f.rates)} | {_pct(f.perfect)} | about {100 * PAPER_PERFECT_ROBOTS:.0f} % | "
-            f"{_pct(f.tests)} | {100 * cam:.0f} % |"
+            f"{_pct(f.tests)} | {100 * cam:.0f} % | {possible} |"
         )
     pngs = [f"robot_rates_{variant}.png"]
     plots.robot_rates({f"{f.cycles} cycles": list(f.rates.values()) for f in figs}, folder / pngs[0], PAPER_PERFECT_ROBOTS)

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -181,6 +181,7 @@ class RobotFigures:
     proper: int | None  # a robot at 100 % (the one with the lowest id), for Fig. 12a
     improper: int | None  # the robot with the lowest rate (lowest id among ties), for Fig. 12b
     activation: dict[int, np.ndarray]  # robot -> PMC activation at Init of its first test task
+    possible: dict[int, float] = field(default_factory=dict)  # robot -> share of its test tasks some logged sequence sorts
 
 
 def robot_figures(rows: Iterable[Mapping[str, Any]], level: float = 0.95) -> list[RobotFigures]:
@@ -207,6 +208,11 @@ def robot_figures(rows: Iterable[Mapping[str, Any]], level: float = 0.95) -> lis
                 perfect[0] if perfect else None,
                 worst if worst is not None and rates[worst] < 1.0 else None,
                 first,
+                {
+                    k: float(np.mean([t["possible"] for t in v]))
+                    for k, v in sorted(robots.items())
+                    if all(t.get("possible") is not None for t in v)
+                },
             )
         )
     return out

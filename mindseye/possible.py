@@ -13,6 +13,11 @@ A sequence *retrieves* when the toy comes to rest in the reachable area in most 
 its experience repeats. Retrieval is judged on the physics (``toy_in_reach``) or, as the robot would
 judge it, on the camera (the toy located in the episode's final frame, taken at rest, inside the
 reachable area); a toy still rolling when the episode ended is retrieved by neither.
+
+For the Fetch, :func:`sorting_possible` reads a robot's test-task episodes (every action from the
+task's start, then the actions of ``fetch_sort.test_then`` after each) and says per task whether
+some logged sequence of at most ``max_steps`` actions put the object on its colour's side, judged
+as the evaluate stage judges a test: from the task's start to the sequence's end.
 """
 
 from __future__ import annotations
@@ -24,7 +29,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from mindseye.events import TableArea, icub_scene_info
+from mindseye.events import TableArea, fetch_outcome, icub_scene_info
 from mindseye.vocab import TOOL_BEHIND_TOY, TOOL_FAR_FROM_TOY
 
 __all__ = [
@@ -36,6 +41,7 @@ __all__ = [
     "format_figures",
     "infant_table",
     "retrievals",
+    "sorting_possible",
 ]
 
 Judge = Literal["physics", "camera"]
@@ -278,3 +284,26 @@ def dataset_figures(ds: Any) -> list[str]:
     physics = retrievals(ds.rows, skills, infants)
     camera = retrievals(ds.rows, skills, infants, judge="camera", area=area)
     return format_figures(figures(physics, ds.rows), figures(camera, ds.rows)) + infant_table(physics)
+
+
+def sorting_possible(
+    rows: Iterable[Mapping[str, Any]], robot: int, goals: Mapping[str, str], threshold: float, max_steps: int
+) -> dict[int, bool]:
+    """Per test task of ``robot``: whether some logged sequence of at most ``max_steps`` actions from
+    the task's start moved the object to its colour's side (``goals``: colour -> "left" / "right";
+    ``threshold``: ``fetch_sort.moved_threshold``). A task with no test episodes is left out; the
+    logged sequences are the depth-1 and depth-2 ones, so a longer budget can only be undercounted."""
+    mine = [r for r in rows if r["individual"] == robot and r.get("split") == "test" and not r["failed"]]
+    start: dict[int, tuple[float, float]] = {}
+    for r in sorted(mine, key=lambda r: r["episode_id"]):
+        if r["depth"] == 1:
+            start.setdefault(int(r["test_task"]), (float(r["object_x"]), float(r["object_y"])))
+    out = {k: False for k in start}
+    for r in mine:
+        k = int(r["test_task"])
+        if k not in start or r["depth"] > max_steps or r["outcome"] == "knocked_off":
+            continue
+        x0, y0 = start[k]
+        label = fetch_outcome(np.array([x0, y0, 0.0]), np.array([r["object_after_x"], r["object_after_y"], 0.0]), True, threshold)
+        out[k] |= label == f"moved_{goals[r['color']]}"
+    return out

@@ -11,8 +11,10 @@ Every simulated robot (its own seed, section 5.4) tries, for both object colours
   ``placement_noise`` around the centre;
 * ``test_positions`` test tasks (section 5.5: 10 tests per robot, the objects "placed randomly"),
   each a position drawn uniformly in the placement area and a colour, alternating red and blue:
-  every sequence up to ``test_depth`` actions from Init, so that a test's first image and what each
-  short sequence does there are on record. Learning must not use them (``split = "test"``).
+  the sequences up to ``test_depth`` actions from Init (every action first, then those of
+  ``test_then``: by default the X>M pairs, since every sorting plan ends with a move), so that a
+  test's first image and what each short sequence does there are on record, and the evaluate stage
+  knows what was possible at each test. Learning must not use them (``split = "test"``).
 
 Every action is executed with ``motor_noise`` on its target, so no two robots have the same
 experience (section 5.4: "different robots will have different experiences with objects during
@@ -31,7 +33,7 @@ object's place as the image after the action shows it, and the outcome, one of
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -177,13 +179,14 @@ class _Explorer:
         )
         return row["episode_id"], out.belief, out.target, True
 
-    def tree(self, color: str, position: np.ndarray, depth: int) -> None:
-        """Every sequence up to ``depth`` actions from the current (Init) state, each prefix once."""
+    def tree(self, color: str, position: np.ndarray, depth: int, then: Sequence[str] = ()) -> None:
+        """Every sequence up to ``depth`` actions from the current (Init) state, each prefix once: every
+        action first, then the actions of ``then`` (every action when empty)."""
         frontier = [(self.scene.get_state(), INIT, None, "", -1)]
-        for _ in range(depth):
+        for level in range(depth):
             nxt = []
             for state, belief, previous, sequence, parent in frontier:
-                for action in ACTIONS:
+                for action in ACTIONS if level == 0 or not then else then:
                     self.scene.set_state(state)
                     episode, belief2, target, ok = self.step(
                         action, color, position, belief, previous, sequence, parent, "exhaustive"
@@ -229,7 +232,7 @@ def explore_robot(
         log.info("robot %d: test %d, %s object at (%.3f, %.3f)", robot.index, task.index, task.color, *task.position)
         explorer.test_task = task.index
         scene.reset(task.color, task.position)
-        explorer.tree(task.color, task.position, cfg.test_depth)
+        explorer.tree(task.color, task.position, cfg.test_depth, cfg.test_then)
 
 
 def plan_robots(cfg: CollectConfig, seed: int) -> list[Robot]:

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from mindseye.config.params import param
-from mindseye.vocab import COLORS, SCENES
+from mindseye.vocab import ACTIONS, COLORS, SCENES
 
 __all__ = [
     "ActionConfig",
@@ -315,7 +315,10 @@ class SortingConfig:
     random_sequences: int = param(4, ge=0)  # training: random sequences per colour
     random_length: int = param(3, ge=1)
     test_positions: int = param(10, ge=0)  # test tasks per robot (a position and a colour each)
-    test_depth: int = param(1, ge=0, le=4)  # at a test task: every sequence up to this length from Init
+    test_depth: int = param(2, ge=0, le=4)  # at a test task: sequences up to this length from Init ...
+    # ... every action first, then only these after it (the sorting tasks end with a move: the X>M pairs,
+    # 16 per task, so that evaluate knows what was possible at each test; empty: every action)
+    test_then: tuple[str, ...] = ("ML", "MR")
     placement_noise: float = param(0.005, ge=0.0)  # m: std of the object's placement around the centre, per trial
     motor_noise: float = param(0.003, ge=0.0)  # m: std (per axis) of the error of the gripper-point target the arm is sent to
     moved_threshold: float = param(0.05, gt=0.0)  # m: a shorter displacement is "not moved"
@@ -325,6 +328,9 @@ class SortingConfig:
     goals: dict[str, Literal["left", "right"]] = field(default_factory=lambda: {"red": "left", "blue": "right"})
 
     def __post_init__(self) -> None:
+        bad = [a for a in self.test_then if a not in ACTIONS]
+        if bad:
+            raise ValueError(f"test_then: unknown action {bad[0]!r} (expected some of: {', '.join(ACTIONS)})")
         unknown = [c for c in self.goals if c not in COLORS]
         if unknown:
             raise ValueError(f"goals: unknown colour {unknown[0]!r} (expected some of: {', '.join(COLORS)})")

@@ -159,7 +159,21 @@ def test_training_is_at_the_centre_and_tests_are_drawn_per_robot(robots_run):
     placed = np.array([[r["object_x"], r["object_y"]] for r in train])
     assert np.abs(placed - centre).max() < 4 * cfg.placement_noise  # around the centre ...
     assert len({(r["individual"], r["object_x"]) for r in train}) == 2 * 2 * 2  # ... placed afresh for every trial
-    assert len(test) == 2 * 2 * 8 and {r["phase"] for r in test} == {"exhaustive"}
+    assert {r["phase"] for r in test} == {"exhaustive"}
+    # at each test task: every action from its start, then ML and MR after each that left the object on
+    # the table (the X>M pairs: what was possible there)
+    by_id = {r["episode_id"]: r for r in test}
+    for i in (0, 1):
+        for k in (0, 1):
+            mine = [r for r in test if (r["individual"], r["test_task"]) == (i, k)]
+            first = [r for r in mine if r["depth"] == 1]
+            assert sorted(r["action"] for r in first) == sorted(ACTIONS)
+            kept = {r["episode_id"] for r in first if not r["failed"] and r["outcome"] != "knocked_off"}
+            second = [r for r in mine if r["depth"] == 2]
+            assert sorted((r["parent_episode"], r["action"]) for r in second) == sorted(
+                (e, m) for e in kept for m in ("ML", "MR")
+            )
+            assert all(r["sequence"] == f"{by_id[r['parent_episode']]['action']}>{r['action']}" for r in second)
     tasks = {(r["individual"], r["test_task"]): (r["color"], r["object_x"], r["object_y"]) for r in test}
     assert [tasks[(i, k)][0] for i in (0, 1) for k in (0, 1)] == ["red", "blue", "red", "blue"]  # colours alternate
     places = np.array([t[1:] for t in tasks.values()])

@@ -135,3 +135,32 @@ def test_pull_then_pull_is_not_a_sequence_that_transforms_the_situation():
     assert not w.then_pull_retrieves()
     w.pairs[FAR].add((1, 0))
     assert w.then_pull_retrieves()
+
+
+def _fetch_row(episode, task, depth, color, x0, y0, x1, y1, outcome="moved_left", failed=False, robot=0):
+    return {
+        "episode_id": episode, "individual": robot, "split": "test", "test_task": task, "depth": depth, "color": color,
+        "object_x": x0, "object_y": y0, "object_after_x": x1, "object_after_y": y1, "outcome": outcome, "failed": failed,
+    }  # fmt: skip
+
+
+def test_sorting_is_possible_where_a_logged_sequence_moves_the_object_to_its_side_from_the_tasks_start():
+    """Judged from the task's start (the first action's start), not from the second action's own start:
+    AC moves red 4 cm left, ML 2 cm more: 6 cm from the start, past the 5 cm threshold."""
+    from mindseye.possible import sorting_possible
+
+    goals = {"red": "left", "blue": "right"}
+    rows = [
+        _fetch_row(1, 0, 1, "red", 0.6, 0.0, 0.6, 0.04, "not_moved"),  # AC: 4 cm, under the threshold
+        _fetch_row(2, 0, 2, "red", 0.6, 0.04, 0.6, 0.06, "not_moved"),  # then ML: 2 cm on its own, 6 cm in all
+        _fetch_row(3, 1, 1, "blue", 0.6, 0.0, 0.6, 0.10, "moved_left"),  # blue moved left: the wrong side
+        _fetch_row(4, 1, 2, "blue", 0.6, 0.10, 0.6, -0.08, "moved_right"),  # back past its start: -8 cm, right
+        _fetch_row(5, 2, 1, "red", 0.6, 0.0, 0.6, 0.2, "knocked_off"),  # off the table: never sorted
+        _fetch_row(6, 2, 1, "red", 0.6, 0.0, 0.6, 0.0, "not_moved"),
+        _fetch_row(7, 2, 3, "red", 0.6, 0.0, 0.6, 0.2, "moved_left"),  # a third action, over max_steps 2
+        _fetch_row(8, 0, 1, "red", 0.3, 0.3, 0.3, 0.3, "not_moved", robot=1),  # another robot's task 0
+    ]
+    assert sorting_possible(rows, 0, goals, 0.05, 2) == {0: True, 1: True, 2: False}
+    assert sorting_possible(rows, 0, goals, 0.05, 1) == {0: False, 1: False, 2: False}  # one action: none sorts
+    assert sorting_possible(rows, 0, goals, 0.05, 3)[2] is True
+    assert sorting_possible(rows, 1, goals, 0.05, 2) == {0: False}

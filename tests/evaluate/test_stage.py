@@ -65,6 +65,7 @@ def test_one_row_per_test_of_every_infant_strategy_situation_and_robot_task(eval
     assert {r["cycles"] for r in sorting if not r["converged"]} == {10}
     assert len([r for r in sorting if r["converged"]]) == 8
     assert all(len(r["activation_init"]) == 8 and np.isfinite(r["activation_init"]).all() for r in sorting)
+    assert all(r["possible"] in (True, False) for r in sorting)  # from the task's logged X>M pairs
 
 
 def test_every_skill_is_replayed_from_every_posture_beside_its_logged_repeats(evaluated):
