@@ -116,10 +116,7 @@ class Mind:
         """A variant's planning Q (``key``: the cycles, or "converged"), or (``trained`` False) a fresh
         one of the same shape for the reactive strategy to train; ``cfg``: the variant's config."""
         w = self.arrays[f"q_{variant}_{key}"]
-        q = LinearQ(w.shape[0], w.shape[1], cfg.q)
-        if trained:
-            q.w = np.array(w, float)
-        return q
+        return _linear_q(w, cfg) if trained else LinearQ(w.shape[0], w.shape[1], cfg.q)
 
     def runs(self, variant: str, cap: int) -> list[tuple[int, str, bool]]:
         """(cycles, array key, converged) of a variant's planning Q: the fixed counts, then the converged
@@ -133,6 +130,13 @@ class Mind:
 
     def planning_cost(self, variant: str, key: str) -> dict[str, float]:
         return {"imagined": self.card["variants"][variant]["steps"][key], "cpu_s": self.card["planning_seconds"][variant][key]}
+
+
+def _linear_q(w: np.ndarray, cfg: LearnConfig) -> LinearQ:
+    """A Q of weights ``w`` (n_actions, inputs) with ``cfg``'s Q settings."""
+    q = LinearQ(w.shape[0], w.shape[1], cfg.q)
+    q.w = np.array(w, float)
+    return q
 
 
 def _mind(task: EvalTask, name: str, ds: Dataset) -> Mind:
@@ -250,9 +254,8 @@ class ReactiveRun:
     """The reactive strategy trained to convergence (:func:`mindseye.learn.convergence.train_cycles`,
     the planning run's criterion, probes and cap), with its cost at every cycle it ran."""
 
-    q: LinearQ  # at convergence (at the last cycle run when it did not converge)
+    q: LinearQ  # at convergence (at the cap when it did not converge)
     converged: int | None
-    cycles: int  # cycles run
     checkpoints: dict[int, np.ndarray]  # the learning curve's checkpoints reached -> Q weights
     costs: dict[int, dict[str, float]]  # cycle -> physics_steps, actions, cpu_s so far
     diverged: int
@@ -279,9 +282,7 @@ def _train_reactive_converged(
 
     checkpoints = _checkpoints(vc) if curve else []
     run = train_cycles(cycle, q, policy, checkpoints, p.patience, p.cycles_converged, max(checkpoints, default=0))
-    done = LinearQ(q.n_actions, q.dim, vc.q)
-    done.w = np.array(run.weights, float)
-    return ReactiveRun(done, run.converged, max(costs), run.checkpoints, costs, diverged)
+    return ReactiveRun(_linear_q(run.weights, vc), run.converged, run.checkpoints, costs, diverged)
 
 
 def _replays(
@@ -403,7 +404,7 @@ def run_icub(task: EvalTask) -> dict[str, Any]:
                     "possible": None if w is None else bool(w.possible(posture, lc.planning.max_steps)),
                 }  # fmt: skip
 
-            curve_infant = task.curve_n_events > 0 and inf["n_events"] == task.curve_n_events
+            curve_infant = task.curve and task.curve_n_events > 0 and inf["n_events"] == task.curve_n_events
             for v, (variant, vc) in enumerate((name, variant_config(lc, name)) for name in lc.variants):
                 reactive_run = None
                 for run_cycles, key, converged in mind.runs(variant, vc.planning.cycles_converged):
@@ -421,10 +422,10 @@ def run_icub(task: EvalTask) -> dict[str, Any]:
                         elif converged:
                             trainer = world(mind, reward, _TRAIN, *code, 0)
                             reactive_run = _train_reactive_converged(
-                                trainer, mind, variant, vc, _rng(task, _TRAIN, *code, 1), curve_infant and task.curve
+                                trainer, mind, variant, vc, _rng(task, _TRAIN, *code, 1), curve_infant
                             )  # fmt: skip
                             q, c = reactive_run.q, reactive_run.converged or vc.planning.cycles_converged
-                            spent = reactive_run.costs[min(c, reactive_run.cycles)]
+                            spent = reactive_run.costs[c]  # it ran at least to c: to convergence, else the cap
                             cost.update(cycles=c, settled=reactive_run.converged is not None, imagined=0, **spent)
                             cost.update(diverged=reactive_run.diverged)
                         else:
@@ -440,10 +441,10 @@ def run_icub(task: EvalTask) -> dict[str, Any]:
                                 row = test(q, vc, variant, choice, (_TEST, *code, k, h), traced, f"{strategy}_{situation}",
                                            situation, posture)  # fmt: skip
                                 out["rows"].append(row | {"converged": converged, "cycles": c, "strategy": strategy})
-                                if curve_infant and task.curve and converged and choice == "greedy":
+                                if curve_infant and converged and choice == "greedy":
                                     spent = {k: cost.get(k, 0) for k in ("physics_steps", "imagined", "cpu_s")}
                                     out["curves"].append(row | {"cycles": c, "converged": True, "strategy": strategy, **spent})
-                if not (curve_infant and task.curve):
+                if not curve_infant:
                     continue
                 # The learning curve: greedy tests at every checkpoint of the converged runs.
                 for strategy in task.strategies:
@@ -451,10 +452,7 @@ def run_icub(task: EvalTask) -> dict[str, Any]:
                         points = {c: mind.q(variant, f"curve_{c}", vc) for c in _checkpoints(vc)}
                         spent = {c: mind.planning_cost(variant, f"curve_{c}") | {"physics_steps": 0} for c in points}
                     elif reactive_run is not None:
-                        points = {}
-                        for c, wc in reactive_run.checkpoints.items():
-                            points[c] = LinearQ(reactive_run.q.n_actions, reactive_run.q.dim, vc.q)
-                            points[c].w = np.array(wc, float)
+                        points = {c: _linear_q(wc, vc) for c, wc in reactive_run.checkpoints.items()}
                         spent = {c: {"physics_steps": reactive_run.costs[c]["physics_steps"], "imagined": 0,
                                      "cpu_s": reactive_run.costs[c]["cpu_s"]} for c in points}  # fmt: skip
                     else:
