@@ -163,11 +163,16 @@ learn:                       # offline, from the datasets only (no simulator)
     eta: 0.15
     rule: instar             # instar: gated by the PMC unit, toward the situation | printed: as the paper prints it
     order: shuffled          # the examples' order: shuffled by the individual's generator | logged (the paper variant)
-  imagery:                   # equation 2, supervised Kohonen (units: situation prototype x action)
-    eta: 2.0                 # the paper's value ...
+  imagery:                   # equation 2: what an action will do, imagined (PFC.1)
+    kind: relative           # relative: the action's nearest transitions carried to where the objects are |
+                             # situated: a Kohonen unit per situation prototype x action | action: the paper's unit per action
+    neighbours: 1            # relative: the nearest transitions averaged (1, 3, 5 measured: README model notes)
+    eta: 2.0                 # the paper's value (action, situated) ...
     winner_activation: 0.25  # ... with a_win 0.25: eta * a_win = 0.5 <= 1, a running average (1: the last seen)
-    new_situation: 0.3       # relative L1 distance beyond which a situation gets its own prototype
-    max_prototypes: 256
+    new_situation: 0.3       # situated: relative L1 distance beyond which a situation gets its own prototype
+    max_prototypes: 256      # situated
+    occupied: 0.25           # scoring: a map cell is occupied at this filled fraction (binary IoU)
+    moved_cells: 1.0         # scoring, datasets without physics: "moved" = a centroid moved this many cells
   q:                         # equation 3, with the standard target r + gamma max Q(s')
     eta: 0.0001              # the paper's value, for its 320x240 maps ...
     gamma: 0.8

@@ -45,7 +45,7 @@ from mindseye.events import icub_scene_info
 from mindseye.learn.convergence import greedy_policy, train_cycles
 from mindseye.learn.imagery import Imagery
 from mindseye.learn.qlearning import LinearQ
-from mindseye.learn.stage import fetch_goal, icub_goal, imagery_from_arrays, load_model
+from mindseye.learn.stage import fetch_goal, icub_goal, load_model, model_imagery
 from mindseye.learn.world import Layout, PlanningWorld, Step, trial
 from mindseye.possible import retrievals, sorting_possible
 from mindseye.vocab import ACTIONS, POSTURES, TOOL_BEHIND_TOY, TOOL_FAR_FROM_TOY
@@ -148,7 +148,7 @@ def _mind(task: EvalTask, name: str, ds: Dataset) -> Mind:
         raise DatasetError(f"{folder}: trained with another learn configuration than this one (run mindseye learn again)")
     lay = card["layout"]
     layout = Layout(lay["channels"], lay["height"], lay["width"], lay["extra"], tuple(lay.get("blocks", ())))
-    return Mind(name, card, arrays, imagery_from_arrays(arrays, task.learn), layout)
+    return Mind(name, card, arrays, model_imagery(arrays, card, task.learn), layout)
 
 
 class _Observer:

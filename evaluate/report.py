@@ -30,6 +30,7 @@ from mindseye.evaluate.summary import (
     select,
     tool_use_figures,
 )
+from mindseye.learn.report import SCORES, imagery_summary
 from mindseye.vocab import ACTIONS
 
 __all__ = ["write_outputs"]
@@ -306,6 +307,39 @@ def _curves_section(curves: Sequence[Mapping[str, Any]], cfg: PipelineConfig, fo
     return [*md, ""]
 
 
+def _imagery_section(imagery: Mapping[str, list[dict[str, Any]]], headline: list[str]) -> list[str]:
+    """The learn stage's imagery scores per dataset, beside the no-change and mean-shift baselines."""
+    if not imagery:
+        return []
+    md = [
+        "## Imagery",
+        "",
+        "The imagery connection's next maps for the held-out transitions, as the learn stage scored them: binary IoU at the "
+        "map's resolution (channels pooled; mean over models), beside no change and the per-action mean shift; *moved*: "
+        "the transitions in which the object moved; *repeats*: two logged repeats of one transition against each other.",
+        "",
+        "| dataset | imagery | models | held out | IoU | no change | mean shift | moved | IoU | no change | mean shift "
+        "| repeats |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+
+    def f(v: float | None) -> str:
+        return "-" if v is None else f"{v:.2f}"
+
+    for name, metrics in imagery.items():
+        s = imagery_summary(metrics)
+        kind = ", ".join(s["kind"])
+        cols = [f"{s[k]['transitions']} | " + " | ".join(f(s[k][score]) for score in SCORES) for k in ("all", "moved")]
+        md.append(f"| {name} | {kind} | {len(metrics)} | {cols[0]} | {cols[1]} | {f(s['repeat_agreement'])} |")
+        a, m = s["all"], s["moved"]
+        headline.append(
+            f"imagery ({kind}) on {name}: IoU {f(a['iou'])} (no change {f(a['no_change_iou'])}, mean shift "
+            f"{f(a['mean_shift_iou'])}); moved {f(m['iou'])} (no change {f(m['no_change_iou'])}, "
+            f"mean shift {f(m['mean_shift_iou'])})"
+        )
+    return [*md, ""]
+
+
 def write_outputs(
     folder: Path,
     run: str,
@@ -317,6 +351,7 @@ def write_outputs(
     resolved_config: str,
     replays: Sequence[Mapping[str, Any]] = (),
     curves: Sequence[Mapping[str, Any]] = (),
+    imagery: Mapping[str, list[dict[str, Any]]] | None = None,
 ) -> list[str]:
     """Write the plots, ``report.md`` and ``recording.rrd`` into ``folder``; returns the headline lines."""
     e = cfg.evaluate
@@ -347,6 +382,7 @@ def write_outputs(
             f"tool use, skills replayed: {_share(agree['retrieving'])} of the {agree['retrieving_pairs']} logged retrievals "
             f"retrieve in most of {n} replays"
         )
+    md += _imagery_section(imagery or {}, headline)
     for experiment in ("tool_use", "sorting"):
         a = judgement_agreement(rows, experiment)
         if a:

@@ -107,6 +107,17 @@ def _tasks(cfg: PipelineConfig, data_dir: Path, name: str) -> list[EvalTask]:
     ]
 
 
+def _imagery_metrics(models: Path) -> list[dict[str, Any]]:
+    """The imagery scores of the learn stage's model cards under ``models`` (none if it has none)."""
+    out = []
+    for card in sorted(models.glob("*/card.json")) if models.is_dir() else ():
+        try:
+            out.append(json.loads(card.read_text())["metrics"]["imagery"])
+        except (OSError, ValueError, KeyError):
+            continue  # a damaged card is reported by the task that loads its model
+    return out
+
+
 def _run(task: EvalTask) -> dict[str, Any]:
     return _RUNNERS[task.scene](task)
 
@@ -270,7 +281,10 @@ def evaluate(cfg: PipelineConfig, *, data_dir: Path, run: str, resolved_config: 
     if curves:
         curves.sort(key=lambda r: tuple(str(r.get(k, "")).zfill(8) for k in (*key, "variant", "converged")))
         pq.write_table(_table(curves), partial / "curves.parquet")
-    lines = write_outputs(partial, run, cfg, rows, costs, traces, cameras, resolved_config, replays, curves)
+    imagery = {name: _imagery_metrics(data_dir / MODELS_DIR / name) for name in cfg.evaluate.datasets}
+    lines = write_outputs(
+        partial, run, cfg, rows, costs, traces, cameras, resolved_config, replays, curves, {k: v for k, v in imagery.items() if v}
+    )
     for path in partial.rglob("*"):
         if path.is_file():
             with open(path, "rb") as f:

@@ -10,50 +10,48 @@ from pathlib import Path
 import numpy as np
 
 from mindseye.config.pipeline import PipelineConfig
-from mindseye.dataset.writer import ShardWriter
 
 __all__ = ["bench_learn", "format_learn_bench"]
 
 
 def _synthetic_dataset(root: Path, episodes: int, shape: tuple[int, int]) -> None:
-    """A dataset in the format (fetch_sort columns) of a red blob that moves per action."""
-    from mindseye.dataset.writer import write_config, write_index, write_info
+    """A generic dataset (:mod:`mindseye.dataset.generic`) of a red blob that moves per action."""
+    from mindseye.dataset.generic import GenericWriter, MapChannel
 
     h, w = shape
     rng = np.random.default_rng(0)
-    root.mkdir(parents=True)
-    shard = ShardWriter(root / "robot-000-0000.mcap", "raw")
     size = max(2, w // 20)  # the blob's side, and its step per action
-    for k in range(episodes):
-        col, step = int(rng.integers(size, w - 2 * size)), int(rng.choice([-size, 0, size]))
-        rec = shard.begin_episode(k, scene="fetch_sort", individual=0, phase="random", action=str(step), split="train")
-        for t, c in ((0.0, col), (1.0, col + step)):
-            img = np.full((h, w, 3), 200, np.uint8)
-            img[h // 2 : h // 2 + size, c : c + size] = (220, 20, 20)
-            rec.image(t, img)
-        rec.end("none")
-    write_info(root, "fetch_sort", "raw")
-    write_config(root, "")
-    write_index(root, shard.close(), "fetch_sort")
+
+    def frame(c: int) -> np.ndarray:
+        img = np.full((h, w, 3), 200, np.uint8)
+        img[h // 2 : h // 2 + size, c : c + size] = (220, 20, 20)
+        return img
+
+    with GenericWriter(root, [MapChannel("blob", hue=(172, 8))], "raw") as out:
+        for _ in range(episodes):
+            col, step = int(rng.integers(size, w - 2 * size)), int(rng.choice([-size, 0, size]))
+            out.add(frame(col), frame(col + step), str(step))
 
 
 def _learn_synthetic(root: Path, cfg: PipelineConfig) -> tuple[float, float, int]:
     """In a fresh process: the imagery of a synthetic dataset; (CPU s, peak RSS MiB, transitions)."""
     from mindseye.dataset.reader import Dataset
-    from mindseye.learn.imagery import Imagery
-    from mindseye.learn.transitions import dataset_transitions
+    from mindseye.learn.imagery import make_imagery
+    from mindseye.learn.transitions import generic_transitions
     from mindseye.memory import peak_rss_mib
 
     t = time.process_time()
-    tr, names = dataset_transitions(Dataset(root), "action", cfg.learn.map_width, cfg.learn.map_height)
-    Imagery(len(names), tr.layout.dim, cfg.learn.imagery).fit(tr.before, tr.action, tr.after)
+    c = cfg.learn
+    tr, names = generic_transitions(Dataset(root), 0, c.map_width, c.map_height, c.imagery.moved_cells)
+    make_imagery(len(names), tr.layout, c.imagery).fit(tr.before, tr.action, tr.after)
     return time.process_time() - t, peak_rss_mib(), len(tr)
 
 
 def bench_learn(cfg: PipelineConfig, dataset: Path) -> dict[str, float]:
     """The learn stage on a small real ``dataset`` (an icub_tool folder): CPU seconds per model and
     per 1,000 transitions; and the peak memory of learning a synthetic dataset and one four times
-    larger, each in a fresh process (the reader streams: memory should not grow with the data)."""
+    larger, each in a fresh process (the reader streams its episodes, but the transitions and the
+    relative imagery hold every map: memory grows with them, by 2 x 8 bytes per map cell and transition)."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
     from dataclasses import replace

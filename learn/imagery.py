@@ -1,29 +1,73 @@
 """The imagery connection (equation 2, supervised Kohonen), pure numpy: the mental image in PFC.1.
 
-Equation 2 as printed links only the winning PMC neuron to PFC.1, so the image would depend on the
-action alone. Here the image depends on the situation too: a unit is a pair (situation prototype k,
-action a). The situation's winner is its nearest prototype (relative L1 distance); a situation
-farther than ``new_situation`` from every prototype gets a prototype of its own (up to
-``max_prototypes``), otherwise the winning prototype moves toward it by the same rule. Then only the
-winning unit (k, a) moves toward the observed next situation s':
+Three kinds, chosen by ``learn.imagery.kind`` (the README's model notes measure them side by side):
 
-    w[k, a] += eta * a_win * (s' - w[k, a])
+* ``action`` -- equation 2 as printed: one unit per PMC neuron (action); only the winner (the
+  action's unit) moves toward the observed next situation s', ``w[a] += eta a_win (s' - w[a])``. The
+  image depends on the action alone: a running average of everything that action led to.
+* ``situated`` -- a unit per pair (situation prototype k, action a). The situation's winner is its
+  nearest prototype (relative L1 distance); a situation farther than ``new_situation`` from every
+  prototype gets a prototype of its own (up to ``max_prototypes``), otherwise the winning prototype
+  moves toward it by the same rule; then only the winning unit (k, a) moves toward s'. A lookup: a
+  situation unlike any prototype's recalls what happened elsewhere, or nothing.
+* ``relative`` (the default) -- what an action does, carried to where the objects are. Every
+  training transition is kept; for a situation and an action, the ``neighbours`` transitions of that
+  action whose situations are nearest by where each channel's object is and how it is spread
+  (centroid and standard deviations in map cells, a channel present in one and absent in the other
+  counting as the whole map's diagonal), each channel of their next maps translated by the offset
+  between the situation's centroid and theirs, averaged. The extra units (the Fetch's belief and
+  object information) are the neighbours' next units, averaged. A pull learned with the toy at one
+  place imagines the toy pulled from another.
 
-With ``eta * a_win = 1`` a unit holds the last next situation seen, below 1 a running average; above
-1 it overshoots (w -> 2 s' - w for eta = 2, a_win = 1, the paper's values) and never settles, which
-the config refuses. A unit starts holding the first next situation it sees (so that a unit seen
-once is not a blend of a zero map and the truth).
+In every kind an action never experienced imagines no change: nothing is imagined for what was never
+done. With ``eta * a_win = 1`` a Kohonen unit holds the last next situation seen, below 1 a running
+average; above 1 it overshoots (w -> 2 s' - w for eta = 2, a_win = 1, the paper's values) and never
+settles, which the config refuses. A Kohonen unit starts holding the first next situation it sees
+(so that a unit seen once is not a blend of a zero map and the truth).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Protocol
 
+import cv2
 import numpy as np
 
 from mindseye.config.learn import ImageryConfig
 
-__all__ = ["Imagery", "kohonen_step", "relative_distance"]
+if TYPE_CHECKING:
+    from mindseye.learn.world import Layout
+
+__all__ = [
+    "ActionImagery",
+    "Imagery",
+    "RelativeImagery",
+    "SituatedImagery",
+    "imagery_from_arrays",
+    "kohonen_step",
+    "make_imagery",
+    "map_moments",
+    "relative_distance",
+    "translate",
+]
+
+
+class Imagery(Protocol):
+    """What the planning world and the scores need of an imagery connection."""
+
+    kind: str
+
+    def fit(self, before: np.ndarray, actions: np.ndarray, after: np.ndarray) -> Imagery: ...
+
+    def imagine(self, situation: np.ndarray, action: int) -> np.ndarray: ...
+
+    def arrays(self) -> dict[str, np.ndarray]: ...
+
+    @property
+    def units(self) -> int:
+        """How many trained units (or kept transitions) the connection holds."""
+        ...
 
 
 def kohonen_step(w: np.ndarray, target: np.ndarray, eta: float, a_win: float) -> np.ndarray:
@@ -37,21 +81,97 @@ def relative_distance(prototypes: np.ndarray, x: np.ndarray) -> np.ndarray:
     return np.abs(prototypes - x).sum(axis=1) / np.maximum(mass, 1e-12)
 
 
+def map_moments(planes: np.ndarray) -> np.ndarray:
+    """Per channel of a (..., C, h, w) map: (present, column, row, column std, row std) in cells,
+    activation-weighted; an empty channel is all zeros. Shape (..., C, 5)."""
+    planes = np.asarray(planes, float)
+    h, w = planes.shape[-2:]
+    rows, cols = np.indices((h, w), dtype=float)
+    mass = planes.sum(axis=(-2, -1))
+    safe = np.where(mass > 1e-9, mass, 1.0)
+    cx = (planes * cols).sum(axis=(-2, -1)) / safe
+    cy = (planes * rows).sum(axis=(-2, -1)) / safe
+    vx = (planes * cols**2).sum(axis=(-2, -1)) / safe - cx**2
+    vy = (planes * rows**2).sum(axis=(-2, -1)) / safe - cy**2
+    present = mass > 1e-9
+    out = np.stack([present, cx, cy, np.sqrt(np.maximum(vx, 0)), np.sqrt(np.maximum(vy, 0))], axis=-1)
+    return np.where(present[..., None], out, 0.0)
+
+
+def translate(plane: np.ndarray, dx: float, dy: float) -> np.ndarray:
+    """One (h, w) plane moved by (dx, dy) cells (bilinear; what leaves the map is lost)."""
+    if abs(dx) < 1e-9 and abs(dy) < 1e-9:
+        return np.asarray(plane, float).copy()
+    h, w = plane.shape
+    m = np.array([[1.0, 0.0, dx], [0.0, 1.0, dy]])
+    moved = cv2.warpAffine(np.asarray(plane, np.float32), m, (w, h), flags=cv2.INTER_LINEAR, borderValue=0.0)
+    return moved.astype(float)
+
+
 @dataclass
-class Imagery:
+class ActionImagery:
+    """Equation 2 as printed: a unit per action, the action's unit always the winner."""
+
+    n_actions: int
+    layout: Layout
+    cfg: ImageryConfig = field(default_factory=ImageryConfig)
+    kind: str = field(default="action", init=False)
+    images: np.ndarray = field(init=False)  # (A, D)
+    trained: np.ndarray = field(init=False)  # (A,) bool
+
+    def __post_init__(self) -> None:
+        self.images = np.zeros((self.n_actions, self.layout.dim))
+        self.trained = np.zeros(self.n_actions, bool)
+
+    @property
+    def units(self) -> int:
+        return int(self.trained.sum())
+
+    def update(self, s: np.ndarray, action: int, s_next: np.ndarray) -> None:
+        s_next = np.asarray(s_next, float)
+        if not self.trained[action]:
+            self.images[action], self.trained[action] = s_next, True
+        else:
+            self.images[action] = kohonen_step(self.images[action], s_next, self.cfg.eta, self.cfg.winner_activation)
+
+    def fit(self, before: np.ndarray, actions: np.ndarray, after: np.ndarray) -> ActionImagery:
+        for s, a, s_next in zip(before, actions, after):
+            self.update(s, int(a), s_next)
+        return self
+
+    def imagine(self, situation: np.ndarray, action: int) -> np.ndarray:
+        if not self.trained[action]:
+            return np.asarray(situation, float).copy()
+        return self.images[action].copy()
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {"images": self.images, "trained": self.trained}
+
+    def _load(self, arrays: dict[str, np.ndarray]) -> None:
+        self.images, self.trained = arrays["images"].astype(float), arrays["trained"].astype(bool)
+
+
+@dataclass
+class SituatedImagery:
     """Prototypes of situations and, per (prototype, action), the imagined next situation."""
 
     n_actions: int
-    dim: int
+    layout: Layout
     cfg: ImageryConfig = field(default_factory=ImageryConfig)
+    kind: str = field(default="situated", init=False)
     prototypes: np.ndarray = field(init=False)  # (K, D)
     images: np.ndarray = field(init=False)  # (K, A, D) imagined next situations
     trained: np.ndarray = field(init=False)  # (K, A) bool: the unit has seen a transition
 
     def __post_init__(self) -> None:
-        self.prototypes = np.zeros((0, self.dim))
-        self.images = np.zeros((0, self.n_actions, self.dim))
+        dim = self.layout.dim
+        self.prototypes = np.zeros((0, dim))
+        self.images = np.zeros((0, self.n_actions, dim))
         self.trained = np.zeros((0, self.n_actions), bool)
+
+    @property
+    def units(self) -> int:
+        return int(self.trained.sum())
 
     def winner(self, situation: np.ndarray) -> int:
         """The nearest prototype's index (-1 when there is none)."""
@@ -68,7 +188,7 @@ class Imagery:
                 self.prototypes[k] = kohonen_step(self.prototypes[k], s, c.eta, c.winner_activation)
                 return k
         self.prototypes = np.vstack([self.prototypes, s])
-        self.images = np.concatenate([self.images, np.zeros((1, self.n_actions, self.dim))])
+        self.images = np.concatenate([self.images, np.zeros((1, self.n_actions, self.layout.dim))])
         self.trained = np.vstack([self.trained, np.zeros(self.n_actions, bool)])
         return len(self.prototypes) - 1
 
@@ -83,15 +203,14 @@ class Imagery:
         else:
             self.images[k, action] = kohonen_step(self.images[k, action], s_next, c.eta, c.winner_activation)
 
-    def fit(self, before: np.ndarray, actions: np.ndarray, after: np.ndarray) -> Imagery:
+    def fit(self, before: np.ndarray, actions: np.ndarray, after: np.ndarray) -> SituatedImagery:
         for s, a, s_next in zip(before, actions, after):
             self.update(s, int(a), s_next)
         return self
 
     def imagine(self, situation: np.ndarray, action: int) -> np.ndarray:
-        """The next situation imagined for ``action`` from ``situation``: the winning unit's image
-        (nearest prototype, this action); the situation unchanged if that unit never saw a transition
-        (nothing is imagined for what was never experienced)."""
+        """The winning unit's image (nearest prototype, this action); the situation unchanged if that
+        unit never saw a transition."""
         k = self.winner(situation)
         if k < 0 or not self.trained[k, action]:
             return np.asarray(situation, float).copy()
@@ -100,9 +219,116 @@ class Imagery:
     def arrays(self) -> dict[str, np.ndarray]:
         return {"prototypes": self.prototypes, "images": self.images, "trained": self.trained}
 
-    @classmethod
-    def from_arrays(cls, arrays: dict[str, np.ndarray], cfg: ImageryConfig) -> Imagery:
-        k, a, d = arrays["images"].shape
-        out = cls(a, d, cfg)
-        out.prototypes, out.images, out.trained = arrays["prototypes"], arrays["images"], arrays["trained"].astype(bool)
-        return out
+    def _load(self, arrays: dict[str, np.ndarray]) -> None:
+        self.prototypes = arrays["prototypes"].astype(float)
+        self.images = arrays["images"].astype(float)
+        self.trained = arrays["trained"].astype(bool)
+
+
+@dataclass
+class RelativeImagery:
+    """Every training transition, and for a new situation its nearest ones carried to it."""
+
+    n_actions: int
+    layout: Layout
+    cfg: ImageryConfig = field(default_factory=ImageryConfig)
+    kind: str = field(default="relative", init=False)
+    before: np.ndarray = field(init=False)  # (N, D)
+    action: np.ndarray = field(init=False)  # (N,)
+    after: np.ndarray = field(init=False)  # (N, D)
+    _moments: np.ndarray = field(init=False, repr=False)  # (N, C, 5) of ``before``
+
+    def __post_init__(self) -> None:
+        self._set(np.zeros((0, self.layout.dim)), np.zeros(0, np.int64), np.zeros((0, self.layout.dim)))
+
+    def _set(self, before: np.ndarray, action: np.ndarray, after: np.ndarray) -> None:
+        lay = self.layout
+        self.before, self.after = np.asarray(before, float), np.asarray(after, float)
+        self.action = np.asarray(action, np.int64)
+        maps = self.before[:, : lay.map_size].reshape(-1, lay.channels, lay.height, lay.width)
+        self._moments = map_moments(maps)
+
+    @property
+    def units(self) -> int:
+        return len(self.action)
+
+    @property
+    def absent_cost(self) -> float:
+        """A channel present in one situation and absent in the other: the map's diagonal, in cells."""
+        return float(np.hypot(self.layout.height, self.layout.width))
+
+    def distances(self, situation: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """Distance of ``situation`` to the kept transitions ``rows``: per channel, the centroid's and
+        the spread's Euclidean distances (cells) where both have the channel, ``absent_cost`` where one
+        has it; plus ``absent_cost`` per unit of the extra units' L1 distance over 2 (a different
+        belief or colour counts as an absent channel)."""
+        lay = self.layout
+        q = map_moments(lay.map(situation))  # (C, 5)
+        m = self._moments[rows]  # (n, C, 5)
+        both = (m[..., 0] > 0) & (q[:, 0] > 0)
+        one = (m[..., 0] > 0) != (q[:, 0] > 0)
+        geometric = np.linalg.norm(m[..., 1:3] - q[:, 1:3], axis=-1) + np.linalg.norm(m[..., 3:5] - q[:, 3:5], axis=-1)
+        d = np.where(both, geometric, 0.0).sum(axis=1) + self.absent_cost * one.sum(axis=1)
+        if lay.n_extra:
+            d = d + self.absent_cost * np.abs(self.before[rows, lay.map_size :] - lay.extra(situation)).sum(axis=1) / 2
+        return d
+
+    def fit(self, before: np.ndarray, actions: np.ndarray, after: np.ndarray) -> RelativeImagery:
+        self._set(
+            np.concatenate([self.before, np.asarray(before, float).reshape(-1, self.layout.dim)]),
+            np.concatenate([self.action, np.asarray(actions, np.int64)]),
+            np.concatenate([self.after, np.asarray(after, float).reshape(-1, self.layout.dim)]),
+        )
+        return self
+
+    def neighbours(self, situation: np.ndarray, action: int) -> np.ndarray:
+        """The kept transitions of ``action`` nearest to ``situation``, nearest first (ties by order)."""
+        rows = np.flatnonzero(self.action == action)
+        if not rows.size:
+            return rows
+        d = self.distances(situation, rows)
+        return rows[np.argsort(d, kind="stable")[: self.cfg.neighbours]]
+
+    def imagine(self, situation: np.ndarray, action: int) -> np.ndarray:
+        lay = self.layout
+        situation = np.asarray(situation, float)
+        near = self.neighbours(situation, action)
+        if not near.size:
+            return situation.copy()
+        q = map_moments(lay.map(situation))
+        planes = np.zeros((lay.channels, lay.height, lay.width))
+        for j in near:
+            nxt, m = lay.map(self.after[j]), self._moments[j]
+            for c in range(lay.channels):
+                if q[c, 0] > 0 and m[c, 0] > 0:  # carried to where this situation's object is
+                    planes[c] += translate(nxt[c], q[c, 1] - m[c, 1], q[c, 2] - m[c, 2])
+                else:
+                    planes[c] += nxt[c]
+        planes /= len(near)
+        extra = self.after[near, lay.map_size :].mean(axis=0) if lay.n_extra else None
+        return lay.pack(np.clip(planes, 0.0, 1.0), extra)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        # single precision is exact: the maps are float32 cell fractions, the extra units 0 or 1
+        return {"before": self.before.astype(np.float32), "action": self.action, "after": self.after.astype(np.float32)}
+
+    def _load(self, arrays: dict[str, np.ndarray]) -> None:
+        self._set(arrays["before"], arrays["action"], arrays["after"])
+
+
+_KINDS = {"action": ActionImagery, "situated": SituatedImagery, "relative": RelativeImagery}
+
+
+def make_imagery(n_actions: int, layout: Layout, cfg: ImageryConfig) -> Imagery:
+    """An untrained imagery of the kind ``cfg.kind``."""
+    return _KINDS[cfg.kind](n_actions, layout, cfg)
+
+
+def imagery_from_arrays(arrays: dict[str, np.ndarray], n_actions: int, layout: Layout, cfg: ImageryConfig) -> Imagery:
+    """The imagery a model's arrays hold (``kind`` among them), with ``cfg``'s other settings."""
+    kind = str(arrays["kind"]) if "kind" in arrays else ""
+    if kind not in _KINDS:
+        raise ValueError(f"model arrays hold no imagery kind of {sorted(_KINDS)} (got {kind!r}): learn again")
+    out = _KINDS[kind](n_actions, layout, cfg)
+    out._load(arrays)
+    return out

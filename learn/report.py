@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["format_learn", "greedy_results", "summarise"]
+__all__ = ["SCORES", "format_learn", "greedy_results", "imagery_summary", "summarise"]
 
 
 def _mean(values: list[float | None]) -> float | None:
@@ -24,16 +24,29 @@ def greedy_results(card: dict[str, Any]) -> dict[str, bool]:
     }
 
 
+SCORES = ("iou", "no_change_iou", "mean_shift_iou")  # the imagery's binary IoU and its two baselines
+
+
+def imagery_summary(imagery: list[dict[str, Any]]) -> dict[str, Any]:
+    """Means over models of their ``metrics.imagery``: for ``all`` and ``moved`` the imagery's IoU and
+    the baselines' (channels pooled) with the transitions summed; the repeat agreement; the kinds."""
+    out: dict[str, Any] = {
+        subset: {k: _mean([m[subset][k] for m in imagery]) for k in SCORES}
+        | {"transitions": sum(m[subset]["transitions"] for m in imagery)}
+        for subset in ("all", "moved")
+    }
+    out["repeat_agreement"] = _mean([m["repeat_agreement"]["iou"] for m in imagery])
+    out["kind"] = sorted({m["kind"] for m in imagery})
+    return out
+
+
 def summarise(cards: list[dict[str, Any]]) -> dict[str, Any]:
-    """Means over individuals of the imagery scores; greedy successes in imagination per variant,
-    training and start."""
-    keys = sorted({k for c in cards for k, v in c["metrics"]["imagery"].items() if k.endswith(("_iou", "_no_change"))})
-    out: dict[str, Any] = {k: _mean([c["metrics"]["imagery"].get(k) for c in cards]) for k in keys}
+    """:func:`imagery_summary` of the cards, and the means of their greedy successes in imagination
+    per variant, training and start."""
+    out = imagery_summary([c["metrics"]["imagery"] for c in cards])
     greedy = [greedy_results(c) for c in cards]
     labels = sorted({k for g in greedy for k in g})
     out["greedy"] = {k: _mean([float(g[k]) for g in greedy if k in g]) for k in labels}
-    out["held_out"] = int(sum(c["metrics"]["imagery"]["transitions"] for c in cards))
-    out["moved"] = int(sum(c["metrics"]["imagery"]["moved"] for c in cards))
     return out
 
 
@@ -41,32 +54,28 @@ def _f(v: float | None) -> str:
     return "   -" if v is None else f"{v:.2f}"
 
 
+def _row(name: str, train: str, m: dict[str, Any], agreement: float | None, greedy: str) -> str:
+    cols = "  ".join(f"{m[s]['transitions']:>5} " + " ".join(f"{_f(m[s][k]):>6}" for k in SCORES) for s in ("all", "moved"))
+    return f"{name:<12} {train:>6}  {cols}  {_f(agreement):>6}  {greedy}"
+
+
 def format_learn(results: dict[str, list[dict[str, Any]]]) -> str:
+    """Per dataset: each model's imagery IoU against no change and the mean shift (binary IoU at the
+    map's resolution, over the held-out transitions and those in which the object moved), the repeat
+    agreement, and its greedy successes in imagination; then the means."""
     lines = []
     for dataset, cards in results.items():
         if not cards:
             continue
-        channels = [
-            k[len("all_") : -len("_iou")] for k in cards[0]["metrics"]["imagery"] if k.startswith("all_") and k.endswith("_iou")
-        ]
-        moved = [k for k in cards[0]["metrics"]["imagery"] if k.startswith("moved_") and k.endswith("_iou")]
-        head = " ".join(f"{'IoU ' + c:>10} {'no-chg':>7}" for c in channels)
-        lines.append(f"learn {dataset}: {len(cards)} models")
-        lines.append(f"{'model':<12} {'train':>6} {'held':>5} {head} {'moved IoU':>10} {'no-chg':>7}  greedy in imagination")
+        s = summarise(cards)
+        lines.append(f"learn {dataset}: {len(cards)} models, imagery {', '.join(s['kind'])}")
+        head = "  ".join(f"{subset:>5} {'IoU':>6} {'no-chg':>6} {'shift':>6}" for subset in ("held", "moved"))
+        lines.append(f"{'model':<12} {'train':>6}  {head}  {'repeat':>6}  greedy in imagination")
         for c in cards:
             m = c["metrics"]["imagery"]
-            cols = " ".join(f"{_f(m.get(f'all_{ch}_iou')):>10} {_f(m.get(f'all_{ch}_no_change')):>7}" for ch in channels)
-            mv = moved[0] if moved else ""
             greedy = ", ".join(f"{k} {'yes' if ok else 'no'}" for k, ok in greedy_results(c).items())
-            lines.append(
-                f"{c['name']:<12} {c['metrics']['train_transitions']:>6} {m['transitions']:>5} {cols} "
-                f"{_f(m.get(mv)):>10} {_f(m.get(mv.replace('_iou', '_no_change'))):>7}  {greedy}"
-            )
-        s = summarise(cards)
-        mean = " ".join(f"{_f(s.get(f'all_{ch}_iou')):>10} {_f(s.get(f'all_{ch}_no_change')):>7}" for ch in channels)
-        mv = moved[0] if moved else ""
+            lines.append(_row(c["name"], str(c["metrics"]["train_transitions"]), m, m["repeat_agreement"]["iou"], greedy))
         greedy = ", ".join(f"{k} {v:.2f}" for k, v in s["greedy"].items() if v is not None)
-        moved_cols = f"{_f(s.get(mv)):>10} {_f(s.get(mv.replace('_iou', '_no_change'))):>7}"
-        lines.append(f"{'mean':<12} {'':>6} {s['held_out']:>5} {mean} {moved_cols}  {greedy}")
+        lines.append(_row("mean", "", s, s["repeat_agreement"], greedy))
         lines.append("")
     return "\n".join(lines)

@@ -25,20 +25,22 @@ import numpy as np
 from mindseye.config.collect import CollectConfig
 from mindseye.config.learn import LearnConfig
 from mindseye.config.params import to_mapping
-from mindseye.dataset.format import FORMAT_VERSION, INDEX_PATH
+from mindseye.dataset.format import FORMAT_VERSION, GENERIC, INDEX_PATH, PRODUCERS
+from mindseye.dataset.generic import map_channels
 from mindseye.dataset.reader import Dataset
 from mindseye.errors import DatasetError, MindseyeError
 from mindseye.executor import PROCESS, ExecutorConfig, run_tasks
 from mindseye.learn.goal import goal_reward, region_mask
-from mindseye.learn.imagery import Imagery
-from mindseye.learn.train import Model, greedy_success, imagery_scores, train_model
-from mindseye.learn.transitions import Transitions, fetch_transitions, icub_transitions
+from mindseye.learn.imagery import Imagery, imagery_from_arrays, make_imagery
+from mindseye.learn.scoring import imagery_scores
+from mindseye.learn.train import Model, greedy_success, train_model
+from mindseye.learn.transitions import Transitions, fetch_transitions, generic_transitions, icub_transitions
 from mindseye.learn.world import Layout
 from mindseye.perception.camera import CameraModel
 from mindseye.perception.pc_map import OBJECT, TOY
 from mindseye.vocab import ACTIONS, BELIEFS, COLORS, EVENTS, POSTURES, TOOL_BEHIND_TOY, TOOL_FAR_FROM_TOY
 
-__all__ = ["MODELS_DIR", "LearnResult", "fetch_goal", "icub_goal", "imagery_from_arrays", "index_hash", "learn", "load_model"]
+__all__ = ["MODELS_DIR", "LearnResult", "fetch_goal", "icub_goal", "index_hash", "learn", "load_model", "model_imagery"]
 
 log = logging.getLogger("mindseye")
 
@@ -81,15 +83,13 @@ def _metrics(
     train: Transitions,
     test: Transitions,
     channels: tuple[str, ...],
-    moved_channel: int,
     starts: dict[str, np.ndarray],
     reward: Callable[[np.ndarray], float],
     cfg: LearnConfig,
 ) -> dict[str, Any]:
     return {
         "train_transitions": len(train),
-        "imagery": imagery_scores(model.imagery, test, channels, moved_channel),
-        "prototypes": len(model.imagery.prototypes),
+        "imagery": imagery_scores(model.imagery, train, test, len(model.allowed), channels, cfg.imagery),
         "greedy_in_imagination": {
             v: {k: greedy_success(model, v, k, starts, reward, cfg) for k in (str(cfg.planning.cycles), "converged")}
             for v in cfg.variants
@@ -173,7 +173,7 @@ def _run_icub(task: Task) -> list[dict[str, Any]]:
             train.layout.map_size,
             n_events=len(EVENTS),
         )
-        model.metrics = _metrics(model, train, test, ("tool", "toy"), TOY, starts["tests"], reward, cfg)
+        model.metrics = _metrics(model, train, test, ("tool", "toy"), starts["tests"], reward, cfg)
         card = {
             "individual": task.individual,
             "infant": inf["infant"],
@@ -232,9 +232,36 @@ def _run_fetch(task: Task) -> list[dict[str, Any]]:
         cycles,
         train.layout.dim,
     )
-    model.metrics = _metrics(model, train, test, ("object",), OBJECT, starts, reward, cfg)
+    model.metrics = _metrics(model, train, test, ("object",), starts, reward, cfg)
+    # the imagery at the test tasks' positions, where the robot never trained (read only to score it)
+    elsewhere = fetch_transitions(ds, task.individual, cfg.map_width, cfg.map_height, split="test")
+    if len(elsewhere):
+        model.metrics["imagery_test_positions"] = imagery_scores(
+            model.imagery, train, elsewhere, len(ACTIONS), ("object",), cfg.imagery
+        )
     card = {"individual": task.individual, "start_situations": list(starts), "cycles": cycles}
     return [_write(task, f"robot-{task.individual:03d}", model, card)]
+
+
+# --- generic datasets ------------------------------------------------------------------------------
+def _run_generic(task: Task) -> list[dict[str, Any]]:
+    """A generic dataset's source: its imagery, scored on the held-out episodes (no goal, no Q)."""
+    ds = Dataset(task.root)
+    cfg = task.cfg
+    tr, names = generic_transitions(ds, task.individual, cfg.map_width, cfg.map_height, cfg.imagery.moved_cells)
+    train, test = tr.select(~tr.held_out), tr.select(tr.held_out)
+    if not len(train):
+        raise DatasetError(f"{task.root}: source {task.individual} has no training episodes (every one is held out)")
+    imagery = make_imagery(len(names), tr.layout, cfg.imagery).fit(train.before, train.action, train.after)
+    model = Model(tr.layout, np.ones(len(names), bool), imagery, np.zeros((0, tr.layout.dim)))
+    channels = tuple(c.name for c in map_channels(ds.info))
+    model.metrics = {
+        "train_transitions": len(train),
+        "imagery": imagery_scores(imagery, train, test, len(names), channels, cfg.imagery),
+        "greedy_in_imagination": {},
+    }
+    card = {"individual": task.individual, "actions": list(names), "map_channels": list(channels)}
+    return [_write(task, f"{PRODUCERS[GENERIC]}-{task.individual:03d}", model, card)]
 
 
 # --- files ---------------------------------------------------------------------------------------
@@ -246,7 +273,7 @@ def _write(task: Task, name: str, model: Model, card: dict[str, Any]) -> dict[st
     if tmp.exists():
         shutil.rmtree(tmp)
     tmp.mkdir(parents=True)
-    np.savez(tmp / "weights.npz", **model.arrays())
+    np.savez_compressed(tmp / "weights.npz", **model.arrays())
     full = {
         "name": name,
         "dataset": task.dataset,
@@ -295,12 +322,20 @@ def load_model(folder: Path, dataset: Dataset) -> tuple[dict[str, Any], dict[str
     return card, arrays
 
 
-def imagery_from_arrays(arrays: dict[str, np.ndarray], cfg: LearnConfig) -> Imagery:
-    return Imagery.from_arrays({k[len("imagery_") :]: v for k, v in arrays.items() if k.startswith("imagery_")}, cfg.imagery)
+def model_imagery(arrays: dict[str, np.ndarray], card: dict[str, Any], cfg: LearnConfig) -> Imagery:
+    """The imagery of a model's arrays and card (its kind is the one it was trained with)."""
+    lay = card["layout"]
+    layout = Layout(lay["channels"], lay["height"], lay["width"], lay["extra"], tuple(lay["blocks"]))
+    return imagery_from_arrays(
+        {k[len("imagery_") :]: v for k, v in arrays.items() if k.startswith("imagery_")},
+        len(arrays["allowed"]),
+        layout,
+        cfg.imagery,
+    )
 
 
 # --- the stage -----------------------------------------------------------------------------------
-_RUNNERS = {"icub_tool": _run_icub, "fetch_sort": _run_fetch}
+_RUNNERS = {"icub_tool": _run_icub, "fetch_sort": _run_fetch, GENERIC: _run_generic}
 
 
 def _run(task: Task) -> list[dict[str, Any]]:
@@ -310,8 +345,8 @@ def _run(task: Task) -> list[dict[str, Any]]:
 def _model_names(ds: Dataset, individuals: list[int]) -> dict[int, list[str]]:
     """The models each task writes: an explored infant's derived infants, or a robot (the infants
     table is read once)."""
-    if ds.scene == "fetch_sort":
-        return {i: [f"robot-{i:03d}"] for i in individuals}
+    if ds.scene != "icub_tool":
+        return {i: [f"{PRODUCERS[ds.scene]}-{i:03d}"] for i in individuals}
     derived: dict[int, list[int]] = {}
     for r in ds.table("infants"):
         derived.setdefault(r["individual"], []).append(r["infant"])

@@ -3,7 +3,7 @@
 * the Hebbian affordance: iCub C2 (PC -> PMC) and C1 (PC -> HIP) on the experience where a skill
   caused its event; Fetch C1 (PC + beliefs + object units -> PMC) on the centre episodes whose
   action had its effect (:mod:`mindseye.learn.transitions`);
-* the imagery (supervised Kohonen) on every training transition;
+* the imagery (:mod:`mindseye.learn.imagery`, of the kind the config names) on every training transition;
 * per variant (``paper``, ``ours``: :func:`mindseye.config.learn.variant_config`), the affordance on
   that variant's input, and the planning strategy's Q: ``cycles`` training cycles in the planning
   world, each one trial from every start situation, trained again from zero for every number of
@@ -17,20 +17,17 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
 from mindseye.config.learn import LearnConfig, variant_config
 from mindseye.learn.convergence import greedy_policy, train_cycles
 from mindseye.learn.hebbian import train_hebbian
-from mindseye.learn.imagery import Imagery
+from mindseye.learn.imagery import Imagery, make_imagery
 from mindseye.learn.qlearning import LinearQ
 from mindseye.learn.transitions import Transitions, one_hot
 from mindseye.learn.world import Layout, PlanningWorld, affordance_input, greedy, trial
 
-__all__ = ["SCORE_SHAPE", "Model", "Run", "greedy_success", "imagery_scores", "iou", "probe_situations", "train_model"]
-
-SCORE_SHAPE = (24, 32)  # the imagery is scored at this map size (height, width), whatever the configured one
+__all__ = ["Model", "Run", "greedy_success", "probe_situations", "train_model"]
 
 
 @dataclass
@@ -65,6 +62,7 @@ class Model:
         out = {
             "allowed": self.allowed,
             "probes": self.probes,
+            "imagery_kind": np.array(self.imagery.kind),
             **{f"imagery_{k}": v for k, v in self.imagery.arrays().items()},
         }
         out.update({f"affordance_{v}": w for v, w in self.affordance.items()})
@@ -72,44 +70,6 @@ class Model:
         if self.event is not None:
             out["event"] = self.event
         return out
-
-
-def _score_maps(maps: np.ndarray, layout: Layout) -> np.ndarray:
-    """(N, channels, 24, 32): each map channel area-averaged to the scoring size."""
-    h, w = SCORE_SHAPE
-    out = np.empty((len(maps), layout.channels, h, w))
-    for i, s in enumerate(maps):
-        for c, plane in enumerate(layout.map(s)):
-            out[i, c] = cv2.resize(plane.astype(np.float32), (w, h), interpolation=cv2.INTER_AREA)
-    return out
-
-
-def iou(a: np.ndarray, b: np.ndarray) -> float | None:
-    """Soft intersection over union of two non-negative maps: sum(min) / sum(max); None if both empty."""
-    union = float(np.maximum(a, b).sum())
-    if union <= 1e-9:
-        return None
-    return float(np.minimum(a, b).sum()) / union
-
-
-def imagery_scores(imagery: Imagery, test: Transitions, channel_names: Sequence[str], moved_channel: int) -> dict:
-    """IoU of imagined and real next maps at 24x32, per channel, beside the no-change baseline (the
-    next map = the map before), over all held-out transitions and over those in which the toy
-    (object) moved; transitions whose real next map is empty in a channel are left out, and counted."""
-    layout = test.layout
-    imagined = np.stack([imagery.imagine(s, int(a)) for s, a in zip(test.before, test.action)]) if len(test) else test.after
-    real, pred, base = (_score_maps(x, layout) for x in (test.after, imagined, test.before))
-    out: dict = {"transitions": len(test), "moved": int(test.moved.sum())}
-    for subset, rows in (("all", np.arange(len(test))), ("moved", np.flatnonzero(test.moved))):
-        for c, name in enumerate(channel_names):
-            if subset == "moved" and c != moved_channel:
-                continue
-            # a transition whose real next map is empty in this channel is left out (and counted)
-            kept = [i for i in rows if real[i, c].sum() > 1e-9]
-            out[f"{subset}_{name}_iou"] = float(np.mean([iou(pred[i, c], real[i, c]) for i in kept])) if kept else None
-            out[f"{subset}_{name}_no_change"] = float(np.mean([iou(base[i, c], real[i, c]) for i in kept])) if kept else None
-            out[f"{subset}_{name}_empty_pairs"] = len(rows) - len(kept)
-    return out
 
 
 def probe_situations(train: Transitions, starts: dict[str, np.ndarray]) -> np.ndarray:
@@ -181,7 +141,7 @@ def train_model(
         seen = train.select(train.event >= 0)
         hip = np.stack([one_hot(int(e), n_events) for e in seen.event]) if len(seen) else np.zeros((0, n_events))
         event = train_hebbian(seen.before[:, : layout.map_size], hip, n_events, cfg.hebbian)
-    imagery = Imagery(n_neurons, layout.dim, cfg.imagery).fit(train.before, train.action, train.after)
+    imagery = make_imagery(n_neurons, layout, cfg.imagery).fit(train.before, train.action, train.after)
     model = Model(layout, np.asarray(allowed, bool), imagery, probe_situations(train, starts["all"]), event=event)
     for variant in cfg.variants:
         vc = variant_config(cfg, variant)

@@ -19,14 +19,16 @@ from typing import Any
 import numpy as np
 
 from mindseye.config.collect import PCMapConfig
+from mindseye.dataset.generic import channel_planes, map_channels
 from mindseye.dataset.reader import Dataset
+from mindseye.errors import DatasetError
 from mindseye.learn.world import Layout
 from mindseye.perception.camera import CameraModel
-from mindseye.perception.pc_map import detect_color, object_map, pc_map
+from mindseye.perception.pc_map import centroid, detect_color, object_map, pc_map
 from mindseye.sorting import object_units
 from mindseye.vocab import ACTIONS, BELIEFS, COLORS, EVENTS, belief_after
 
-__all__ = ["Transitions", "dataset_transitions", "fetch_transitions", "icub_transitions", "learn_map_config", "one_hot"]
+__all__ = ["Transitions", "fetch_transitions", "generic_transitions", "icub_transitions", "learn_map_config", "one_hot"]
 
 
 @dataclass
@@ -44,6 +46,7 @@ class Transitions:
     event: np.ndarray  # (N,) index into EVENTS of the detected event, -1 for none / lost
     start: np.ndarray  # (N,) str: the posture (iCub, "" for a chained episode) or colour (Fetch) at Init
     parent_action: np.ndarray  # (N,) the first skill's neuron of a chained episode, -1 otherwise
+    group: np.ndarray  # (N,) str: transitions of one non-empty group repeat each other (same start, action)
     camera: CameraModel | None
 
     def select(self, mask: np.ndarray) -> Transitions:
@@ -85,6 +88,7 @@ def _arrays(layout: Layout, rows: list[dict[str, Any]], camera: CameraModel | No
         col("event", np.int64),
         col("start", object),
         col("parent_action", np.int64),
+        col("group", object),
         camera,
     )
 
@@ -97,6 +101,7 @@ def icub_transitions(ds: Dataset, individual: int, width: int, height: int) -> T
     rows = [r for r in ds.rows if r["individual"] == individual and r["phase"] == "experience" and not r["failed"]]
     last_repeat = max((r["repeat"] for r in rows), default=0)
     neuron_of = {r["episode_id"]: r["neuron"] for r in rows}
+    posture_of = {r["episode_id"]: r["posture"] for r in rows}
     wanted = {r["episode_id"] for r in rows}
     out, camera = [], None
     for ep in ds.episodes(lambda r: r["episode_id"] in wanted):
@@ -117,6 +122,9 @@ def icub_transitions(ds: Dataset, individual: int, width: int, height: int) -> T
                 "event": EVENTS.index(detected) if detected in EVENTS else -1,
                 "start": "" if m["chain_parent"] >= 0 else m["posture"],
                 "parent_action": neuron_of.get(m["chain_parent"], -1) if m["chain_parent"] >= 0 else -1,
+                # the repeats of a skill from a posture (and of a chain: its first skill, then this one)
+                "group": f"{posture_of.get(m['chain_parent'], m['posture'])}/{neuron_of.get(m['chain_parent'], '')}/"
+                f"{m['neuron']}",
             }
         )
     out.sort(key=lambda r: r["episode_id"])
@@ -127,9 +135,11 @@ def fetch_units(color: str) -> np.ndarray:
     return one_hot(COLORS.index(color) if color in COLORS else -1, len(COLORS))
 
 
-def fetch_transitions(ds: Dataset, individual: int, width: int, height: int) -> Transitions:
+def fetch_transitions(ds: Dataset, individual: int, width: int, height: int, split: str = "train") -> Transitions:
     """The transitions of one Fetch robot: its exploration tree and its random sequences (the odd-
-    numbered sequences held out to score the imagery); the test tasks are never read.
+    numbered sequences held out to score the imagery). The test tasks are not learned from: with
+    ``split="test"`` their episodes are read, every one held out, to score how the imagery carries
+    over to positions it never trained on.
 
     The situation is the object map, then the belief (Table 2) and the object-information units. An
     action had its effect (the affordance's evidence, section 5.2) when ML or MR moved the object
@@ -138,7 +148,7 @@ def fetch_transitions(ds: Dataset, individual: int, width: int, height: int) -> 
     cfg = ds.config.collect
     pc = learn_map_config(cfg.pc_map, width, height)
     layout = Layout(1, height, width, len(BELIEFS) + len(COLORS), (len(BELIEFS), len(COLORS)))
-    rows = [r for r in ds.rows if r["individual"] == individual and r["split"] == "train" and not r["failed"]]
+    rows = [r for r in ds.rows if r["individual"] == individual and r["split"] == split and not r["failed"]]
     units = object_units(rows)
     # The random sequences: the even-numbered train (the affordance, the imagery and Q learn from the
     # robot's own experience), the odd-numbered are held out to score the imagery.
@@ -170,50 +180,68 @@ def fetch_transitions(ds: Dataset, individual: int, width: int, height: int) -> 
                     object_map(ep.images[-1], pc),
                     np.r_[one_hot(BELIEFS.index(belief_after(action)), len(BELIEFS)), fetch_units(after_units)],
                 ),
-                "held_out": sequence.get(m["episode_id"], 0) % 2 == 1,
+                "held_out": split != "train" or sequence.get(m["episode_id"], 0) % 2 == 1,
                 "moved": float(np.hypot(m["object_dx"], m["object_dy"])) >= threshold,
                 "effect": effect and m["belief"] != "N/A",
                 "event": -1,
                 "start": m["color"] if m["belief"] == "Init" else "",
                 "parent_action": -1,
+                # the tree's first actions and the random sequences' repeat each other at Init
+                "group": f"{m['test_task']}/{m['color']}/{action}" if m["belief"] == "Init" else "",
             }
         )
     out.sort(key=lambda r: r["episode_id"])
     return _arrays(layout, out, camera)
 
 
-def dataset_transitions(
-    ds: Dataset, action_column: str, width: int, height: int, held_out=lambda row: False, where=lambda row: True
+def generic_transitions(
+    ds: Dataset, individual: int, width: int, height: int, moved_cells: float
 ) -> tuple[Transitions, tuple[str, ...]]:
-    """Transitions of any dataset in the format whose episodes have a before and an after image and
-    a discrete action column: the PC map (tool green, toy red) of the first and the last frame, the
-    action as an index into the sorted distinct values of ``action_column`` (also returned)."""
-    rows = [r for r in ds.rows if not r["failed"] and where(r)]
-    if rows and action_column not in rows[0]:
-        raise KeyError(f"{ds.root}: no index column {action_column!r}")
-    names = tuple(sorted({str(r[action_column]) for r in rows}))
-    pc = learn_map_config(ds.config.collect.pc_map, width, height)
-    layout = Layout(2, height, width)
-    wanted = {r["episode_id"] for r in rows}
-    out, camera = [], None
-    for ep in ds.episodes(lambda r: r["episode_id"] in wanted):
-        if len(ep.images) < 2:
-            continue
-        camera = camera or ep.camera
-        before, after = pc_map(ep.images[0], pc), pc_map(ep.images[-1], pc)
+    """The transitions of one source of a generic dataset (:mod:`mindseye.dataset.generic`): the PC
+    map of its declared map channels in the first and the last frame, the action as an index into the
+    dataset's sorted distinct action labels (also returned). Held out: the ``test`` split, or, where
+    the dataset gives no split, one episode in five (episode id 4, 9, 14, ...). Without physics, a
+    transition moved when a channel's centroid moved at least ``moved_cells`` cells."""
+    channels = map_channels(ds.info, str(ds.root / "info.json"))
+    rows = [r for r in ds.rows if not r["failed"] and r["n_images"] >= 2]
+    names = tuple(sorted({str(r["action"]) for r in rows}))
+    split = any(r["split"] for r in rows)
+    mine = {r["episode_id"] for r in rows if r["individual"] == individual}
+    layout = Layout(len(channels), height, width)
+    size = (width, height)
+    out = []
+    for ep in ds.episodes(lambda r: r["episode_id"] in mine):
+        m = ep.meta
+        first = {name: found[0][1] for name, found in ep.masks.items() if found}
+        last = {name: found[-1][1] for name, found in ep.masks.items() if found}
+        try:
+            before = channel_planes(ep.images[0], channels, first, size)
+            after = channel_planes(ep.images[-1], channels, last, size)
+        except DatasetError as exc:
+            raise DatasetError(f"{ds.root}: episode {m['episode_id']}: {exc}") from None
         out.append(
             {
-                "episode_id": ep.meta["episode_id"],
-                "action": names.index(str(ep.meta[action_column])),
+                "episode_id": m["episode_id"],
+                "action": names.index(str(m["action"])),
                 "before": layout.pack(before),
                 "after": layout.pack(after),
-                "held_out": bool(held_out(ep.meta)),
-                "moved": not np.array_equal(before[1], after[1]),
+                "held_out": m["split"] == "test" if split else m["episode_id"] % 5 == 4,
+                "moved": _centroid_moved(before, after, moved_cells),
                 "effect": True,
                 "event": -1,
                 "start": "",
                 "parent_action": -1,
+                "group": "",
             }
         )
     out.sort(key=lambda r: r["episode_id"])
-    return _arrays(layout, out, camera), names
+    return _arrays(layout, out, None), names
+
+
+def _centroid_moved(before: np.ndarray, after: np.ndarray, cells: float) -> bool:
+    """Whether a channel present before and after has its centroid moved at least ``cells`` cells."""
+    for b, a in zip(before, after):
+        cb, ca = centroid(b), centroid(a)
+        if cb is not None and ca is not None and float(np.hypot(*(ca - cb))) >= cells:
+            return True
+    return False

@@ -19,7 +19,8 @@ from typing import Any
 
 from mcap.reader import make_reader
 
-from mindseye.dataset.format import CHANNELS
+from mindseye.dataset.format import CHANNELS, GENERIC, INFO_PATH
+from mindseye.dataset.generic import map_channels
 from mindseye.dataset.reader import Dataset
 from mindseye.errors import MindseyeError
 
@@ -57,7 +58,10 @@ def check_dataset(root: Path) -> list[str]:
     root = Path(root)
     try:
         ds = Dataset(root)
-        ds.config  # noqa: B018  (parses config.yaml)
+        if ds.scene == GENERIC:
+            map_channels(ds.info, str(root / INFO_PATH))  # a generic dataset has no config.yaml, its channels instead
+        else:
+            ds.config  # noqa: B018  (parses config.yaml)
         for name in ds.info.get("side_tables", {}):
             ds.table(name)
     except MindseyeError as exc:

@@ -14,7 +14,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from mindseye.errors import EXIT_INTERRUPTED, MindseyeError
+from mindseye.errors import EXIT_INTERRUPTED, ConfigError, MindseyeError
 
 __all__ = ["main"]
 
@@ -52,6 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
         "inspect": "summarise a dataset: files, episodes, channels, counts, time span, outcomes",
         "view": "open an evaluate recording (.rrd) in the Rerun viewer (default: the latest one)",
         "export": "write a dataset in another format: lerobot (LeRobot v3.0, PNG images)",
+        "import": "bring a dataset from another format (lerobot: a LeRobot v3 folder) as a generic dataset under data/",
         "bench": "measure our code next to bare MuJoCo and plain file writes, as ratios",
     }
     for name, text in commands.items():
@@ -67,6 +68,20 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("dataset", metavar="DATASET", help="dataset folder (e.g. data/fetch_sort)")
             p.add_argument("out", metavar="OUT", help="the folder to write (must not exist, or be empty)")
             continue
+        if name == "import":
+            p.add_argument("format", choices=["lerobot"], help="the format to read")
+            p.add_argument("src", metavar="SRC", help="the LeRobot v3 dataset folder")
+            p.add_argument("name", metavar="NAME", help="the dataset to write: data_dir/NAME")
+            p.add_argument("--image", metavar="KEY", help="the camera feature (default: the first observation.images.*)")
+            p.add_argument("--action", metavar="COLUMN", help="a discrete frame column as the action (default: the task text)")
+            p.add_argument(
+                "--channel",
+                dest="channels",
+                action="append",
+                default=[],
+                metavar="NAME=LOW-HIGH[:SAT:VAL]",
+                help="a map channel by its OpenCV hue band, repeatable (default: red 172-8, green 40-85, blue 100-130)",
+            )
         if name == "view":
             p.add_argument("rrd", nargs="?", metavar="RRD", help="recording to open (default: the newest under data_dir/results)")
         _common(p)
@@ -159,6 +174,21 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(summarize(Path(args.path)))
             return 0
         loaded = load_pipeline(args.config, args.profile, args.overrides)
+        if args.command == "import":
+            from mindseye.importer import DEFAULT_CHANNELS, import_lerobot, parse_channel
+
+            try:
+                channels = [parse_channel(c) for c in args.channels] or list(DEFAULT_CHANNELS)
+            except ValueError as exc:
+                raise ConfigError(str(exc)) from None
+            path, n, skipped = import_lerobot(
+                Path(args.src), loaded.data_dir / args.name, image=args.image, action=args.action, channels=channels
+            )
+            print(
+                f"import: {n} episodes written to {path}"
+                + (f" ({skipped} with fewer than two frames left out)" if skipped else "")
+            )
+            return 0
         if args.command == "view":
             from mindseye.evaluate.view import view
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections import Counter, defaultdict
 from pathlib import Path
 
+from mindseye.dataset.format import GENERIC
+from mindseye.dataset.generic import describe
 from mindseye.dataset.reader import Dataset
 from mindseye.possible import dataset_figures
 from mindseye.sorting import format_sorting_figures
@@ -49,6 +51,8 @@ def summarize(root: str | Path) -> str:
     if durations:
         lines.append(f"episode length: {min(durations):.2f}-{max(durations):.2f} s")
     lines.append(f"outcomes: {_counts(r['outcome'] for r in ds.rows)}")
+    if ds.scene == GENERIC:
+        return "\n".join(lines + _generic(ds))
     by_group: dict[str, Counter] = defaultdict(Counter)
     for r in ds.rows:
         by_group[f"{r['scene']} individual {r['individual']} {r['phase']}"][r["outcome"]] += 1
@@ -67,6 +71,16 @@ def summarize(root: str | Path) -> str:
         for r in failed[:10]:
             lines.append(f"  episode {r['episode_id']}: {r['error']}")
     return "\n".join(lines)
+
+
+def _generic(ds: Dataset) -> list[str]:
+    """A generic dataset: its map channels, actions and splits."""
+    return [
+        f"map channels: {describe(ds.root)}",
+        f"actions: {_counts(r['action'] for r in ds.rows)}",
+        f"splits: {_counts(r['split'] or '(none: learn holds out one in five)' for r in ds.rows)}",
+        f"failed episodes: {sum(r['failed'] for r in ds.rows)}",
+    ]
 
 
 def _counts(items) -> str:

@@ -10,6 +10,15 @@ from typing import Any
 REPO = Path(__file__).resolve().parents[1]
 
 
+def _block_layout():
+    from mindseye.learn.world import Layout
+
+    return Layout(1, 8, 24)
+
+
+BLOCK_LAYOUT = _block_layout()  # the imagery tests' map: one channel, 8 x 24 cells
+
+
 def run_collect(tmp: Path, *overrides: str) -> list[Path]:
     """Run the collect stage from a copy of the repository's pipeline.yaml with ``overrides``,
     writing under ``tmp / "data"``; returns the dataset folders."""
@@ -64,12 +73,22 @@ def chain_imagery():
     import numpy as np
 
     from mindseye.config.learn import ImageryConfig
-    from mindseye.learn.imagery import Imagery
+    from mindseye.learn.imagery import SituatedImagery
     from mindseye.learn.world import Layout
 
     cells = np.eye(3)
-    im = Imagery(2, 3, ImageryConfig(eta=1.0, winner_activation=1.0))
+    im = SituatedImagery(2, Layout(1, 1, 3), ImageryConfig(eta=1.0, winner_activation=1.0))
     for s in range(3):
         im.update(cells[s], 0, cells[min(s + 1, 2)])
         im.update(cells[s], 1, cells[s])
     return Layout(1, 1, 3), cells, im
+
+
+def block(col: int, row: int = 3, width: int = 2):
+    """A situation of BLOCK_LAYOUT (one 8x24 channel): a 2-row block of ``width`` cells whose left
+    edge is at column ``col``."""
+    import numpy as np
+
+    plane = np.zeros((BLOCK_LAYOUT.height, BLOCK_LAYOUT.width))
+    plane[row : row + 2, col : col + width] = 1.0
+    return BLOCK_LAYOUT.pack(plane[None])

@@ -42,17 +42,28 @@ class HebbianConfig:
 
 @dataclass(frozen=True)
 class ImageryConfig:
-    """Equation 2, supervised Kohonen: only the winner moves, ``dw_i,win = eta a_win (a_i - w_i,win)``.
+    """The imagery connection (equation 2) and how it is scored (:mod:`mindseye.learn.imagery`).
 
-    A unit is a (situation prototype, action) pair; the winner is the action's unit of the prototype
-    nearest to the situation. ``eta * winner_activation`` is the step toward the observed next map:
-    at most 1 (the paper's eta = 2 with a_win = 1 overshoots, w -> 2a - w, and oscillates).
+    ``kind``: ``relative`` (ours: the nearest transitions of the action, carried to where the
+    objects are), ``situated`` (a supervised-Kohonen unit per situation prototype and action) or
+    ``action`` (equation 2 as printed: a unit per action). The Kohonen kinds step ``eta *
+    winner_activation`` toward the observed next map: at most 1 (the paper's eta = 2 with a_win = 1
+    overshoots, w -> 2a - w, and oscillates).
     """
 
+    kind: Literal["relative", "situated", "action"] = "relative"
+    neighbours: int = param(1, ge=1)  # relative: the nearest transitions averaged (1: README model notes, 1, 3 and 5 measured)
     eta: float = param(2.0, gt=0.0)  # the paper's value
     winner_activation: float = param(0.25, gt=0.0, le=1.0)  # a_win: eta * a_win = 0.5, a running average
-    new_situation: float = param(0.3, gt=0.0)  # relative L1 distance beyond which a situation gets its own prototype
-    max_prototypes: int = param(256, ge=1)
+    new_situation: float = param(0.3, gt=0.0)  # situated: relative L1 distance beyond which a situation gets its own prototype
+    max_prototypes: int = param(256, ge=1)  # situated
+    # Scoring: a map cell is occupied when at least this part of it is the channel's colour (binary
+    # IoU). 0.25: the Fetch's object, 1.5 cells of mass at 32x24, then covers about two cells; at 0.5
+    # it is one cell, and an IoU of one cell says only whether it is the same cell.
+    occupied: float = param(0.25, gt=0.0, lt=1.0)
+    # A transition of a dataset without physics "moved" when a channel's centroid moved this many
+    # map cells (the scenes use the logged physics displacement and their move thresholds instead).
+    moved_cells: float = param(1.0, gt=0.0)
 
     def __post_init__(self) -> None:
         if self.eta * self.winner_activation > 1.0:

@@ -33,6 +33,7 @@ __all__ = [
     "CONFIG_PATH",
     "EPISODE_SLOT_NS",
     "FORMAT_VERSION",
+    "GENERIC",
     "INDEX_COLUMNS",
     "INDEX_PATH",
     "INFO_PATH",
@@ -58,7 +59,8 @@ CONFIG_PATH = "config.yaml"
 INDEX_PATH = "index.parquet"
 SHARD_TEMPLATE = "{producer}-{individual:03d}-{shard:04d}.mcap"
 ROWS_SUFFIX = ".rows.parquet"  # per-producer index rows, gathered into index.parquet at the end
-PRODUCERS: dict[str, str] = {"icub_tool": "infant", "fetch_sort": "robot"}  # scene -> file prefix
+PRODUCERS: dict[str, str] = {"icub_tool": "infant", "fetch_sort": "robot", "generic": "source"}  # kind -> file prefix
+GENERIC = "generic"  # the kind of a dataset brought from elsewhere (mindseye.dataset.generic), not collected here
 
 EPISODE_SLOT_NS = 10**11  # each episode id owns 100 s of log time: episode k starts at (k + 1) slots
 WORLD_FRAME = "world"
@@ -217,6 +219,12 @@ CHANNELS: dict[str, Channel] = {
         },
         "the detected and the true event, reward, displacement (iCub); the outcome and goal (Fetch)",
     ),
+    "mask": Channel(
+        "/camera/mask",
+        "foxglove.CompressedImage",
+        "protobuf",
+        doc="generic datasets: a map channel's mask for the camera frame of the same time, PNG (0 or 255), frame_id the channel",
+    ),
     "evidence": Channel(
         "/evidence",
         "mindseye.Evidence",
@@ -239,6 +247,7 @@ CHANNELS: dict[str, Channel] = {
 SCENE_CHANNELS: dict[str, tuple[str, ...]] = {
     "icub_tool": ("episode", "calibration", "tf", "joint_states", "action", "evidence", "outcome"),
     "fetch_sort": ("episode", "calibration", "tf", "joint_states", "action", "outcome"),
+    GENERIC: ("episode",),  # and "mask" when the dataset brings masks
 }
 
 
@@ -256,7 +265,7 @@ COMMON_COLUMNS: tuple[Column, ...] = (
     Column("file", _S, "the MCAP shard holding the episode"),
     Column("start_ns", _I, "log time of its begin marker"),
     Column("end_ns", _I, "log time of its end marker"),
-    Column("scene", _S, f"one of {', '.join(SCENES)}"),
+    Column("scene", _S, f"one of {', '.join(SCENES)} (collected here) or {GENERIC}"),
     Column("individual", _I, "the infant or robot"),
     Column("phase", _S, "babbling, pibb, experience (iCub); exhaustive, random (Fetch)"),
     Column("skill", _S, "the controller: dmp or ik"),
@@ -328,9 +337,20 @@ FETCH_COLUMNS: tuple[Column, ...] = (
     Column("goal_reached", _B, "the action moved the object to the goal side"),
 )
 
+# A generic dataset's own columns: what any before/after dataset has, nothing of the two scenes.
+GENERIC_COLUMNS: tuple[Column, ...] = (
+    *(c for c in COMMON_COLUMNS if c.name not in ("phase", "skill")),
+    Column("action", _S, "the action label (the task, or a chosen column of the source)"),
+    Column("task", _S, "the source's task text, empty if it has none"),
+    Column("split", _S, "train or test as the source says; empty: mindseye.learn holds out one episode in five"),
+    Column("source_episode", _I, "the episode's index in the source dataset (-1 if it has none)"),
+    Column("n_masks", _I, "masks on /camera/mask (0: the map channels come from colour bands)"),
+)
+
 INDEX_COLUMNS: dict[str, tuple[Column, ...]] = {
     "icub_tool": COMMON_COLUMNS + ICUB_COLUMNS,
     "fetch_sort": COMMON_COLUMNS + FETCH_COLUMNS,
+    GENERIC: GENERIC_COLUMNS,
 }
 
 

@@ -63,6 +63,7 @@ class Episode:
     poses: dict[str, PoseTrack]  # per frame; "camera" is the camera's optical frame (static)
     records: dict[str, list[dict[str, Any]]] = field(default_factory=dict)  # action, outcome, evidence (with "time")
     camera: CameraModel | None = None  # from /camera/calibration and the camera frame on /tf
+    masks: dict[str, list[tuple[float, np.ndarray]]] = field(default_factory=dict)  # generic: channel -> (time, bool mask)
 
     def record(self, kind: str) -> dict[str, Any] | None:
         """The first ``action`` / ``outcome`` / ``evidence`` payload of the episode, if any."""
@@ -218,6 +219,7 @@ class Dataset:
         joints: list[dict[str, Any]] = []
         poses: dict[str, list[tuple[float, list[float]]]] = {}
         records: dict[str, list[dict[str, Any]]] = {}
+        masks: dict[str, list[tuple[float, np.ndarray]]] = {}
         calib: CameraCalibration | None = None
         try:
             for schema, channel, message in reader.iter_messages(starting_at=start, ending_at=row["end_ns"]):
@@ -226,6 +228,12 @@ class Dataset:
                 if channel.topic == CHANNELS["image_png"].topic:
                     image_t.append(t)
                     images.append(_decode_image(name, message.data))
+                elif channel.topic == CHANNELS["mask"].topic:
+                    m = CompressedImage.FromString(message.data)
+                    mask = cv2.imdecode(np.frombuffer(m.data, np.uint8), cv2.IMREAD_GRAYSCALE)
+                    if mask is None:
+                        raise ValueError("undecodable mask PNG")
+                    masks.setdefault(m.frame_id, []).append((t, mask > 127))
                 elif name == "foxglove.FrameTransforms":
                     for m in FrameTransforms.FromString(message.data).transforms:
                         tr, q = m.translation, m.rotation
@@ -262,4 +270,4 @@ class Dataset:
                     f"{self.root / row['file']}: episode {row['episode_id']}: unusable camera calibration ({exc})"
                 ) from None
         stacked = np.stack(images) if images else np.zeros((0, 0, 0, 3), np.uint8)
-        return Episode(dict(row), np.asarray(image_t), stacked, joint_arrays, tracks, records, camera)
+        return Episode(dict(row), np.asarray(image_t), stacked, joint_arrays, tracks, records, camera, masks)

@@ -305,6 +305,16 @@ class EpisodeRecorder:
         self.shard.write_message(kind, ns, msg.SerializeToString())
         self.n_images += 1
 
+    def mask(self, t: float, channel: str, mask: np.ndarray) -> None:
+        """A map channel's boolean mask (H, W) for the camera frame at ``t`` (generic datasets), PNG."""
+        ns = self._ns(t)
+        ok, png = cv2.imencode(".png", np.asarray(mask, bool).astype(np.uint8) * 255, _PNG_FAST)
+        if not ok:
+            raise RuntimeError("PNG encoding failed")
+        msg = CompressedImage(frame_id=channel, data=png.tobytes(), format="png")
+        msg.timestamp.FromNanoseconds(ns)
+        self.shard.write_message("mask", ns, msg.SerializeToString())
+
     def poses(self, t: float, frames: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> None:
         """World poses of named frames at ``t``: {name: (position (3,), quaternion w, x, y, z (4,))},
         as one ``foxglove.FrameTransforms`` message (built once per set of frames and refilled)."""
@@ -480,11 +490,21 @@ def write_config(root: Path, text: str) -> Path:
     return path
 
 
-def write_info(root: Path, scene: str, image_format: ImageFormat, side_tables: tuple[str, ...] = ()) -> Path:
-    """Write ``info.json``: the format version and what the dataset holds (its own description)."""
+def write_info(
+    root: Path,
+    scene: str,
+    image_format: ImageFormat,
+    side_tables: tuple[str, ...] = (),
+    channels: tuple[str, ...] | None = None,
+    **extra: Any,
+) -> Path:
+    """Write ``info.json``: the format version and what the dataset holds (its own description).
+
+    ``channels``: the channel kinds the dataset holds beside its images (default: its scene's);
+    ``extra``: further JSON entries (a generic dataset's ``map_channels``)."""
     from mindseye import __version__
 
-    kinds = ("image_png" if image_format == "png" else "image_raw", *SCENE_CHANNELS[scene])
+    kinds = ("image_png" if image_format == "png" else "image_raw", *(SCENE_CHANNELS[scene] if channels is None else channels))
     info = {
         "format_version": FORMAT_VERSION,
         "codebase_version": __version__,
@@ -495,6 +515,7 @@ def write_info(root: Path, scene: str, image_format: ImageFormat, side_tables: t
         "channels": {CHANNELS[k].topic: CHANNELS[k].schema_name for k in kinds},
         "index_columns": {c.name: str(c.type) for c in INDEX_COLUMNS[scene]},
         "side_tables": {name: SIDE_TABLES[name][0] for name in side_tables},
+        **extra,
     }
     path = Path(root) / INFO_PATH
     atomic_write(path, lambda p: p.write_text(json.dumps(info, indent=2) + "\n"))

@@ -260,3 +260,22 @@ def test_the_readme_reads_a_dataset_with_plain_mcap_and_pyarrow(fetch_root):
     images = ds.episode(first["episode_id"]).images
     lines = out.stdout.strip().splitlines()
     assert len(lines) == len(images) and all(f"foxglove.RawImage {images.shape[1:]}" in line for line in lines)
+
+
+def test_an_export_imports_back_as_a_generic_dataset_and_learns(fetch_root, exported, tmp_path):
+    from mindseye.config.learn import LearnConfig
+    from mindseye.importer import import_lerobot
+    from mindseye.learn.stage import learn
+
+    out, n, skipped = import_lerobot(exported, tmp_path / "back")
+    original = {r["episode_id"]: r for r in Dataset(fetch_root).rows}
+    meta = {e["episode_index"]: e["mindseye/episode_id"] for e in _lerobot_episodes(exported)}
+    back = Dataset(out)
+    assert n == len(back) == len(meta) and skipped == 0
+    for row in back.rows[:4]:  # PNG both ways: the frames come back exactly, the task as the action
+        source = Dataset(fetch_root).episode(meta[row["source_episode"]])
+        np.testing.assert_array_equal(back.episode(row["episode_id"]).images, source.images[[0, -1]])
+        assert row["action"] == episode_task(original[source.meta["episode_id"]])
+    result = learn(LearnConfig(datasets=("back",), workers=1), seed=0, data_dir=tmp_path, strict=True)
+    (card,) = result.cards["back"]
+    assert card["map_channels"] == ["red", "green", "blue"] and card["metrics"]["imagery"]["transitions"] > 0

@@ -18,7 +18,7 @@ from mindseye.config.learn import ImageryConfig
 from mindseye.dataset.reader import Dataset
 from mindseye.evaluate.view import rerun_command
 from mindseye.evaluate.worlds import ICubWorld
-from mindseye.learn.imagery import Imagery
+from mindseye.learn.imagery import make_imagery
 from mindseye.learn.transitions import icub_transitions
 from mindseye.learn.world import PlanningWorld
 
@@ -186,7 +186,7 @@ def test_reactive_and_planning_worlds_agree_where_the_imagery_is_exact(evaluated
     tr = icub_transitions(ds, row["individual"], 32, 24)
     k = int(np.flatnonzero(tr.episode_id == row["episode_id"])[0])
     before, after, neuron = tr.before[k], tr.after[k], int(tr.action[k])
-    imagery = Imagery(collect.exploration.n_neurons, tr.layout.dim, ImageryConfig()).fit(before[None], [neuron], after[None])
+    imagery = make_imagery(collect.exploration.n_neurons, tr.layout, ImageryConfig()).fit(before[None], [neuron], after[None])
     imagined, _ = PlanningWorld(imagery, lambda s: 0.0).step(before, neuron)
     scene = ICubToolScene(collect.icub_tool)
     try:

@@ -10,9 +10,9 @@ from mindseye.config.learn import ChoiceConfig, HebbianConfig, ImageryConfig, QC
 from mindseye.learn.choice import softmax
 from mindseye.learn.goal import goal_reward, region_mask
 from mindseye.learn.hebbian import activate, hebbian_step, train_hebbian
-from mindseye.learn.imagery import Imagery, kohonen_step, relative_distance
+from mindseye.learn.imagery import SituatedImagery, kohonen_step, relative_distance
 from mindseye.learn.qlearning import LinearQ, features
-from mindseye.learn.world import PlanningWorld, greedy, trial
+from mindseye.learn.world import Layout, PlanningWorld, greedy, trial
 from mindseye.perception.camera import CameraModel
 
 
@@ -52,7 +52,7 @@ def test_activation_is_the_cosine_and_zero_for_a_unit_that_never_fired():
 
 # --- equation 2 ------------------------------------------------------------------------------------
 def test_only_the_winner_moves():
-    im = Imagery(3, 4, ImageryConfig(eta=1.0, winner_activation=0.5, new_situation=0.3))
+    im = SituatedImagery(3, Layout(1, 1, 4), ImageryConfig(eta=1.0, winner_activation=0.5, new_situation=0.3))
     a, b = np.array([1.0, 0, 0, 0]), np.array([0, 0, 1.0, 0])
     im.update(a, 0, b)
     im.update(b, 1, a)
@@ -81,7 +81,7 @@ def test_winner_step_at_most_one_converges_and_the_papers_step_oscillates():
 
 
 def test_the_image_depends_on_the_situation_as_well_as_the_action():
-    im = Imagery(2, 3, ImageryConfig(eta=1.0, winner_activation=1.0))
+    im = SituatedImagery(2, Layout(1, 1, 3), ImageryConfig(eta=1.0, winner_activation=1.0))
     s1, s2 = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
     im.update(s1, 0, np.array([0, 0, 1.0]))
     im.update(s2, 0, np.array([0.5, 0.5, 0]))

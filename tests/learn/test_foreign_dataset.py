@@ -1,53 +1,98 @@
-"""The imagery trainer on a dataset that is neither scene: synthetic images of a red blob that moves
-per action, written with the writer API, trained and scored on held-out episodes."""
+"""A generic dataset (mindseye.dataset.generic): written with its writer, read back with its own
+index columns, learned by the learn stage, with masks used as given."""
 
 from __future__ import annotations
 
-import numpy as np
+import json
 
-from mindseye.config.learn import ImageryConfig
+import numpy as np
+import pytest
+
+from mindseye.config.learn import LearnConfig
+from mindseye.dataset.format import FETCH_COLUMNS, ICUB_COLUMNS, INDEX_COLUMNS
+from mindseye.dataset.generic import GenericWriter, MapChannel
 from mindseye.dataset.reader import Dataset
-from mindseye.dataset.writer import ShardWriter, write_config, write_index, write_info
-from mindseye.learn.imagery import Imagery
-from mindseye.learn.train import imagery_scores
-from mindseye.learn.transitions import dataset_transitions
+from mindseye.errors import DatasetError
+from mindseye.learn.stage import learn
+from mindseye.learn.transitions import generic_transitions
 
 STEP = {"left": -8, "right": 8, "stay": 0}
 
 
 def _frame(col: int) -> np.ndarray:
-    img = np.full((48, 64, 3), 200, np.uint8)  # grey: neither red nor green
+    img = np.full((48, 64, 3), 200, np.uint8)  # grey: no colour band's
     img[20:28, col : col + 8] = (220, 20, 20)
     return img
 
 
-def _write(root, rng) -> None:
-    root.mkdir()
-    shard = ShardWriter(root / "robot-000-0000.mcap", "raw")
-    for k in range(60):
-        col = int(rng.choice([8, 16, 24, 32, 40]))
-        action = str(rng.choice(list(STEP)))
-        rec = shard.begin_episode(
-            k, scene="fetch_sort", individual=0, phase="random", action=action, split="train" if k < 45 else "test"
-        )
-        rec.image(0.0, _frame(col))
-        rec.image(1.0, _frame(col + STEP[action]))
-        rec.end("none")
-    rows = shard.close()
-    write_info(root, "fetch_sort", "raw")
-    write_config(root, "")
-    write_index(root, rows, "fetch_sort")
+def _blobs(root, rng, n=60, masks=False):
+    """A red blob that moves per action; with ``masks`` also a "left half" channel brought as masks
+    that no colour could give (a mask of the blob's columns left of the image's middle)."""
+    channels = [MapChannel("blob", hue=(172, 8))] + ([MapChannel("left", masks=True)] if masks else [])
+    with GenericWriter(root, channels) as w:
+        for k in range(n):
+            col = int(rng.choice([8, 16, 24, 32, 40]))
+            action = str(rng.choice(list(STEP)))
+            extra = {}
+            if masks:
+                m0, m1 = np.zeros((48, 64), bool), np.zeros((48, 64), bool)
+                m0[:, :32], m1[:, :32] = _frame(col)[:, :32, 1] < 100, _frame(col + STEP[action])[:, :32, 1] < 100
+                extra = {"masks": {"left": (m0, m1)}}
+            w.add(
+                _frame(col),
+                _frame(col + STEP[action]),
+                action,
+                task=f"move {action}",
+                split="train" if k < 45 else "test",
+                **extra,
+            )
 
 
-def test_imagery_learns_a_foreign_dataset_and_predicts_held_out_maps(tmp_path):
-    _write(tmp_path / "blobs", np.random.default_rng(0))
-    tr, names = dataset_transitions(Dataset(tmp_path / "blobs"), "action", 16, 12, held_out=lambda r: r["split"] == "test")
-    assert names == ("left", "right", "stay") and len(tr) == 60 and tr.held_out.sum() == 15
-    train, test = tr.select(~tr.held_out), tr.select(tr.held_out)
-    imagery = Imagery(len(names), tr.layout.dim, ImageryConfig(eta=1.0, winner_activation=1.0)).fit(
-        train.before, train.action, train.after
-    )
-    scores = imagery_scores(imagery, test, ("tool", "toy"), 1)
-    assert scores["all_toy_iou"] > 0.95  # the blob is imagined where it goes
-    assert scores["moved_toy_iou"] > 0.95 and scores["moved_toy_no_change"] < 0.5
-    assert scores["all_tool_empty_pairs"] == 15  # no green anywhere: every pair is left out, and counted
+def test_a_generic_dataset_has_its_own_columns_and_no_config():
+    generic = {c.name for c in INDEX_COLUMNS["generic"]}
+    assert not generic & ({c.name for c in ICUB_COLUMNS} | {c.name for c in FETCH_COLUMNS}) - {"split", "action"}
+    assert {"action", "task", "split", "source_episode", "n_masks"} <= generic and "phase" not in generic
+
+
+def test_the_learn_stage_learns_a_generic_dataset_and_scores_it_against_the_baselines(tmp_path):
+    _blobs(tmp_path / "blobs", np.random.default_rng(0))
+    ds = Dataset(tmp_path / "blobs")
+    assert ds.scene == "generic" and not (tmp_path / "blobs" / "config.yaml").exists()
+    assert set(ds.info["channels"]) == {"/episode", "/camera/image"}  # what it holds, nothing else
+    cfg = LearnConfig(datasets=("blobs",), workers=1)
+    result = learn(cfg, seed=0, data_dir=tmp_path, strict=True)
+    (card,) = result.cards["blobs"]
+    m = card["metrics"]["imagery"]
+    assert card["name"] == "source-000" and card["actions"] == ["left", "right", "stay"] and card["map_channels"] == ["blob"]
+    assert card["metrics"]["train_transitions"] == 45 and m["transitions"] == 15 and m["kind"] == "relative"
+    assert m["all"]["iou"] > 0.95  # the blob is imagined where it goes
+    # "moved": the blob's centroid moved a cell or more (every left and right, no stay)
+    tr, names = generic_transitions(ds, 0, 32, 24, 1.0)
+    held = tr.select(tr.held_out)
+    assert m["moved"]["transitions"] == int((held.action != names.index("stay")).sum()) > 0
+    assert m["moved"]["iou"] > 0.95 and m["moved"]["no_change_iou"] < 0.5
+    assert (tmp_path / "models" / "blobs" / "source-000" / "weights.npz").is_file()
+
+
+def test_masks_are_used_as_given(tmp_path):
+    _blobs(tmp_path / "masked", np.random.default_rng(1), n=10, masks=True)
+    ds = Dataset(tmp_path / "masked")
+    assert ds.info["map_channels"][1] == {"name": "left", "masks": True, "hue": None, "min_saturation": 120, "min_value": 25}
+    tr, _ = generic_transitions(ds, 0, 64, 48, 1.0)  # one cell per pixel
+    for ep, before in zip(ds.episodes(), tr.before):
+        given = ep.masks["left"][0][1]
+        planes = tr.layout.map(before)
+        np.testing.assert_array_equal(planes[1] > 0, given)  # the brought mask, as given
+        assert planes[1][:, 32:].sum() == 0 and (planes[0] > 0).sum() == 64  # the band's blob: 8 x 8
+
+
+def test_a_generic_writer_refuses_what_the_dataset_cannot_hold(tmp_path):
+    with pytest.raises(ValueError, match="either masks or a hue band"):
+        MapChannel("x")
+    with GenericWriter(tmp_path / "d", [MapChannel("blob", hue=(172, 8))]) as w:
+        with pytest.raises(ValueError, match="masked channels"):
+            w.add(_frame(8), _frame(16), "right", masks={"blob": (np.zeros((48, 64), bool),) * 2})
+    with pytest.raises(DatasetError, match="already holds a dataset"):
+        GenericWriter(tmp_path / "d", [MapChannel("blob", hue=(172, 8))])
+    info = json.loads((tmp_path / "d" / "info.json").read_text())
+    assert info["scene"] == "generic" and info["map_channels"][0]["hue"] == [172, 8]

@@ -49,18 +49,18 @@ def test_a_model_read_back_is_identical_and_another_datasets_is_refused(learned)
     assert arrays["affordance_ours"].shape == (8, 24 * 32 + 10 + 8 * 2)
     assert {f"q_ours_curve_{c}" for c in (1, 2, 5, 10, 20, 50, 100)} <= set(arrays)
     assert set(card["variants"]) == {"paper", "ours"} and card["variants"]["ours"]["cycles"] == [10]
-    # the imagery rebuilt from the file imagines what the trained one did
+    # the imagery rebuilt from the file holds the training transitions, as logged
     from mindseye.config.learn import LearnConfig
-    from mindseye.learn.stage import imagery_from_arrays
+    from mindseye.learn.stage import model_imagery
     from mindseye.learn.transitions import fetch_transitions
 
-    imagery = imagery_from_arrays(arrays, LearnConfig())
     tr = fetch_transitions(ds, 0, 32, 24)
-    assert len(imagery.prototypes) == card["metrics"]["prototypes"] > 0
-    for s, a in zip(tr.before[:5], tr.action[:5]):
-        k = imagery.winner(s)
-        assert imagery.trained[k, a]  # a training transition's unit
-        np.testing.assert_array_equal(imagery.imagine(s, int(a)), imagery.images[k, a])
+    imagery = model_imagery(arrays, card, LearnConfig())
+    train = tr.select(~tr.held_out)
+    assert imagery.kind == card["metrics"]["imagery"]["kind"] == "relative"
+    assert imagery.units == card["metrics"]["imagery"]["units"] == len(train)  # every training transition
+    np.testing.assert_array_equal(imagery.before, train.before)
+    np.testing.assert_array_equal(imagery.after, train.after)
     with pytest.raises(DatasetError, match="another dataset"):
         load_model(folder, Dataset(data / "icub_tool"))
 

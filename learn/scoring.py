@@ -1,0 +1,142 @@
+"""How well the imagery imagines, against two baselines, and how much the world itself repeats (no I/O).
+
+Every score is a binary intersection over union at the map's own resolution: a cell is occupied in a
+channel when at least ``occupied`` of it is that channel's colour; a transition's IoU pools the cells
+of all channels (and each channel is also scored alone). Transitions whose imagined and real next
+maps are both empty are left out and counted. Two baselines stand beside the imagery:
+
+* no change: the next map is the map before;
+* mean shift: each channel's map before, translated by the mean displacement of that channel's
+  centroid over the action's training transitions (no displacement for an action never trained).
+
+A transition "moved" when its object moved: the logged physics displacement against the scene's
+threshold (the iCub's toy, the Fetch's object), or for a dataset without physics a channel's centroid
+moving at least ``moved_cells`` map cells (:mod:`mindseye.learn.transitions`).
+
+The repeat agreement is the IoU of two logged repeats of the same transition with each other (same
+start, same action): what a perfect imagery could reach through the world's own noise.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Sequence
+from itertools import combinations
+from typing import Any
+
+import numpy as np
+
+from mindseye.config.learn import ImageryConfig
+from mindseye.learn.imagery import Imagery, map_moments, translate
+from mindseye.learn.transitions import Transitions
+from mindseye.learn.world import Layout
+
+__all__ = ["binary_iou", "centroid_shifts", "imagery_scores", "mean_shift", "mean_shift_predict", "repeat_agreement"]
+
+
+def binary_iou(pred: np.ndarray, real: np.ndarray) -> float | None:
+    """|pred & real| / |pred | real| of two boolean arrays; None when both are empty."""
+    union = int(np.count_nonzero(pred | real))
+    return None if union == 0 else int(np.count_nonzero(pred & real)) / union
+
+
+def centroid_shifts(before: np.ndarray, after: np.ndarray, layout: Layout) -> np.ndarray:
+    """(N, C, 2) displacement (columns, rows) of each channel's centroid; NaN where a channel is
+    empty before or after."""
+    shape = (-1, layout.channels, layout.height, layout.width)
+    mb = map_moments(np.asarray(before)[:, : layout.map_size].reshape(shape))
+    ma = map_moments(np.asarray(after)[:, : layout.map_size].reshape(shape))
+    out = ma[..., 1:3] - mb[..., 1:3]
+    out[(mb[..., 0] == 0) | (ma[..., 0] == 0)] = np.nan
+    return out
+
+
+def mean_shift(train: Transitions, n_actions: int) -> np.ndarray:
+    """(A, C, 2): per action and channel the mean centroid displacement over its training transitions
+    (0 where the action, or the channel in it, was never seen moving)."""
+    shifts = centroid_shifts(train.before, train.after, train.layout)
+    out = np.zeros((n_actions, train.layout.channels, 2))
+    for a in range(n_actions):
+        rows = shifts[train.action == a]
+        if len(rows):
+            seen = ~np.isnan(rows[..., 0])
+            for c in range(train.layout.channels):
+                if seen[:, c].any():
+                    out[a, c] = rows[seen[:, c], c].mean(axis=0)
+    return out
+
+
+def mean_shift_predict(before: np.ndarray, action: int, shifts: np.ndarray, layout: Layout) -> np.ndarray:
+    """The mean-shift baseline's next situation: each channel of ``before`` translated by the action's
+    mean displacement (extra units unchanged)."""
+    planes = layout.map(before)
+    a = int(action)
+    moved = np.stack([translate(planes[c], *shifts[a, c]) if a < len(shifts) else planes[c] for c in range(layout.channels)])
+    return layout.pack(moved, layout.extra(before) if layout.n_extra else None)
+
+
+def _scores(preds: dict[str, np.ndarray], real: np.ndarray, rows: np.ndarray, channel_names: Sequence[str]) -> dict[str, Any]:
+    """Mean IoUs over ``rows`` of each prediction (boolean (N, C, h, w)), all channels pooled and per channel."""
+
+    def mean(pred: np.ndarray, channels: slice | int) -> tuple[float | None, int]:
+        values = [binary_iou(pred[i, channels], real[i, channels]) for i in rows]
+        kept = [v for v in values if v is not None]
+        return (float(np.mean(kept)) if kept else None), len(values) - len(kept)
+
+    out: dict[str, Any] = {"transitions": int(len(rows))}
+    for name, pred in preds.items():
+        out[name], empty = mean(pred, slice(None))
+        if name == "iou":
+            out["empty"] = empty
+    out["channels"] = {ch: {name: mean(pred, c)[0] for name, pred in preds.items()} for c, ch in enumerate(channel_names)}
+    return out
+
+
+def imagery_scores(
+    imagery: Imagery, train: Transitions, test: Transitions, n_actions: int, channel_names: Sequence[str], cfg: ImageryConfig
+) -> dict[str, Any]:
+    """The imagery's binary IoU on the held-out transitions ``test``, beside the no-change and the
+    mean-shift baselines (fitted on ``train``), over ``all`` of them and those that ``moved``."""
+    lay = test.layout
+    shape = (len(test), lay.channels, lay.height, lay.width)
+
+    def occupied(situations: np.ndarray) -> np.ndarray:
+        return np.asarray(situations)[:, : lay.map_size].reshape(shape) >= cfg.occupied
+
+    shifts = mean_shift(train, n_actions)
+    imagined = [imagery.imagine(s, int(a)) for s, a in zip(test.before, test.action)]
+    shifted = [mean_shift_predict(s, int(a), shifts, lay) for s, a in zip(test.before, test.action)]
+    empty = np.zeros((0, lay.dim))
+    preds = {
+        "iou": occupied(np.stack(imagined) if imagined else empty),
+        "no_change_iou": occupied(test.before),
+        "mean_shift_iou": occupied(np.stack(shifted) if shifted else empty),
+    }
+    real = occupied(test.after)
+    return {
+        "kind": imagery.kind,
+        "units": imagery.units,
+        "occupied": cfg.occupied,
+        "transitions": len(test),
+        "all": _scores(preds, real, np.arange(len(test)), channel_names),
+        "moved": _scores(preds, real, np.flatnonzero(test.moved), channel_names),
+        "repeat_agreement": repeat_agreement(_concat(train, test), cfg.occupied),
+    }
+
+
+def _concat(a: Transitions, b: Transitions) -> tuple[np.ndarray, np.ndarray, Layout]:
+    return np.concatenate([a.group, b.group]), np.concatenate([a.after, b.after]), a.layout
+
+
+def repeat_agreement(data: tuple[np.ndarray, np.ndarray, Layout], occupied: float) -> dict[str, Any]:
+    """Mean binary IoU of the next maps of every pair of transitions in the same repeat group (a
+    non-empty ``group``), all channels pooled; None without a pair."""
+    group, after, lay = data
+    members: dict[str, list[int]] = defaultdict(list)
+    for i, g in enumerate(group):
+        if g:
+            members[str(g)].append(i)
+    maps = np.asarray(after)[:, : lay.map_size] >= occupied
+    values = [binary_iou(maps[i], maps[j]) for rows in members.values() for i, j in combinations(rows, 2)]
+    kept = [v for v in values if v is not None]
+    return {"pairs": len(values), "iou": float(np.mean(kept)) if kept else None}

@@ -1,0 +1,85 @@
+"""The three imagery kinds (mindseye.learn.imagery) against cases whose answer is known."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from support import BLOCK_LAYOUT, block
+
+from mindseye.config.learn import ImageryConfig
+from mindseye.learn.imagery import (
+    ActionImagery,
+    RelativeImagery,
+    imagery_from_arrays,
+    make_imagery,
+    map_moments,
+    translate,
+)
+from mindseye.learn.world import Layout
+
+LAY = BLOCK_LAYOUT
+
+
+def test_moments_and_translation_of_a_block():
+    m = map_moments(LAY.map(block(4)))[0]
+    np.testing.assert_allclose(m, [1.0, 4.5, 3.5, 0.5, 0.5])
+    np.testing.assert_array_equal(translate(LAY.map(block(4))[0], 3, 0), LAY.map(block(7))[0])  # whole cells: exact
+    assert translate(LAY.map(block(22))[0], 3, 0).sum() == 0  # carried off the map: lost
+    assert not map_moments(np.zeros((1, 8, 24))).any()
+
+
+def test_the_relative_imagery_carries_a_push_to_a_position_it_never_saw():
+    im = RelativeImagery(2, LAY, ImageryConfig(neighbours=1))
+    im.fit(np.stack([block(2), block(3)]), np.array([0, 0]), np.stack([block(5), block(6)]))  # action 0: 3 cells right
+    np.testing.assert_array_equal(im.imagine(block(15), 0), block(18))  # never seen at 15: pushed all the same
+    np.testing.assert_array_equal(im.imagine(block(15), 1), block(15))  # action 1 never done: no change
+
+
+def test_the_nearest_transitions_decide_and_are_averaged():
+    # action 0 pushes a block right where it starts left of column 8, and does nothing further right
+    before = np.stack([block(1), block(2), block(12), block(13)])
+    after = np.stack([block(5), block(6), block(12), block(13)])
+    one = RelativeImagery(1, LAY, ImageryConfig(neighbours=1)).fit(before, np.zeros(4, int), after)
+    np.testing.assert_array_equal(one.imagine(block(3), 0), block(7))  # near the pushes
+    np.testing.assert_array_equal(one.imagine(block(16), 0), block(16))  # near the stays
+    three = RelativeImagery(1, LAY, ImageryConfig(neighbours=3)).fit(before, np.zeros(4, int), after)
+    # from column 3 the three nearest are the two pushes (+4) and the stay at 12: the mean of the maps
+    np.testing.assert_allclose(three.imagine(block(3), 0), (2 * block(7) + block(3)) / 3)
+
+
+def test_a_different_belief_or_colour_counts_as_far():
+    lay = Layout(1, 8, 24, 2, (2,))
+    grasped, free = np.array([1.0, 0.0]), np.array([0.0, 1.0])
+    before = np.stack([lay.pack(LAY.map(block(4)), grasped), lay.pack(LAY.map(block(10)), free)])
+    after = np.stack([lay.pack(LAY.map(block(8)), grasped), lay.pack(LAY.map(block(10)), free)])
+    im = RelativeImagery(1, lay, ImageryConfig(neighbours=1)).fit(before, np.zeros(2, int), after)
+    # the position is nearer the free transition, the belief is the grasped one's: the belief decides
+    out = im.imagine(lay.pack(LAY.map(block(9)), grasped), 0)
+    np.testing.assert_array_equal(out, lay.pack(LAY.map(block(13)), grasped))
+
+
+def test_the_action_imagery_is_equation_2_as_printed():
+    im = ActionImagery(2, LAY, ImageryConfig(eta=1.0, winner_activation=0.5))
+    im.fit(np.stack([block(1), block(15)]), np.array([0, 0]), np.stack([block(4), block(18)]))
+    expected = block(4) + 0.5 * (block(18) - block(4))  # the first image, then one step toward the second
+    np.testing.assert_allclose(im.imagine(block(1), 0), expected)
+    np.testing.assert_allclose(im.imagine(block(9), 0), expected)  # whatever the situation
+    np.testing.assert_array_equal(im.imagine(block(9), 1), block(9))
+
+
+@pytest.mark.parametrize("kind", ["relative", "situated", "action"])
+def test_each_kind_imagines_the_same_after_a_round_trip_through_its_arrays(kind, tmp_path):
+    cfg = ImageryConfig(kind=kind)
+    rng = np.random.default_rng(0)
+    cols = rng.integers(0, 20, 12)
+    before, after = np.stack([block(c) for c in cols]), np.stack([block(min(c + 2, 21)) for c in cols])
+    im = make_imagery(2, LAY, cfg).fit(before, rng.integers(0, 2, 12), after)
+    np.savez_compressed(tmp_path / "w.npz", kind=np.array(im.kind), **im.arrays())
+    with np.load(tmp_path / "w.npz", allow_pickle=False) as z:
+        back = imagery_from_arrays({k: z[k] for k in z.files}, 2, LAY, cfg)
+    assert back.kind == kind and back.units == im.units > 0
+    for c in (0, 7, 19):
+        for a in (0, 1):
+            np.testing.assert_array_equal(back.imagine(block(c), a), im.imagine(block(c), a))
+    with pytest.raises(ValueError, match="learn again"):
+        imagery_from_arrays(im.arrays(), 2, LAY, cfg)  # no kind: a model of an older mindseye
