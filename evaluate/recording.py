@@ -8,6 +8,7 @@ explicit time. The entity paths read as a hierarchy (the parts sanitised by :fun
     <experiment>                          ViewCoordinates: right-handed, z up (MuJoCo's world), static
     <experiment>/camera                   Transform3D + Pinhole: the experiment's camera, static
     <experiment>/success/<series...>      Scalars [rate, lo, hi] on timeline 'age' (+ SeriesLines, static)
+    <experiment>/curves/<series...>       Scalars [rate, lo, hi] on timeline 'cycles': the learning curves
     <experiment>/<individual>/q           Tensor (n_neurons, n_inputs): the Q weights, static
     <experiment>/<individual>/neurons     TextDocument: the PMC neurons' names, static
     <experiment>/<individual>/<test>/
@@ -21,8 +22,9 @@ explicit time. The entity paths read as a hierarchy (the parts sanitised by :fun
 
 Per-test data is on two timelines: ``test_step`` (sequence, the step within the test) and
 ``sim_time`` (duration [s], the simulator's clock when known). The success series are on their own
-sequence timeline ``age`` (an age in months or a number of training cycles), so select ``age`` in
-the viewer's time panel to see them. ``log_time`` is switched off: the wall clock of the logging
+sequence timeline ``age`` (an age in months or a number of training cycles), the learning curves on
+``cycles`` (the training cycles of a checkpoint; the converged point at the cap plus one), so select
+that timeline in the viewer's time panel to see them. ``log_time`` is switched off: the wall clock of the logging
 says nothing about the experiment and would only be one more timeline to pick from.
 
 **Why the camera image lives under a per-test copy of the pinhole.** ``test_step`` starts again at
@@ -32,12 +34,13 @@ the same step and the viewer would show whichever was logged last. Each test the
 static numbers), and its frames go under it: they are in 3D under a pinhole, and findable, like
 everything else of the test, under ``<experiment>/<individual>/<test>/**``, stored once.
 
-**The blueprint** is sent twice, each time made active: when the file is opened (a tab per
-experiment: its camera in 3D and its success rates), and by :meth:`Recording.close`, when the tests
-are known (in each experiment's tab, one tab per individual and test: the camera in 3D with V1's
-image under the pinhole, the PC map, the imagined and the real next map side by side, PMC's bar
-chart, the Q tensor and the neurons' names, the actions; and the success rates). The viewer shows
-the last one; the first keeps a file of a run that died before ``close`` readable.
+**The blueprint** is sent once, made active and default: at the start when the tests to be
+recorded are given (``tests``; the evaluate stage writes its recording after the run, so it knows
+them), else by :meth:`Recording.close`. In each experiment's tab, one tab per individual and test:
+the camera in 3D with V1's image under the pinhole, the same image in 2D, the PC map, the imagined
+and the real next map side by side, PMC's bar chart, the Q tensor and the neurons' names, the
+actions; then the success rates and the learning curves. (Sent twice, Rerun's web viewer 0.46 kept
+the first one it read.)
 
 Rerun is switched off by ``RERUN=off`` in the environment: then nothing is written.
 """
@@ -60,15 +63,18 @@ from mindseye.perception.pc_map import TOOL, TOY
 __all__ = [
     "APPLICATION_ID",
     "TIMELINE_AGE",
+    "TIMELINE_CYCLES",
     "TIMELINE_SIM",
     "TIMELINE_STEP",
     "Recording",
     "blueprint",
+    "camera_archetypes",
     "entity_part",
     "map_image",
 ]
 
 APPLICATION_ID = "mindseye"
+TIMELINE_CYCLES = "cycles"  # sequence: the training cycles of a learning curve's point
 TIMELINE_STEP = "test_step"  # sequence: the step within a test
 TIMELINE_SIM = "sim_time"  # duration [s]: the simulator's clock
 TIMELINE_AGE = "age"  # sequence: the x of the success series (age in months, or training cycles)
@@ -77,7 +83,7 @@ TIMELINE_AGE = "age"  # sequence: the x of the success series (age in months, or
 # readable and need no escaping in blueprint queries or on the `rerun` command line.
 _UNSAFE = re.compile(r"[^A-Za-z0-9_.-]")
 # Names the layout uses itself, one level below an experiment and below an individual.
-_RESERVED_INDIVIDUALS = frozenset({"camera", "success"})
+_RESERVED_INDIVIDUALS = frozenset({"camera", "success", "curves"})
 _RESERVED_TESTS = frozenset({"q", "neurons"})
 _TOL = 1e-9  # rounding allowed in a success interval's order
 # Success series colours (Tableau 10), one per series in the order they appear in an experiment.
@@ -119,22 +125,34 @@ def map_image(pc_map: np.ndarray) -> np.ndarray:
     return rgb
 
 
-def blueprint(experiments: Sequence[str], tests: dict[str, list[tuple[str, str]]] | None = None) -> rrb.Blueprint:
-    """The viewer's layout: a tab per experiment, in it a tab per (individual, test) and the success rates.
+def blueprint(
+    experiments: Sequence[str], tests: dict[str, list[tuple[str, str]]] | None = None, curves: Sequence[str] = ()
+) -> rrb.Blueprint:
+    """The viewer's layout: a tab per experiment, in it a tab per (individual, test), the success
+    rates and (for the experiments in ``curves``) the learning curves.
 
     Args:
         experiments: the experiments' entity path parts.
         tests: per experiment, the (individual, test) entity path parts recorded, in order.
+        curves: the experiments with learning curves.
     """
     tabs = []
     for e in experiments:
-        per_test = [_test_layout(e, ind, test) for ind, test in (tests or {}).get(e, [])]
-        if not per_test:  # nothing recorded yet: the camera alone
-            per_test = [rrb.Spatial3DView(origin=e, contents="$origin/camera/**", name="camera")]
-        success = rrb.TimeSeriesView(
-            origin=f"{e}/success", name="success rate (timeline 'age')", axis_y=rrb.ScalarAxis(range=(0.0, 1.0))
+        views = [_test_layout(e, ind, test) for ind, test in (tests or {}).get(e, [])]
+        if not views:  # no test recorded: the experiment's camera alone
+            views = [rrb.Spatial3DView(origin=e, contents="$origin/camera/**", name="camera")]
+        views.append(
+            rrb.TimeSeriesView(
+                origin=f"{e}/success", name="success rate (timeline 'age')", axis_y=rrb.ScalarAxis(range=(0.0, 1.0))
+            )
         )
-        tabs.append(rrb.Tabs(*per_test, success, name=e))
+        if e in curves:
+            views.append(
+                rrb.TimeSeriesView(
+                    origin=f"{e}/curves", name="learning curves (timeline 'cycles')", axis_y=rrb.ScalarAxis(range=(0.0, 1.0))
+                )
+            )
+        tabs.append(rrb.Tabs(*views, name=e))
     return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline=TIMELINE_STEP))
 
 
@@ -144,6 +162,7 @@ def _test_layout(e: str, ind: str, test: str) -> rrb.Container:
         # Origin at the experiment, so that the world's z-up holds; only this test's camera.
         rrb.Spatial3DView(origin=e, contents=f"$origin/{ind}/{test}/camera/**", name="camera (V1 under the pinhole)"),
         rrb.Vertical(
+            rrb.Spatial2DView(origin=f"{t}/camera", name="V1 (the camera image)"),
             rrb.Spatial2DView(origin=f"{t}/pc_map", name="PC map"),
             rrb.Horizontal(
                 rrb.Spatial2DView(origin=f"{t}/imagined", name="imagined next map"),
@@ -163,6 +182,26 @@ def _test_layout(e: str, ind: str, test: str) -> rrb.Container:
     )
 
 
+def camera_archetypes(camera: CameraModel) -> tuple[rr.Transform3D, rr.Pinhole]:
+    """The camera's pose in the world and its pinhole, as Rerun archetypes for one entity."""
+    # CameraModel is MuJoCo's camera, x right, y up, looking along -z: Rerun's RUB. Its rotation
+    # (camera axes as columns, in the world) and position are then the pinhole's parent-from-camera
+    # transform as they are, with no conversion to the optical frame.
+    return (
+        rr.Transform3D(translation=np.asarray(camera.position, float), mat3x3=np.asarray(camera.rotation, float)),
+        rr.Pinhole(
+            resolution=[camera.width, camera.height],
+            # A Python float: Rerun 0.41 takes any other scalar type (numpy's float64 too) for a pair,
+            # fails to index it, and logs the pinhole empty with only a warning.
+            focal_length=float(camera.focal),
+            # Rerun's image plane runs from 0 to W as CameraModel's does (pixel (i, j) covers
+            # [i, i + 1)), so the centre is W / 2, not the (W - 1) / 2 of the ROS calibration.
+            principal_point=[camera.width / 2, camera.height / 2],
+            camera_xyz=rr.ViewCoordinates.RUB,
+        ),
+    )
+
+
 class Recording:
     """One .rrd file; entity paths <experiment>/<individual>/<test>/...; timelines test_step (sequence), sim_time (duration, s).
 
@@ -177,7 +216,14 @@ class Recording:
         experiments: the experiments this run records; any other is refused.
     """
 
-    def __init__(self, path: Path, run: str, experiments: Sequence[str]) -> None:
+    def __init__(
+        self,
+        path: Path,
+        run: str,
+        experiments: Sequence[str],
+        tests: dict[str, Sequence[tuple[str, str]]] | None = None,
+        curves: Sequence[str] = (),
+    ) -> None:
         self.path = Path(path)
         self._names: dict[str, str] = {}  # entity path part -> the name it came from
         self._experiments = {name: self._part(name) for name in experiments}
@@ -195,7 +241,11 @@ class Recording:
         self._stream.save(self.path)  # before anything is logged
         self._stream.set_log_time_enabled(False)
         self._stream.send_recording_name(run)
-        self._stream.send_blueprint(blueprint(list(self._experiments.values())), make_active=True, make_default=True)
+        self._curves = [self._experiment(e) for e in curves]
+        self._sent = False
+        if tests is not None:  # the layout known up front: sent first, so the viewer has it on open
+            parts = {self._experiment(e): [(self._individual(i), self._part(t)) for i, t in pairs] for e, pairs in tests.items()}
+            self._send_blueprint(parts)
         for e in self._experiments.values():
             self._log(e, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
 
@@ -287,6 +337,11 @@ class Recording:
         self._log_neurons(e, ind, labels)
         self._log(f"{e}/{ind}/q", rr.Tensor(w, dim_names=["neuron", "input"]), static=True)
 
+    def curve(self, experiment: str, series: str, cycles: int, rate: float, lo: float, hi: float) -> None:
+        """A point of a learning curve: [rate, lo, hi] at ``cycles`` (timeline ``cycles``), logged at
+        ``<experiment>/curves/<series>``; the arguments as :meth:`success` takes them."""
+        self._series_point(experiment, "curves", TIMELINE_CYCLES, series, cycles, rate, lo, hi)
+
     def success(self, experiment: str, series: str, x: int, rate: float, lo: float, hi: float) -> None:
         """A point of a success-rate series with its interval: [rate, lo, hi] at ``age`` = x.
 
@@ -297,14 +352,19 @@ class Recording:
             rate, lo, hi: the success rate and its interval, 0 <= lo <= rate <= hi <= 1 up to rounding
                 (a Wilson bound computes 0 as 7e-18), or all three nan (no trials: a gap in the plot).
         """
+        self._series_point(experiment, "success", TIMELINE_AGE, series, x, rate, lo, hi)
+
+    def _series_point(
+        self, experiment: str, kind: str, timeline: str, series: str, x: int, rate: float, lo: float, hi: float
+    ) -> None:
         e = self._experiment(experiment)
         values = np.array([rate, lo, hi], dtype=float)
         ordered = -_TOL <= lo <= rate + _TOL and rate - _TOL <= hi <= 1.0 + _TOL  # False if any is nan
         if not (ordered or np.isnan(values).all()):
-            raise ValueError(f"success {series!r} at {x}: need 0 <= lo <= rate <= hi <= 1, got {lo}, {rate}, {hi}")
-        path = "/".join([e, "success", *(self._part(p) for p in series.split("/"))])
+            raise ValueError(f"{kind} {series!r} at {x}: need 0 <= lo <= rate <= hi <= 1, got {lo}, {rate}, {hi}")
+        path = "/".join([e, kind, *(self._part(p) for p in series.split("/"))])
         if path not in self._series:
-            self._series[path] = sum(p.startswith(f"{e}/success/") for p in self._series)
+            self._series[path] = sum(p.startswith(f"{e}/{kind}/") for p in self._series)
             colour = _PALETTE[self._series[path] % len(_PALETTE)]
             faint = np.append(colour, 96).astype(np.uint8)
             self._log(
@@ -315,7 +375,7 @@ class Recording:
                 static=True,
             )
         self._stream.reset_time()
-        self._stream.set_time(TIMELINE_AGE, sequence=int(x))
+        self._stream.set_time(timeline, sequence=int(x))
         self._log(path, rr.Scalars(values))
 
     def close(self) -> None:
@@ -324,10 +384,8 @@ class Recording:
             return
         self._closed = True
         try:
-            if any(self._tests.values()):
-                self._stream.send_blueprint(
-                    blueprint(list(self._experiments.values()), self._tests), make_active=True, make_default=True
-                )
+            if not self._sent:
+                self._send_blueprint(self._tests)
             self._stream.flush()
         finally:
             self._stream.disconnect()  # finalises the file sink: its footer is written
@@ -339,6 +397,12 @@ class Recording:
         self.close()
 
     # -- helpers -------------------------------------------------------------------------------
+
+    def _send_blueprint(self, tests: dict[str, list[tuple[str, str]]]) -> None:
+        self._stream.send_blueprint(
+            blueprint(list(self._experiments.values()), tests, self._curves), make_active=True, make_default=True
+        )
+        self._sent = True
 
     def _part(self, name: str) -> str:
         part = entity_part(name)
@@ -382,24 +446,7 @@ class Recording:
         return image
 
     def _log_camera(self, path: str, camera: CameraModel) -> None:
-        # CameraModel is MuJoCo's camera, x right, y up, looking along -z: Rerun's RUB. Its rotation
-        # (camera axes as columns, in the world) and position are then the pinhole's parent-from-camera
-        # transform as they are, with no conversion to the optical frame.
-        self._log(
-            path,
-            rr.Transform3D(translation=np.asarray(camera.position, float), mat3x3=np.asarray(camera.rotation, float)),
-            rr.Pinhole(
-                resolution=[camera.width, camera.height],
-                # A Python float: Rerun 0.41 takes any other scalar type (numpy's float64 too) for a pair,
-                # fails to index it, and logs the pinhole empty with only a warning.
-                focal_length=float(camera.focal),
-                # Rerun's image plane runs from 0 to W as CameraModel's does (pixel (i, j) covers
-                # [i, i + 1)), so the centre is W / 2, not the (W - 1) / 2 of the ROS calibration.
-                principal_point=[camera.width / 2, camera.height / 2],
-                camera_xyz=rr.ViewCoordinates.RUB,
-            ),
-            static=True,
-        )
+        self._log(path, *camera_archetypes(camera), static=True)
 
     def _log_neurons(self, e: str, ind: str, labels: Sequence[str]) -> None:
         names = tuple(str(label) for label in labels)

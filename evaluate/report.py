@@ -19,6 +19,7 @@ from mindseye.evaluate.summary import (
     PAPER_PERFECT_ROBOTS,
     CellFigures,
     ConvergedFigures,
+    CurvePoint,
     RobotFigures,
     converged_figures,
     cost_figures,
@@ -133,12 +134,23 @@ def _robot_section(figs: list[RobotFigures], folder: Path, variant: str) -> tupl
     return lines, pngs
 
 
-def _record(path: Path, run: str, traces: Sequence[Trace], cameras: Mapping[str, Any], cells, robots) -> None:
-    experiments = sorted({t.experiment for t in traces} | ({"tool_use"} if cells else set()) | ({"sorting"} if robots else set()))
+def _record(
+    path: Path, run: str, traces: Sequence[Trace], cameras: Mapping[str, Any], cells, robots, curves: Sequence[CurvePoint] = ()
+) -> None:
+    experiments = sorted(
+        {t.experiment for t in traces}
+        | ({"tool_use"} if cells else set())
+        | ({"sorting"} if robots else set())
+        | {p.experiment for p in curves}
+    )
     scene_of = {"tool_use": "icub_tool", "sorting": "fetch_sort"}
     if not experiments:
         return  # nothing was evaluated: no recording
-    with Recording(path, run, experiments) as rec:
+    tests: dict[str, list[tuple[str, str]]] = {e: [] for e in experiments}
+    for t in traces:  # the layout is known before anything is logged: the viewer opens on it
+        if (t.individual, t.test) not in tests[t.experiment]:
+            tests[t.experiment].append((t.individual, t.test))
+    with Recording(path, run, experiments, tests, sorted({p.experiment for p in curves})) as rec:
         for e in experiments:
             if scene_of[e] in cameras:
                 rec.camera(e, cameras[scene_of[e]])
@@ -158,6 +170,9 @@ def _record(path: Path, run: str, traces: Sequence[Trace], cameras: Mapping[str,
                 rec.success("tool_use", f"{c.hypothesis}/{s}/{c.situation}", c.age, r.rate, r.lo, r.hi)
         for f in robots:
             rec.success("sorting", f"robots_at_100/{f.cycles}_cycles", f.cycles, f.perfect.rate, f.perfect.lo, f.perfect.hi)
+        for p in curves:  # the converged point is a series of its own, at the median cycles it took
+            series = f"{p.variant}/{p.strategy}/{p.situation or 'all'}" + ("/converged" if p.converged else "")
+            rec.curve(p.experiment, series, round(p.cycles), p.success.rate, p.success.lo, p.success.hi)
 
 
 def _variant_sections(
@@ -396,5 +411,5 @@ def write_outputs(
     md += ["## Resolved configuration", "", "```yaml", resolved_config.rstrip(), "```", ""]
     (folder / "report.md").write_text("\n".join(md))
     first = recorded[cfg.learn.variants[0]] if cfg.learn.variants else ([], [])
-    _record(folder / "recording.rrd", run, traces, cameras, *first)
+    _record(folder / "recording.rrd", run, traces, cameras, *first, curve_figures(curves, e.level))
     return headline

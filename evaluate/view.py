@@ -1,21 +1,59 @@
-"""``mindseye view [RRD]``: open an evaluate recording in the Rerun viewer.
+"""``mindseye view``: recordings and datasets in the Rerun viewer, on a desktop or served to a browser.
 
-Without a path it opens the newest ``recording.rrd`` under ``data_dir/results/``. On a machine
-without a display (no ``DISPLAY`` or ``WAYLAND_DISPLAY``, as on our CI and compute machines) it says
-so and prints the command to run where there is one.
+* ``mindseye view [RRD]`` opens an evaluate recording (default: the newest ``recording.rrd`` under
+  ``data_dir/results/``) in the native viewer.
+* ``mindseye view DATASET [--episode ID ... | --individual N]`` first logs the chosen episodes of a
+  dataset (:func:`dataset_recording`; by default the first individual's first 20) to
+  ``data_dir/views/<dataset>.rrd`` and opens that.
+* ``--web [--port N]`` serves either with Rerun's web viewer instead (:func:`serve_web`) and prints,
+  as its last line on stdout, the URL to open: the viewer on port N, its ``url=`` the recording
+  served over plain HTTP on 127.0.0.1 (Rerun 0.46's own ``rerun --serve-web FILE``, a gRPC proxy,
+  left the recording with 0 rows in a browser here); SIGINT or SIGTERM stops both servers.
+
+On a machine without a display (no ``DISPLAY`` or ``WAYLAND_DISPLAY``) the native viewer cannot
+open: it says so and prints the commands that can.
 """
 
 from __future__ import annotations
 
+import contextlib
+import http.server
 import os
 import shutil
+import signal
+import socket
 import subprocess
 import sys
+import threading
+import time
+import urllib.parse
+import urllib.request
+import uuid
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
-from mindseye.errors import DatasetError
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
 
-__all__ = ["latest_recording", "rerun_command", "view"]
+from mindseye.dataset.format import INDEX_PATH
+from mindseye.dataset.reader import Dataset, Episode
+from mindseye.errors import ConfigError, DatasetError
+from mindseye.evaluate.recording import APPLICATION_ID, camera_archetypes
+
+__all__ = [
+    "DEFAULT_EPISODES",
+    "TIMELINE_TIME",
+    "dataset_recording",
+    "latest_recording",
+    "rerun_command",
+    "serve_web",
+    "view",
+]
+
+DEFAULT_EPISODES = 20  # a dataset view's default: the first individual's first episodes, so it opens in seconds
+TIMELINE_TIME = "time"  # duration: seconds from the episode's start
 
 
 def latest_recording(data_dir: Path) -> Path:
@@ -32,11 +70,244 @@ def rerun_command() -> str:
     return str(beside) if beside.exists() else (shutil.which("rerun") or "rerun")
 
 
-def view(rrd: str | None, data_dir: Path) -> int:
-    path = Path(rrd) if rrd else latest_recording(data_dir)
-    if not path.is_file():
-        raise DatasetError(f"{path}: no such recording")
+# --- datasets in the viewer ----------------------------------------------------------------------
+def _chosen(ds: Dataset, episodes: Sequence[int], individual: int | None) -> list[int]:
+    ok = [r for r in ds.rows if not r["failed"]] or ds.rows
+    if episodes:
+        known = {r["episode_id"] for r in ds.rows}
+        missing = [e for e in episodes if e not in known]
+        if missing:
+            raise ConfigError("--episode", f"{ds.root}: no episode {missing[0]} (its ids run {min(known)}-{max(known)})")
+        return list(episodes)
+    individuals = sorted({r["individual"] for r in ok})
+    who = individuals[0] if individual is None else individual
+    if who not in individuals:
+        raise ConfigError("--individual", f"{ds.root}: no individual {who} (it has {', '.join(map(str, individuals))})")
+    return [r["episode_id"] for r in ok if r["individual"] == who][:DEFAULT_EPISODES]
+
+
+def _info(ep: Episode) -> str:
+    """The episode's index row and its action and outcome records, as a Markdown table."""
+    lines = ["| field | value |", "| --- | --- |"]
+    for k, v in ep.meta.items():
+        if k in ("file", "start_ns", "end_ns") or v is None or isinstance(v, list):
+            continue
+        lines.append(f"| {k} | {v} |")
+    for kind in ("action", "outcome"):
+        rec = ep.record(kind)
+        if rec:
+            for k, v in rec.items():
+                if k != "time" and not isinstance(v, list):
+                    lines.append(f"| {kind}.{k} | {v} |")
+    return "\n".join(lines)
+
+
+def _episode_layout(root: str, ep: Episode) -> rrb.Container:
+    spatial = [rrb.Spatial3DView(origin=root, name="world: camera and tracked frames")] if ep.camera or ep.poses else []
+    return rrb.Horizontal(
+        *spatial,
+        rrb.Vertical(
+            rrb.Spatial2DView(origin=f"{root}/camera", name="camera"),
+            *([rrb.TimeSeriesView(origin=f"{root}/joints", name="joint states")] if ep.joints else []),
+        ),
+        rrb.Vertical(
+            rrb.TextDocumentView(origin=f"{root}/info", name="index row, action and outcome"),
+            rrb.TextLogView(origin=f"{root}/events", name="labels"),
+        ),
+        name=root,
+    )
+
+
+def dataset_recording(dataset: Path, out: Path, episodes: Sequence[int] = (), individual: int | None = None) -> Path:
+    """Log episodes of ``dataset`` to the recording ``out``: per episode ``episode-<id>/``, the camera
+    images under the logged calibration's pinhole and pose, the joint states (position and target) as
+    series, the tracked frames of ``/tf`` as transforms, the index row with the action and outcome,
+    and the labels at the episode's end; on the duration timeline ``time`` (seconds from the
+    episode's start). Chosen: ``episodes`` by id, else the first :data:`DEFAULT_EPISODES` of
+    ``individual`` (default: the first individual). Returns ``out``."""
+    ds = Dataset(dataset)
+    ids = _chosen(ds, episodes, individual)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + ".tmp")
+    stream = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
+    stream.save(tmp)
+    try:
+        stream.set_log_time_enabled(False)
+        stream.send_recording_name(f"{ds.root.name}: {len(ids)} episodes")
+        wanted = set(ids)
+        read = {ep.meta["episode_id"]: ep for ep in ds.episodes(lambda r: r["episode_id"] in wanted)}
+        roots = [(f"episode-{k}", read[k]) for k in ids]
+        stream.send_blueprint(
+            rrb.Blueprint(rrb.Tabs(*(_episode_layout(r, ep) for r, ep in roots)), rrb.TimePanel(timeline=TIMELINE_TIME)),
+            make_active=True,
+            make_default=True,
+        )
+        for root, ep in roots:
+            _log_episode(stream, root, ep)
+        stream.flush()
+    finally:
+        stream.disconnect()
+    os.replace(tmp, out)
+    return out
+
+
+def _log_episode(stream: rr.RecordingStream, root: str, ep: Episode) -> None:
+    def at(t: float) -> None:
+        stream.reset_time()
+        stream.set_time(TIMELINE_TIME, duration=float(t))
+
+    stream.log(root, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    if ep.camera is not None:
+        stream.log(f"{root}/camera", *camera_archetypes(ep.camera), static=True)
+    stream.log(f"{root}/info", rr.TextDocument(_info(ep), media_type=rr.MediaType.MARKDOWN), static=True)
+    for t, image in zip(ep.image_time, ep.images):
+        at(t)
+        stream.log(f"{root}/camera/image", rr.Image(image))
+    for name, frames in ep.masks.items():
+        for t, mask in frames:
+            at(t)
+            stream.log(f"{root}/camera/mask/{name}", rr.SegmentationImage(mask.astype(np.uint8)))
+    if ep.joints:
+        names = [str(n) for n in ep.joints.get("name", [])] or [f"joint_{k}" for k in range(ep.joints["position"].shape[1])]
+        for kind in ("position", "target"):
+            for j, name in enumerate(names):
+                stream.send_columns(
+                    f"{root}/joints/{kind}/{name}",
+                    indexes=[rr.TimeColumn(TIMELINE_TIME, duration=ep.joints["time"])],
+                    columns=rr.Scalars.columns(scalars=ep.joints[kind][:, j]),
+                )
+    for frame, track in ep.poses.items():
+        if frame == "camera":
+            continue  # the pinhole's own pose, logged with it
+        xyzw = np.c_[track.quaternion[:, 1:], track.quaternion[:, :1]]  # ours is w, x, y, z
+        stream.send_columns(
+            f"{root}/tf/{frame}",
+            indexes=[rr.TimeColumn(TIMELINE_TIME, duration=track.time)],
+            columns=rr.Transform3D.columns(translation=track.position, quaternion=xyzw),
+        )
+        stream.log(f"{root}/tf/{frame}", rr.TransformAxes3D(0.05), static=True)
+    end = float(ep.image_time[-1]) if len(ep.image_time) else 0.0
+    labels = ", ".join(f"{k} {ep.meta[k]}" for k in ("outcome", "detected_event", "true_event") if ep.meta.get(k))
+    at(end)
+    stream.log(f"{root}/events", rr.TextLog(labels or "no label"))
+
+
+# --- serving to a browser ------------------------------------------------------------------------
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class _OneFile(http.server.BaseHTTPRequestHandler):
+    """Serves one file at ``/<its name>`` with CORS, so that the web viewer on another port may fetch it."""
+
+    path_served: Path
+
+    def _head(self) -> bool:
+        if urllib.parse.unquote(self.path.split("?")[0]) != f"/{self.path_served.name}":
+            self.send_error(404)
+            return False
+        self.send_response(200)
+        self.send_header("Access-Control-Allow-Origin", "*")
+        self.send_header("Content-Type", "application/octet-stream")
+        self.send_header("Content-Length", str(self.path_served.stat().st_size))
+        self.end_headers()
+        return True
+
+    def do_HEAD(self) -> None:  # noqa: N802 (http.server's name)
+        self._head()
+
+    def do_GET(self) -> None:  # noqa: N802
+        if self._head():
+            with open(self.path_served, "rb") as f:
+                shutil.copyfileobj(f, self.wfile)
+
+    def log_message(self, format: str, *args: Any) -> None:  # noqa: A002
+        pass  # quiet: the URL is the output
+
+
+def _answers(url: str) -> bool:
+    try:
+        with urllib.request.urlopen(url, timeout=2) as r:
+            return r.status == 200
+    except OSError:
+        return False
+
+
+def serve_web(rrd: Path, port: int = 9090, ready_timeout: float = 60.0) -> int:
+    """Serve ``rrd`` with Rerun's web viewer on ``port`` until SIGINT or SIGTERM; print the URL."""
+    rrd = Path(rrd).resolve()
+    handler = type("OneFile", (_OneFile,), {"path_served": rrd})
+    files = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    file_url = f"http://127.0.0.1:{files.server_address[1]}/{urllib.parse.quote(rrd.name)}"
+    threading.Thread(target=files.serve_forever, daemon=True).start()
+    command = [rerun_command(), "--serve-web", "--web-viewer-port", str(port), "--port", str(_free_port())]
+    viewer = subprocess.Popen(
+        [*command, "--hide-welcome-screen"],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,  # its own process group: stopped with all its children
+    )
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        deadline = time.monotonic() + ready_timeout
+        while not _answers(f"http://127.0.0.1:{port}/"):
+            if viewer.poll() is not None:
+                raise ConfigError(
+                    f"mindseye view --web: the Rerun web viewer exited ({viewer.returncode}); is port {port} taken?"
+                )
+            if stop.is_set() or time.monotonic() > deadline:
+                raise ConfigError("--port", f"the Rerun web viewer did not answer on port {port}")
+            time.sleep(0.2)
+        print(f"mindseye view: serving {rrd} (viewer pid {viewer.pid}); stop with Ctrl-C. Open:", flush=True)
+        print(f"http://127.0.0.1:{port}/?url={urllib.parse.quote(file_url, safe='')}", flush=True)
+        while not stop.is_set() and viewer.poll() is None:
+            stop.wait(0.5)
+        return 0
+    finally:
+        for sig, handler_before in previous.items():
+            signal.signal(sig, handler_before)
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(viewer.pid, signal.SIGTERM)
+        try:
+            viewer.wait(10)
+        except subprocess.TimeoutExpired:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(viewer.pid, signal.SIGKILL)
+            viewer.wait()
+        files.shutdown()
+        files.server_close()
+
+
+# --- the command ----------------------------------------------------------------------------------
+def view(
+    target: str | None,
+    data_dir: Path,
+    *,
+    episodes: Sequence[int] = (),
+    individual: int | None = None,
+    web: bool = False,
+    port: int = 9090,
+) -> int:
+    """``mindseye view``: ``target`` an .rrd, a dataset folder, or None (the newest evaluate recording)."""
+    path = Path(target) if target else latest_recording(data_dir)
+    if path.is_dir() and (path / INDEX_PATH).is_file():
+        name = path.resolve().name + (f"-episodes-{'-'.join(map(str, episodes))}" if episodes else "")
+        name += f"-individual-{individual}" if individual is not None and not episodes else ""
+        path = dataset_recording(path, Path(data_dir) / "views" / f"{name}.rrd", episodes, individual)
+        print(f"mindseye view: {path} written")
+    elif episodes or individual is not None:
+        raise ConfigError("--episode", "--episode and --individual choose episodes of a dataset folder, not of a recording")
+    elif not path.is_file():
+        raise DatasetError(f"{path}: no such recording or dataset")
+    if web:
+        return serve_web(path, port)
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         print(f"mindseye view: no display here; on a machine with one, run:  rerun {path.resolve()}")
+        print(f"  or here, for a browser:  mindseye view --web {path}")
         return 0
     return subprocess.call([rerun_command(), str(path)])

@@ -50,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
         "evaluate": "run the paper's experiments, write Rerun recordings and plots",
         "run": "collect, learn and evaluate in order; stops at the first stage that fails",
         "inspect": "summarise a dataset: files, episodes, channels, counts, time span, outcomes",
-        "view": "open an evaluate recording (.rrd) in the Rerun viewer (default: the latest one)",
+        "view": "open an evaluate recording (.rrd, default: the latest) or a dataset's episodes in the Rerun viewer",
         "export": "write a dataset in another format: lerobot (LeRobot v3.0, PNG images)",
         "import": "bring a dataset from another format (lerobot: a LeRobot v3 folder) as a generic dataset under data/",
         "bench": "measure our code next to bare MuJoCo and plain file writes, as ratios",
@@ -83,7 +83,20 @@ def build_parser() -> argparse.ArgumentParser:
                 help="a map channel by its OpenCV hue band, repeatable (default: red 172-8, green 40-85, blue 100-130)",
             )
         if name == "view":
-            p.add_argument("rrd", nargs="?", metavar="RRD", help="recording to open (default: the newest under data_dir/results)")
+            p.add_argument(
+                "target",
+                nargs="?",
+                metavar="RRD|DATASET",
+                help="a recording, or a dataset folder (default: the newest recording)",
+            )
+            p.add_argument(
+                "--episode", dest="episodes", action="append", type=int, default=[], help="a dataset's episode id (repeatable)"
+            )
+            p.add_argument(
+                "--individual", type=int, help="a dataset's individual: its first 20 episodes (default: the first one's)"
+            )
+            p.add_argument("--web", action="store_true", help="serve with Rerun's web viewer and print the URL to open")
+            p.add_argument("--port", type=int, default=9090, help="the web viewer's port (default: %(default)s)")
         _common(p)
         if name == "bench":
             p.add_argument("--json", metavar="FILE", help="also write the figures to FILE as JSON")
@@ -180,7 +193,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             try:
                 channels = [parse_channel(c) for c in args.channels] or list(DEFAULT_CHANNELS)
             except ValueError as exc:
-                raise ConfigError(str(exc)) from None
+                raise ConfigError("--channel", str(exc)) from None
             path, n, skipped = import_lerobot(
                 Path(args.src), loaded.data_dir / args.name, image=args.image, action=args.action, channels=channels
             )
@@ -192,7 +205,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "view":
             from mindseye.evaluate.view import view
 
-            return view(args.rrd, loaded.data_dir)
+            return view(
+                args.target, loaded.data_dir, episodes=args.episodes, individual=args.individual, web=args.web, port=args.port
+            )
         if args.command == "bench":
             _bench(loaded, args.json)
             return 0

@@ -44,7 +44,7 @@ def parse_channel(text: str) -> MapChannel:
         s, v = (int(x) for x in rest) if rest else (120, 25)
         return MapChannel(name, hue=(lo, hi), min_saturation=s, min_value=v)
     except ValueError as exc:
-        raise ValueError(f"--channel {text!r}: expected NAME=LOW-HIGH[:SAT:VAL] ({exc})") from None
+        raise ValueError(f"{text!r}: expected NAME=LOW-HIGH[:SAT:VAL] ({exc})") from None
 
 
 def _read_json(path: Path) -> dict[str, Any]:

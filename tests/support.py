@@ -92,3 +92,34 @@ def block(col: int, row: int = 3, width: int = 2):
     plane = np.zeros((BLOCK_LAYOUT.height, BLOCK_LAYOUT.width))
     plane[row : row + 2, col : col + width] = 1.0
     return BLOCK_LAYOUT.pack(plane[None])
+
+
+def blueprint_views(path, store) -> list[tuple[str, str, list[str]]]:
+    """The views of one blueprint store of an .rrd: (class, origin, content queries with $origin
+    expanded), from Rerun's own reader."""
+    from collections import defaultdict
+
+    import rerun as rr
+
+    fields: dict[str, dict] = defaultdict(dict)
+    for chunk in rr.chunk.RrdReader(path).stream(store=store):
+        for row in chunk.to_record_batch().to_pylist():
+            for key, value in row.items():
+                if value is not None and key.startswith(("ViewBlueprint:", "ViewContents:")):
+                    fields[chunk.entity_path.removesuffix("/ViewContents")][key] = value
+    out = []
+    for f in fields.values():
+        if "ViewBlueprint:space_origin" in f:
+            origin = f["ViewBlueprint:space_origin"][0]
+            queries = [q.replace("$origin", origin) for q in f.get("ViewContents:query", [])]
+            out.append((f["ViewBlueprint:class_identifier"][0], origin, queries))
+    return sorted(out)
+
+
+def query_matches(query: str, entity: str) -> bool:
+    """Whether a view content query (``a/b/**`` or an exact path, no leading slash) includes ``entity``."""
+    entity = entity.lstrip("/")
+    if query.endswith("/**"):
+        root = query[: -len("/**")]
+        return entity == root or entity.startswith(root + "/")
+    return entity == query

@@ -59,7 +59,7 @@ class Episode:
     meta: dict[str, Any]  # its index row
     image_time: np.ndarray  # (N,) s
     images: np.ndarray  # (N, H, W, 3) uint8 RGB
-    joints: dict[str, np.ndarray]  # time (T,), position / velocity / target (T, n_joints)
+    joints: dict[str, np.ndarray]  # time (T,), position / velocity / target (T, n_joints), name (n_joints,)
     poses: dict[str, PoseTrack]  # per frame; "camera" is the camera's optical frame (static)
     records: dict[str, list[dict[str, Any]]] = field(default_factory=dict)  # action, outcome, evidence (with "time")
     camera: CameraModel | None = None  # from /camera/calibration and the camera frame on /tf
@@ -250,6 +250,7 @@ class Dataset:
             ) from None
         joint_arrays = (
             {k: np.asarray([j[k] for j in joints], dtype=float) for k in ("time", "position", "velocity", "target")}
+            | {"name": np.asarray(joints[0]["name"], dtype=str)}
             if joints
             else {}
         )

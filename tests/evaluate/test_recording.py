@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rerun as rr
+from support import blueprint_views, query_matches
 
 from mindseye.evaluate.recording import Recording, entity_part, map_image
 from mindseye.perception.camera import CameraModel, quat_to_matrix
@@ -20,6 +21,7 @@ EXP, INDIVIDUAL, TEST = "exp1", "infant 03", "tool_far_from_toy"
 TEST_PATH = "/exp1/infant_03/tool_far_from_toy"  # "infant 03" sanitised
 LABELS = [f"skill_{k}" for k in range(10)]
 SUCCESS = [(6, 0.25, 0.10, 0.45), (9, 0.50, 0.30, 0.70), (12, 0.75, 0.55, 0.90)]  # (age, rate, lo, hi)
+CURVE = [(1, 0.1, 0.0, 0.3), (10, 0.6, 0.4, 0.8), (100, 0.9, 0.7, 1.0)]  # (cycles, rate, lo, hi)
 
 # Rerun reports an archetype it cannot build as a warning and logs it empty: here that fails the test.
 pytestmark = pytest.mark.filterwarnings("error")
@@ -54,7 +56,7 @@ def written(tmp_path_factory):
         "q": rng.random((10, 5)),
     }
     path = tmp_path_factory.mktemp("rrd") / "results" / "run1.rrd"
-    with Recording(path, "run1", [EXP]) as rec:
+    with Recording(path, "run1", [EXP], {EXP: [(INDIVIDUAL, TEST)]}, curves=[EXP]) as rec:
         rec.camera(EXP, data["camera"])
         rec.q_weights(EXP, INDIVIDUAL, data["q"], LABELS)
         for step in range(2):
@@ -63,6 +65,8 @@ def written(tmp_path_factory):
             rec.real_next(EXP, INDIVIDUAL, TEST, step, 2.5 * step + 1.0, data["maps"][step + 1])
         for age, rate, lo, hi in SUCCESS:
             rec.success(EXP, "h1/planning/tool_far_from_toy", age, rate, lo, hi)
+        for cycles, rate, lo, hi in CURVE:
+            rec.curve(EXP, "ours/planning/all", cycles, rate, lo, hi)
         # Our own stream: nothing was made the global or the thread's default recording.
         assert rr.get_global_data_recording() is None and rr.get_thread_local_data_recording() is None
     return data, path
@@ -201,22 +205,14 @@ def test_success_series_round_trip_on_the_age_timeline(written):
     }
 
 
-def test_the_final_blueprint_lays_out_the_test_and_is_activated_last(written):
+def test_one_blueprint_lays_out_the_test_and_its_views_show_what_was_logged(written):
     _, path = written
-    blueprints = rr.chunk.RrdReader(path).blueprints()
-
-    def views(store) -> set[tuple[str, str]]:
-        return {
-            (row["ViewBlueprint:class_identifier"][0], row["ViewBlueprint:space_origin"][0])
-            for rows in _rows(path, store).values()
-            for row in rows
-            if row.get("ViewBlueprint:space_origin")
-        }
-
+    (store,) = rr.chunk.RrdReader(path).blueprints()  # one blueprint: the viewer opens on it
+    views = blueprint_views(path, store)
     t = TEST_PATH.lstrip("/")  # blueprints store view origins without the leading slash
-    at_open = {("3D", "exp1"), ("TimeSeries", "exp1/success")}
-    at_close = {
+    assert {(kind, origin) for kind, origin, _ in views} == {
         ("3D", "exp1"),
+        ("2D", f"{t}/camera"),
         ("2D", f"{t}/pc_map"),
         ("2D", f"{t}/imagined"),
         ("2D", f"{t}/real_next"),
@@ -225,16 +221,29 @@ def test_the_final_blueprint_lays_out_the_test_and_is_activated_last(written):
         ("TextDocument", "exp1/infant_03/neurons"),
         ("TextLog", f"{t}/action"),
         ("TimeSeries", "exp1/success"),
+        ("TimeSeries", "exp1/curves"),
     }
-    by_views = {frozenset(views(b)): b.recording_id for b in blueprints}
-    assert set(by_views) == {frozenset(at_open), frozenset(at_close)}
-    # The viewer applies activations in file order: the last one must be the full layout.
+    rows = _rows(path)
+    images = [e for e, r in rows.items() if any(row.get("Image:buffer") is not None and "test_step" in row for row in r)]
+    for kind, origin, queries in views:
+        shown = [e for e in rows if any(query_matches(q, e) for q in queries)]
+        assert shown, f"the {kind} view at {origin} shows no logged entity"
+        if kind == "2D":  # every image view has an image under it at some step
+            assert any(e in images for e in shown), f"the 2D view at {origin} has no image"
+    (camera3d,) = [q for kind, _, q in views if kind == "3D"]
+    assert any(query_matches(q, f"{TEST_PATH}/camera/image") for q in camera3d)  # V1 under the pinhole, in 3D
     printed = subprocess.run([_rerun(), "rrd", "print", str(path)], capture_output=True, text=True, timeout=60)
     assert printed.returncode == 0, printed.stderr
     activated = re.findall(
         r'BlueprintActivationCommand\(StoreId\(Blueprint, "mindseye", "([^"]+)"\), make_active: true', printed.stdout
     )
-    assert activated == [by_views[frozenset(at_open)], by_views[frozenset(at_close)]]
+    assert activated == [store.recording_id]
+
+
+def test_learning_curves_round_trip_on_the_cycles_timeline(written):
+    _, path = written
+    scalars = _column(_rows(path)["/exp1/curves/ours/planning/all"], "Scalars:scalars", "cycles")
+    assert scalars == {c: [r, lo, hi] for c, r, lo, hi in CURVE}
 
 
 def test_success_takes_a_wilson_zero_and_an_empty_cell(tmp_path):
