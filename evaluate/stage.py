@@ -112,9 +112,11 @@ def _imagery_metrics(models: Path) -> list[dict[str, Any]]:
     out = []
     for card in sorted(models.glob("*/card.json")) if models.is_dir() else ():
         try:
-            out.append(json.loads(card.read_text())["metrics"]["imagery"])
-        except (OSError, ValueError, KeyError):
+            metrics = json.loads(card.read_text())["metrics"]["imagery"]
+        except (OSError, ValueError, KeyError, TypeError):
             continue  # a damaged card is reported by the task that loads its model
+        if isinstance(metrics, dict) and {"all", "moved", "kind", "repeat_agreement"} <= set(metrics):
+            out.append(metrics)  # (a card of an older mindseye is refused by the task that loads it)
     return out
 
 

@@ -7,7 +7,7 @@
   ``data_dir/views/<dataset>.rrd`` and opens that.
 * ``--web [--port N]`` serves either with Rerun's web viewer instead (:func:`serve_web`) and prints,
   as its last line on stdout, the URL to open: the viewer on port N, its ``url=`` the recording
-  served over plain HTTP on 127.0.0.1 (Rerun 0.46's own ``rerun --serve-web FILE``, a gRPC proxy,
+  served over plain HTTP on 127.0.0.1, port N + 1 (Rerun 0.46's own ``rerun --serve-web FILE``, a gRPC proxy,
   left the recording with 0 rows in a browser here); SIGINT or SIGTERM stops both servers.
 
 On a machine without a display (no ``DISPLAY`` or ``WAYLAND_DISPLAY``) the native viewer cannot
@@ -39,7 +39,7 @@ import rerun.blueprint as rrb
 
 from mindseye.dataset.format import INDEX_PATH
 from mindseye.dataset.reader import Dataset, Episode
-from mindseye.errors import ConfigError, DatasetError
+from mindseye.errors import EXIT_INTERRUPTED, ConfigError, DatasetError
 from mindseye.evaluate.recording import APPLICATION_ID, camera_archetypes
 
 __all__ = [
@@ -237,50 +237,67 @@ def _answers(url: str) -> bool:
 
 
 def serve_web(rrd: Path, port: int = 9090, ready_timeout: float = 60.0) -> int:
-    """Serve ``rrd`` with Rerun's web viewer on ``port`` until SIGINT or SIGTERM; print the URL."""
+    """Serve ``rrd`` with Rerun's web viewer on ``port`` and the file itself on ``port + 1`` (both on
+    127.0.0.1: from another machine, forward both, e.g. ``ssh -L 9090:127.0.0.1:9090 -L
+    9091:127.0.0.1:9091 host``) until SIGINT or SIGTERM; print the URL to open, last. Returns 0 when
+    stopped by a signal, the viewer's exit code if it ends by itself."""
     rrd = Path(rrd).resolve()
-    handler = type("OneFile", (_OneFile,), {"path_served": rrd})
-    files = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
-    file_url = f"http://127.0.0.1:{files.server_address[1]}/{urllib.parse.quote(rrd.name)}"
-    threading.Thread(target=files.serve_forever, daemon=True).start()
-    command = [rerun_command(), "--serve-web", "--web-viewer-port", str(port), "--port", str(_free_port())]
-    viewer = subprocess.Popen(
-        [*command, "--hide-welcome-screen"],
-        stdin=subprocess.DEVNULL,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,  # its own process group: stopped with all its children
-    )
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    files: http.server.ThreadingHTTPServer | None = None
+    viewer: subprocess.Popen | None = None
     try:
+        handler = type("OneFile", (_OneFile,), {"path_served": rrd})
+        try:
+            files = http.server.ThreadingHTTPServer(("127.0.0.1", port + 1), handler)
+        except OSError as exc:
+            raise ConfigError("--port", f"cannot serve the recording on port {port + 1} ({exc.strerror})") from None
+        file_url = f"http://127.0.0.1:{port + 1}/{urllib.parse.quote(rrd.name)}"
+        threading.Thread(target=files.serve_forever, daemon=True).start()
+        command = [rerun_command(), "--serve-web", "--web-viewer-port", str(port), "--port", str(_free_port())]
+        try:
+            viewer = subprocess.Popen(
+                [*command, "--hide-welcome-screen"],
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                start_new_session=True,  # its own process group: stopped with all its children
+            )
+        except OSError as exc:
+            raise ConfigError("", f"cannot start the Rerun viewer {command[0]} ({exc.strerror})") from None
         deadline = time.monotonic() + ready_timeout
         while not _answers(f"http://127.0.0.1:{port}/"):
+            if stop.is_set():
+                return EXIT_INTERRUPTED
             if viewer.poll() is not None:
-                raise ConfigError(
-                    f"mindseye view --web: the Rerun web viewer exited ({viewer.returncode}); is port {port} taken?"
-                )
-            if stop.is_set() or time.monotonic() > deadline:
-                raise ConfigError("--port", f"the Rerun web viewer did not answer on port {port}")
+                raise ConfigError("--port", f"the Rerun web viewer exited ({viewer.returncode}); is port {port} taken?")
+            if time.monotonic() > deadline:
+                raise ConfigError("--port", f"the Rerun web viewer did not answer on port {port} in {ready_timeout:.0f} s")
             time.sleep(0.2)
         print(f"mindseye view: serving {rrd} (viewer pid {viewer.pid}); stop with Ctrl-C. Open:", flush=True)
         print(f"http://127.0.0.1:{port}/?url={urllib.parse.quote(file_url, safe='')}", flush=True)
         while not stop.is_set() and viewer.poll() is None:
             stop.wait(0.5)
+        if viewer.poll() is not None and not stop.is_set():
+            print(f"mindseye view: the Rerun web viewer ended ({viewer.returncode})", file=sys.stderr)
+            return viewer.returncode or 1
         return 0
     finally:
         for sig, handler_before in previous.items():
             signal.signal(sig, handler_before)
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(viewer.pid, signal.SIGTERM)
-        try:
-            viewer.wait(10)
-        except subprocess.TimeoutExpired:
+        if viewer is not None:
             with contextlib.suppress(ProcessLookupError):
+                os.killpg(viewer.pid, signal.SIGTERM)
+            try:
+                viewer.wait(10)
+            except subprocess.TimeoutExpired:
+                pass
+            with contextlib.suppress(ProcessLookupError):  # and whatever of its group is left
                 os.killpg(viewer.pid, signal.SIGKILL)
             viewer.wait()
-        files.shutdown()
-        files.server_close()
+        if files is not None:
+            files.shutdown()
+            files.server_close()
 
 
 # --- the command ----------------------------------------------------------------------------------

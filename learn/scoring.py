@@ -2,8 +2,9 @@
 
 Every score is a binary intersection over union at the map's own resolution: a cell is occupied in a
 channel when at least ``occupied`` of it is that channel's colour; a transition's IoU pools the cells
-of all channels (and each channel is also scored alone). Transitions whose imagined and real next
-maps are both empty are left out and counted. Two baselines stand beside the imagery:
+of all channels (and each channel is also scored alone). A prediction of nothing where the real next
+map holds nothing scores 1, so that every prediction is scored over the same transitions (``empty``
+counts those whose real next map is empty). Two baselines stand beside the imagery:
 
 * no change: the next map is the map before;
 * mean shift: each channel's map before, translated by the mean displacement of that channel's
@@ -75,20 +76,19 @@ def mean_shift_predict(before: np.ndarray, action: int, shifts: np.ndarray, layo
     return layout.pack(moved, layout.extra(before) if layout.n_extra else None)
 
 
-def _scores(preds: dict[str, np.ndarray], real: np.ndarray, rows: np.ndarray, channel_names: Sequence[str]) -> dict[str, Any]:
-    """Mean IoUs over ``rows`` of each prediction (boolean (N, C, h, w)), all channels pooled and per channel."""
+def _scores(
+    preds: dict[str, np.ndarray], real: np.ndarray, rows: np.ndarray, channel_names: Sequence[str]
+) -> dict[str, Any]:
+    """Mean IoUs over ``rows`` of each prediction (boolean (N, C, h, w)), all channels pooled and per
+    channel: every prediction over the same transitions, nothing imagined where nothing is scoring 1."""
 
-    def mean(pred: np.ndarray, channels: slice | int) -> tuple[float | None, int]:
+    def mean(pred: np.ndarray, channels: slice | int) -> float | None:
         values = [binary_iou(pred[i, channels], real[i, channels]) for i in rows]
-        kept = [v for v in values if v is not None]
-        return (float(np.mean(kept)) if kept else None), len(values) - len(kept)
+        return float(np.mean([1.0 if v is None else v for v in values])) if values else None
 
-    out: dict[str, Any] = {"transitions": int(len(rows))}
-    for name, pred in preds.items():
-        out[name], empty = mean(pred, slice(None))
-        if name == "iou":
-            out["empty"] = empty
-    out["channels"] = {ch: {name: mean(pred, c)[0] for name, pred in preds.items()} for c, ch in enumerate(channel_names)}
+    out: dict[str, Any] = {"transitions": int(len(rows)), "empty": int(sum(not real[i].any() for i in rows))}
+    out |= {name: mean(pred, slice(None)) for name, pred in preds.items()}
+    out["channels"] = {ch: {name: mean(pred, c) for name, pred in preds.items()} for c, ch in enumerate(channel_names)}
     return out
 
 
@@ -130,7 +130,7 @@ def _concat(a: Transitions, b: Transitions) -> tuple[np.ndarray, np.ndarray, Lay
 
 def repeat_agreement(data: tuple[np.ndarray, np.ndarray, Layout], occupied: float) -> dict[str, Any]:
     """Mean binary IoU of the next maps of every pair of transitions in the same repeat group (a
-    non-empty ``group``), all channels pooled; None without a pair."""
+    non-empty ``group``), all channels pooled (two empty maps agree: 1); None without a pair."""
     group, after, lay = data
     members: dict[str, list[int]] = defaultdict(list)
     for i, g in enumerate(group):
@@ -138,5 +138,4 @@ def repeat_agreement(data: tuple[np.ndarray, np.ndarray, Layout], occupied: floa
             members[str(g)].append(i)
     maps = np.asarray(after)[:, : lay.map_size] >= occupied
     values = [binary_iou(maps[i], maps[j]) for rows in members.values() for i, j in combinations(rows, 2)]
-    kept = [v for v in values if v is not None]
-    return {"pairs": len(values), "iou": float(np.mean(kept)) if kept else None}
+    return {"pairs": len(values), "iou": float(np.mean([1.0 if v is None else v for v in values])) if values else None}

@@ -6,9 +6,9 @@ action), and the situation after it (the last frame's map, the belief after, the
 Chained experience episodes give transitions from situations reached by a first skill.
 
 Which transitions are held out for scoring the imagery: whole repeats, never random episodes, so that
-near-identical repeats do not leak (the iCub: the last experience repeat; the Fetch: the episodes of
-its random sequences, which are trials of their own, while the connections learn from the tree).
-The Fetch's test-position episodes are never read.
+near-identical repeats do not leak (the iCub: the last experience repeat; the Fetch: its odd-numbered
+random sequences; a generic dataset: its test split, or its last fifth). The Fetch's test-position
+episodes are read only to score the imagery where the robot never trained.
 """
 
 from __future__ import annotations
@@ -200,13 +200,15 @@ def generic_transitions(
     """The transitions of one source of a generic dataset (:mod:`mindseye.dataset.generic`): the PC
     map of its declared map channels in the first and the last frame, the action as an index into the
     dataset's sorted distinct action labels (also returned). Held out: the ``test`` split, or, where
-    the dataset gives no split, one episode in five (episode id 4, 9, 14, ...). Without physics, a
-    transition moved when a channel's centroid moved at least ``moved_cells`` cells."""
+    the dataset gives no split, its last fifth (the last fifth of the source's episodes by id, a
+    block, so that a held-out episode's near-copies recorded beside it are held out with it). Without
+    physics, a transition moved when a channel's centroid moved at least ``moved_cells`` cells."""
     channels = map_channels(ds.info, str(ds.root / "info.json"))
     rows = [r for r in ds.rows if not r["failed"] and r["n_images"] >= 2]
     names = tuple(sorted({str(r["action"]) for r in rows}))
     split = any(r["split"] for r in rows)
     mine = {r["episode_id"] for r in rows if r["individual"] == individual}
+    last_fifth = set(sorted(mine)[len(mine) - len(mine) // 5 :]) if len(mine) >= 5 else set()
     layout = Layout(len(channels), height, width)
     size = (width, height)
     out = []
@@ -225,7 +227,7 @@ def generic_transitions(
                 "action": names.index(str(m["action"])),
                 "before": layout.pack(before),
                 "after": layout.pack(after),
-                "held_out": m["split"] == "test" if split else m["episode_id"] % 5 == 4,
+                "held_out": m["split"] == "test" if split else m["episode_id"] in last_fifth,
                 "moved": _centroid_moved(before, after, moved_cells),
                 "effect": True,
                 "event": -1,

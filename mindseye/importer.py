@@ -5,7 +5,7 @@ Each LeRobot episode becomes one generic episode: its first and its last frame o
 text as the action label (or the first frame's value of a chosen discrete column), its
 ``episode_index`` as ``source_episode``, and the split ``test`` for the episodes a ``test`` range
 of ``splits`` names, ``train`` for the others (with no ``test`` range the split is left empty, and
-the learn stage holds out one episode in five). The map channels are colour bands (default: :data:`DEFAULT_CHANNELS`).
+the learn stage holds out the last fifth of the episodes). The map channels are colour bands (default: :data:`DEFAULT_CHANNELS`).
 
 The layout read is LeRobot's v3.0 (``meta/info.json``, ``meta/tasks.parquet``,
 ``meta/episodes/chunk-*/file-*.parquet``, ``data/chunk-*/file-*.parquet``, ``videos/...``), as
@@ -15,6 +15,7 @@ The layout read is LeRobot's v3.0 (``meta/info.json``, ``meta/tasks.parquet``,
 from __future__ import annotations
 
 import json
+import shutil
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -25,7 +26,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
-from mindseye.dataset.generic import GenericWriter, MapChannel
+from mindseye.dataset.generic import MAX_SECONDS, GenericWriter, MapChannel
 from mindseye.errors import DatasetError
 
 __all__ = ["DEFAULT_CHANNELS", "import_lerobot", "parse_channel"]
@@ -90,26 +91,38 @@ def _image_key(info: dict[str, Any], wanted: str | None, src: Path) -> tuple[str
     return key, cameras[key]
 
 
-def _decode(cell: Any, where: str) -> np.ndarray:
-    """An RGB uint8 image from a LeRobot image cell (the HF Image struct: PNG/JPEG bytes, or a path)."""
+def _decode(cell: Any, src: Path, where: str) -> np.ndarray:
+    """An RGB uint8 image from a LeRobot image cell (the HF Image struct: PNG/JPEG bytes, or a path
+    relative to the dataset folder)."""
     data = cell.get("bytes") if isinstance(cell, dict) else cell
-    if data is None:
-        raise DatasetError(f"{where}: image cell without bytes")
+    path = cell.get("path") if isinstance(cell, dict) else None
+    if data is None and path:
+        try:
+            data = (src / path).read_bytes()
+        except OSError as exc:
+            raise DatasetError(f"{where}: image file {src / path} unreadable ({exc.strerror})") from None
+    if not isinstance(data, (bytes, bytearray)):
+        raise DatasetError(f"{where}: an image cell without bytes or a path")
     bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
     if bgr is None:
         raise DatasetError(f"{where}: undecodable image")
     return bgr[:, :, ::-1].copy()
 
 
-def _video_frame(path: Path, t: float) -> np.ndarray:
+def _video_frame(path: Path, t: float, fps: float) -> np.ndarray:
+    """The frame shown at ``t`` s of a video: decoded by frame number (``round(t * fps)``), not by a
+    time seek, which OpenCV may land a frame off (in a file of many episodes: another episode's)."""
     cap = cv2.VideoCapture(str(path))
     try:
         if not cap.isOpened():
-            raise DatasetError(f"{path}: OpenCV cannot open this video (its codec may be unsupported here)")
-        cap.set(cv2.CAP_PROP_POS_MSEC, 1000.0 * t)
+            raise DatasetError(f"{path}: OpenCV cannot open this video (its codec, e.g. AV1, may not be supported here)")
+        index = round(t * fps)
+        cap.set(cv2.CAP_PROP_POS_FRAMES, index)
+        if int(cap.get(cv2.CAP_PROP_POS_FRAMES)) != index:
+            raise DatasetError(f"{path}: cannot seek to frame {index} ({t:.3f} s)")
         ok, bgr = cap.read()
         if not ok:
-            raise DatasetError(f"{path}: no frame at {t:.3f} s (OpenCV could not decode it)")
+            raise DatasetError(f"{path}: no frame {index} ({t:.3f} s; OpenCV could not decode it)")
         return bgr[:, :, ::-1].copy()
     finally:
         cap.release()
@@ -150,6 +163,8 @@ def import_lerobot(
     if not episodes:
         raise DatasetError(f"{src}: no episodes in meta/episodes")
     data_files = sorted((src / "data").glob("chunk-*/file-*.parquet"))
+    if not data_files:
+        raise DatasetError(f"{src}: no data files (data/chunk-*/file-*.parquet)")
     # the first and the last frame of every episode, by their global index
     ends = {}
     for e in episodes:
@@ -160,6 +175,25 @@ def import_lerobot(
     columns += [c for c in (key if dtype == "image" else None, action) if c and c not in columns]
     frames = {int(r["index"]): r for r in _table(data_files, columns, lambda t: pc.is_in(t["index"], wanted)).to_pylist()}
     test = _splits(info)
+    fps = float(info.get("features", {}).get(key, {}).get("info", {}).get("video.fps") or info.get("fps") or 0)
+    if dtype == "video" and fps <= 0:
+        raise DatasetError(f"{src}: no fps for the video feature {key!r}")
+    if out.exists():
+        raise DatasetError(f"{out}: already exists")
+    partial = out.with_name(out.name + ".partial")  # renamed when complete: a failed import leaves no dataset
+    if partial.exists():
+        shutil.rmtree(partial)
+    try:
+        left_out = _write(src, partial, info, key, dtype, action, channels, episodes, ends, frames, tasks, test, fps)
+    except BaseException:
+        shutil.rmtree(partial, ignore_errors=True)
+        raise
+    partial.rename(out)
+    return out, len(episodes) - left_out, left_out
+
+
+def _write(src, out, info, key, dtype, action, channels, episodes, ends, frames, tasks, test, fps) -> int:
+    """Write the generic dataset ``out``; returns how many episodes were left out."""
     left_out = 0
     with GenericWriter(out, channels) as w:
         for e in sorted(episodes, key=lambda e: int(e["episode_index"])):
@@ -171,21 +205,22 @@ def import_lerobot(
             f0, f1 = frames[first], frames[last]
             where = f"{src}: episode {k}"
             if dtype == "image":
-                before, after = _decode(f0[key], where), _decode(f1[key], where)
+                before, after = _decode(f0[key], src, where), _decode(f1[key], src, where)
             else:
                 video = src / info["video_path"].format(
                     video_key=key, chunk_index=e[f"videos/{key}/chunk_index"], file_index=e[f"videos/{key}/file_index"]
                 )
                 offset = float(e.get(f"videos/{key}/from_timestamp", 0.0))
-                before = _video_frame(video, offset + float(f0["timestamp"]))
-                after = _video_frame(video, offset + float(f1["timestamp"]))
+                before = _video_frame(video, offset + float(f0["timestamp"]), fps)
+                after = _video_frame(video, offset + float(f1["timestamp"]), fps)
             task = tasks.get(int(f0["task_index"]), "")
             label = task if action is None else f0[action]
             if isinstance(label, (list, tuple, np.ndarray)):
                 if len(label) != 1:
                     raise DatasetError(f"{src}: feature {action!r} holds vectors; choose a discrete column for the action")
                 label = label[0]
-            t0, t1 = float(f0["timestamp"]), float(f1["timestamp"])
+            # the frames' times from the episode's start, where they fit its log-time slot
+            span = float(f1["timestamp"]) - float(f0["timestamp"])
             w.add(
                 before,
                 after,
@@ -193,6 +228,6 @@ def import_lerobot(
                 task=task,
                 split=("test" if any(a <= k < b for a, b in test) else "train") if test else "",
                 source_episode=k,
-                times=(t0, t1) if t1 > t0 else (0.0, 1.0),
+                times=(0.0, span) if 0.0 < span < MAX_SECONDS else (0.0, 1.0),
             )
-    return out, len(episodes) - left_out, left_out
+    return left_out

@@ -78,7 +78,7 @@ def _generic(ds: Dataset) -> list[str]:
     return [
         f"map channels: {describe(ds.root)}",
         f"actions: {_counts(r['action'] for r in ds.rows)}",
-        f"splits: {_counts(r['split'] or '(none: learn holds out one in five)' for r in ds.rows)}",
+        f"splits: {_counts(r['split'] or '(none: learn holds out the last fifth)' for r in ds.rows)}",
         f"failed episodes: {sum(r['failed'] for r in ds.rows)}",
     ]
 

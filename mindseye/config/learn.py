@@ -52,7 +52,7 @@ class ImageryConfig:
     """
 
     kind: Literal["relative", "situated", "action"] = "relative"
-    neighbours: int = param(1, ge=1)  # relative: the nearest transitions averaged (1: README model notes, 1, 3 and 5 measured)
+    neighbours: int = param(1, ge=1)  # relative: the nearest transitions averaged (1, 3 and 5 measured: docs/imagery.md)
     eta: float = param(2.0, gt=0.0)  # the paper's value
     winner_activation: float = param(0.25, gt=0.0, le=1.0)  # a_win: eta * a_win = 0.5, a running average
     new_situation: float = param(0.3, gt=0.0)  # situated: relative L1 distance beyond which a situation gets its own prototype

@@ -342,7 +342,7 @@ GENERIC_COLUMNS: tuple[Column, ...] = (
     *(c for c in COMMON_COLUMNS if c.name not in ("phase", "skill")),
     Column("action", _S, "the action label (the task, or a chosen column of the source)"),
     Column("task", _S, "the source's task text, empty if it has none"),
-    Column("split", _S, "train or test as the source says; empty: mindseye.learn holds out one episode in five"),
+    Column("split", _S, "train or test as the source says; empty: mindseye.learn holds out the last fifth"),
     Column("source_episode", _I, "the episode's index in the source dataset (-1 if it has none)"),
     Column("n_masks", _I, "masks on /camera/mask (0: the map channels come from colour bands)"),
 )

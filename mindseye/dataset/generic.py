@@ -30,7 +30,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from mindseye.dataset.format import GENERIC, INFO_PATH
+from mindseye.dataset.format import EPISODE_SLOT_NS, GENERIC, INFO_PATH
 from mindseye.dataset.writer import ImageFormat, RotatingShardWriter, write_index, write_info
 from mindseye.errors import DatasetError
 
@@ -38,6 +38,7 @@ __all__ = ["GenericWriter", "MapChannel", "channel_planes", "map_channels"]
 
 SHARD_EPISODES = 500  # episodes per MCAP shard
 MAX_EPISODES = 10**6
+MAX_SECONDS = EPISODE_SLOT_NS / 1e9 - 1.0  # an episode's frames must fit its log-time slot
 
 
 @dataclass(frozen=True)
@@ -149,8 +150,10 @@ class GenericWriter:
         wanted = {c.name for c in self.channels if c.masks}
         if set(masks) != wanted:
             raise ValueError(f"episode masks for {sorted(masks)}; the dataset's masked channels are {sorted(wanted)}")
-        if not times[0] < times[1]:
-            raise ValueError(f"times {list(times)}: the after frame must come later")
+        if not 0.0 <= times[0] < times[1] < MAX_SECONDS:
+            raise ValueError(f"times {list(times)}: 0 <= before < after < {MAX_SECONDS:g} s (an episode's log-time slot)")
+        if any(not times[0] < t < times[1] for t, _ in frames):
+            raise ValueError(f"frames between the before and the after image must lie strictly inside {list(times)}")
         rec = self._shards.begin_episode(action=str(action), task=task, split=split, source_episode=int(source_episode))
         rec.image(times[0], np.ascontiguousarray(before, np.uint8))
         for t, rgb in frames:

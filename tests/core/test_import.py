@@ -33,8 +33,9 @@ def _png(rgb: np.ndarray) -> bytes:
     return cv2.imencode(".png", rgb[:, :, ::-1])[1].tobytes()
 
 
-def write_lerobot(root: Path, n: int = 30, frames: int = 4, video: bool = False) -> Path:
-    """A LeRobot v3.0 folder: ``n`` episodes of ``frames`` frames of a green cube pushed per task."""
+def write_lerobot(root: Path, n: int = 30, frames: int = 4, video: bool = False, dt: float = 0.1, files: int = 1) -> Path:
+    """A LeRobot v3.0 folder: ``n`` episodes of ``frames`` frames of a green cube pushed per task,
+    ``dt`` s apart, the frames over ``files`` data files (in two chunks when more than one)."""
     rng = np.random.default_rng(0)
     key = "observation.images.top"
     rows, episodes, index = [], [], 0
@@ -44,7 +45,7 @@ def write_lerobot(root: Path, n: int = 30, frames: int = 4, video: bool = False)
         images = [_frame(col + round(STEP[task] * f / (frames - 1))) for f in range(frames)]
         clips += images
         for f, img in enumerate(images):
-            row = {"index": index, "episode_index": k, "frame_index": f, "timestamp": f / 10, "task_index": task}
+            row = {"index": index, "episode_index": k, "frame_index": f, "timestamp": f * dt, "task_index": task}
             row["observation.state"] = [0.1 * f, 0.0]
             row["cube_col"] = col + round(STEP[task] * f / (frames - 1))  # where the cube's left edge is
             if not video:
@@ -59,7 +60,6 @@ def write_lerobot(root: Path, n: int = 30, frames: int = 4, video: bool = False)
             ep |= {f"videos/{key}/from_timestamp": start, f"videos/{key}/to_timestamp": index / 10}
         episodes.append(ep)
     (root / "meta" / "episodes" / "chunk-000").mkdir(parents=True)
-    (root / "data" / "chunk-000").mkdir(parents=True)
     camera = {"dtype": "video" if video else "image", "shape": [H, W, 3], "names": ["height", "width", "channel"]}
     info = {
         "codebase_version": "v3.0",
@@ -74,7 +74,10 @@ def write_lerobot(root: Path, n: int = 30, frames: int = 4, video: bool = False)
     (root / "meta" / "info.json").write_text(json.dumps(info))
     pq.write_table(pa.table({"task_index": list(range(3)), "task": TASKS}), root / "meta" / "tasks.parquet")
     pq.write_table(pa.Table.from_pylist(episodes), root / "meta" / "episodes" / "chunk-000" / "file-000.parquet")
-    pq.write_table(pa.Table.from_pylist(rows), root / "data" / "chunk-000" / "file-000.parquet")
+    for part in range(files):  # LeRobot rolls over to a new file (and chunk) as a file fills
+        path = root / "data" / f"chunk-{part // 2:03d}" / f"file-{part % 2:03d}.parquet"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        pq.write_table(pa.Table.from_pylist(rows[part::files]), path)
     if video:
         path = root / "videos" / key / "chunk-000" / "file-000.mp4"
         path.parent.mkdir(parents=True)
@@ -143,6 +146,27 @@ def test_a_video_dataset_imports_its_first_and_last_frames(tmp_path):
         for image, frame in zip(ep.images, (mine[0], mine[-1])):
             cols = np.flatnonzero((image[48, :, 1] > 150) & (image[48, :, 0] < 100))
             assert cols.size and abs(int(cols[0]) - frame["cube_col"]) <= 2
+
+
+def test_frames_spread_over_files_and_chunks_and_long_episodes_import(tmp_path):
+    # 40 s between frames: an episode of 120 s, longer than an episode's log-time slot
+    src = write_lerobot(tmp_path / "so100", n=5, dt=40.0, files=3)
+    assert len(list((src / "data").glob("chunk-*/file-*.parquet"))) == 3
+    out, n, skipped = import_lerobot(src, tmp_path / "long", channels=[parse_channel("cube=40-85")])
+    ds = Dataset(out)
+    assert (n, skipped) == (5, 0) and not (tmp_path / "long.partial").exists()
+    assert ds.episode(ds.rows[0]["episode_id"]).image_time.tolist() == [0.0, 1.0]  # too long for the slot: 0 and 1 s
+
+
+def test_a_failed_import_leaves_no_dataset(tmp_path):
+    src = write_lerobot(tmp_path / "so100", n=3)
+    path = src / "data" / "chunk-000" / "file-000.parquet"
+    rows = pq.read_table(path).to_pylist()
+    rows[-1]["observation.images.top"] = {"bytes": b"not a png", "path": None}
+    pq.write_table(pa.Table.from_pylist(rows), path)
+    with pytest.raises(DatasetError, match="undecodable image"):
+        import_lerobot(src, tmp_path / "broken")
+    assert not (tmp_path / "broken").exists() and not (tmp_path / "broken.partial").exists()
 
 
 def test_import_refuses_what_it_cannot_read(tmp_path):

@@ -88,6 +88,19 @@ def test_view_refuses_an_unknown_episode(tmp_path):
         dataset_recording(_dataset(tmp_path / "d"), tmp_path / "v.rrd", episodes=[7])
 
 
+def test_view_web_says_in_one_line_that_its_port_is_taken(tmp_path, capsys):
+    from mindseye.cli import main
+
+    rrd = dataset_recording(_dataset(tmp_path / "d"), tmp_path / "d.rrd")
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1] - 1  # the recording is served on port + 1: taken
+        code = main(["view", "--web", "--port", str(port), "--config", str(REPO / "pipeline.yaml"), str(rrd)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and f"cannot serve the recording on port {port + 1}" in err
+
+
 @pytest.mark.slow
 def test_view_web_serves_the_viewer_and_the_recording_and_stops_on_sigterm(tmp_path):
     rrd = dataset_recording(_dataset(tmp_path / "d"), tmp_path / "d.rrd")
@@ -113,8 +126,15 @@ def test_view_web_serves_the_viewer_and_the_recording_and_stops_on_sigterm(tmp_p
         viewer = int(re.search(r"viewer pid (\d+)", lines[-2]).group(1))
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(20) == 0
-        with pytest.raises(ProcessLookupError):  # the viewer's process group went with it
-            os.killpg(viewer, 0)
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:  # the viewer's process group goes with it
+            try:
+                os.killpg(viewer, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.1)
+        else:
+            pytest.fail(f"the viewer's process group {viewer} is still there")
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -60,14 +60,46 @@ def test_scores_of_an_imagery_against_its_baselines():
     assert s["all"]["iou"] == 1.0 and s["moved"]["iou"] == 1.0 and s["moved"]["transitions"] == 1
     # no change: block(6) vs block(9) share no cell (0); block(16) vs block(17) share 2 of 6 cells
     assert s["all"]["no_change_iou"] == (0 + 2 / 6) / 2 and s["moved"]["no_change_iou"] == 0.0
-    shifted = mean_shift_predict(block(6), 0, mean_shift(train, 1), LAY) >= cfg.occupied
-    assert s["moved"]["mean_shift_iou"] == binary_iou(shifted, block(9) >= cfg.occupied)
+    # the mean shift is 7/3 cells: block(6) lands on columns 8-10 (8 and 10 partly, above a quarter),
+    # the real one on 9-10: 4 of 6 cells; block(16) on 18-20 against 17-18: 2 of 8 cells
+    assert np.isclose(s["moved"]["mean_shift_iou"], 4 / 6) and np.isclose(s["all"]["mean_shift_iou"], (4 / 6 + 2 / 8) / 2)
     assert s["all"]["channels"]["object"] == {
         "iou": 1.0,
         "no_change_iou": s["all"]["no_change_iou"],
         "mean_shift_iou": s["all"]["mean_shift_iou"],
     }
     assert s["repeat_agreement"] == {"pairs": 0, "iou": None}
+
+
+def test_the_channels_are_pooled_and_nothing_predicted_where_nothing_is_scores_one():
+    from mindseye.learn.world import Layout
+
+    lay = Layout(2, 8, 24)
+    one, empty = LAY.map(block(4))[0], np.zeros((8, 24))
+
+    def situation(a, b):
+        return lay.pack(np.stack([a, b]))
+
+    # channel 0 imagined right (4 cells), channel 1 imagined at 4 while it is at 5 (2 of 6 cells)
+    train = Transitions(
+        lay, *(np.arange(1),), np.array([0]), situation(one, one)[None], situation(one, LAY.map(block(4))[0])[None],
+        np.zeros(1, bool), np.ones(1, bool), np.ones(1, bool), -np.ones(1, int), np.array([""], object),
+        -np.ones(1, int), np.array([""], object), None,
+    )  # fmt: skip
+    test = Transitions(
+        lay, np.arange(2), np.array([0, 0]), np.stack([situation(one, one), situation(empty, empty)]),
+        np.stack([situation(one, LAY.map(block(5))[0]), situation(empty, empty)]),
+        np.ones(2, bool), np.ones(2, bool), np.ones(2, bool), -np.ones(2, int), np.array(["", ""], object),
+        -np.ones(2, int), np.array(["", ""], object), None,
+    )  # fmt: skip
+    im = RelativeImagery(1, lay, ImageryConfig(neighbours=1)).fit(train.before, train.action, train.after)
+    s = imagery_scores(im, train, test, 1, ("a", "b"), ImageryConfig(neighbours=1))
+    # the first transition, pooled: (4 + 2) / (4 + 6) for the imagery and for no change alike; the
+    # second holds nothing: no change imagines nothing there (1), the imagery its neighbour's objects (0)
+    assert np.isclose(s["all"]["iou"], (6 / 10 + 0.0) / 2) and s["all"]["empty"] == 1
+    assert np.isclose(s["all"]["no_change_iou"], (6 / 10 + 1.0) / 2)
+    assert np.isclose(s["all"]["channels"]["b"]["no_change_iou"], (2 / 6 + 1.0) / 2)
+    assert s["all"]["channels"]["a"]["iou"] == 0.5 and s["all"]["channels"]["a"]["no_change_iou"] == 1.0
 
 
 def test_the_repeat_agreement_pairs_the_repeats_of_a_group():
