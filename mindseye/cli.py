@@ -24,7 +24,11 @@ STAGES = ("collect", "learn", "evaluate")
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", default="pipeline.yaml", metavar="PATH", help="pipeline configuration (default: %(default)s)")
+    p.add_argument(
+        "--config",
+        metavar="PATH",
+        help="pipeline configuration (default: ./pipeline.yaml if there is one, else mindseye's own, data_dir ./data)",
+    )
     p.add_argument("--profile", metavar="NAME", help="profile of the config to use (default: its default_profile, if any)")
     p.add_argument(
         "--set",
@@ -43,6 +47,9 @@ def build_parser() -> argparse.ArgumentParser:
             "Robots that learn action sequences by mental imagery: collect episodes in MuJoCo, learn offline, evaluate."
         ),
     )
+    from mindseye import __version__
+
+    parser.add_argument("--version", action="version", version=f"mindseye {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     commands = {
         "collect": "explore in MuJoCo and log episodes to a dataset under data/",
@@ -54,6 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
         "export": "write a dataset in another format: lerobot (LeRobot v3.0, PNG images)",
         "import": "bring a dataset from another format (lerobot: a LeRobot v3 folder) as a generic dataset under data/",
         "bench": "measure our code next to bare MuJoCo and plain file writes, as ratios",
+        "config": "print the resolved configuration (a profile merged, --set applied): a pipeline.yaml to start from",
     }
     for name, text in commands.items():
         p = sub.add_parser(name, help=text, description=text)
@@ -201,6 +209,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"import: {n} episodes written to {path}"
                 + (f" ({skipped} with fewer than two frames left out)" if skipped else "")
             )
+            return 0
+        if args.command == "config":
+            print(loaded.to_yaml(), end="")
             return 0
         if args.command == "view":
             from mindseye.evaluate.view import view

@@ -36,7 +36,7 @@ from mindseye.config.learn import LearnConfig
 from mindseye.config.params import ConfigError, check_known_keys, from_mapping, param, to_mapping
 from mindseye.executor import ExecutorConfig
 
-__all__ = ["BenchConfig", "LoadedConfig", "PipelineConfig", "load_pipeline", "parse_resolved"]
+__all__ = ["BenchConfig", "DEFAULT_CONFIG", "LoadedConfig", "PipelineConfig", "load_pipeline", "parse_resolved"]
 
 
 @dataclass(frozen=True)
@@ -62,16 +62,20 @@ class PipelineConfig:
     bench: BenchConfig = field(default_factory=BenchConfig)
 
 
+DEFAULT_CONFIG = Path(__file__).with_name("pipeline.yaml")  # shipped in the package: every key, its default
+
+
 @dataclass(frozen=True)
 class LoadedConfig:
     config: PipelineConfig
     profile: str  # the profile merged over the base, "" if none
     source: Path
+    base: Path | None = None  # what data_dir is relative to: the config file's folder (None) or this
 
     @property
     def data_dir(self) -> Path:
-        """``data_dir`` is relative to the config file's folder."""
-        return (self.source.parent / self.config.data_dir).resolve()
+        """``data_dir`` is relative to the config file's folder (the packaged default's: the working folder)."""
+        return ((self.base or self.source.parent) / self.config.data_dir).resolve()
 
     def to_yaml(self) -> str:
         """The resolved configuration, as written beside every output."""
@@ -104,8 +108,16 @@ def _apply_override(tree: dict[str, Any], assignment: str) -> None:
     node[parts[-1]] = value
 
 
-def load_pipeline(path: str | Path = "pipeline.yaml", profile: str | None = None, overrides: Sequence[str] = ()) -> LoadedConfig:
-    """Read, merge and validate ``path``; raises :class:`ConfigError` (message ``file: key: problem``)."""
+def load_pipeline(path: str | Path | None = None, profile: str | None = None, overrides: Sequence[str] = ()) -> LoadedConfig:
+    """Read, merge and validate ``path`` (None: ``pipeline.yaml`` in the working folder if there is
+    one, else the packaged :data:`DEFAULT_CONFIG`, its ``data_dir`` then relative to the working
+    folder); raises :class:`ConfigError` (message ``file: key: problem``, or ``--set key: problem``
+    for an override)."""
+    base = None
+    if path is None:
+        path = Path("pipeline.yaml")
+        if not path.is_file():
+            path, base = DEFAULT_CONFIG, Path.cwd()
     source = Path(path)
     try:
         text = source.read_text()
@@ -137,14 +149,21 @@ def load_pipeline(path: str | Path = "pipeline.yaml", profile: str | None = None
             key = "profile" if profile else "default_profile"
             raise ConfigError(key, f"unknown profile {chosen!r} (expected one of: {names})")
         tree = _merge(raw, profiles[chosen] or {}) if chosen else raw
-        for assignment in overrides:
-            _apply_override(tree, assignment)
         config = from_mapping(PipelineConfig, tree)
     except ConfigError as exc:
         located = ConfigError("", f"{source}: {exc}")
         located.key = exc.key
         raise located from None
-    return LoadedConfig(config, chosen or "", source.resolve())
+    if overrides:  # the file is valid: a problem from here on is the override's
+        try:
+            for assignment in overrides:
+                _apply_override(tree, assignment)
+            config = from_mapping(PipelineConfig, tree)
+        except ConfigError as exc:
+            located = ConfigError("", f"--set {exc}" if not str(exc).startswith("--set") else str(exc))
+            located.key = exc.key
+            raise located from None
+    return LoadedConfig(config, chosen or "", source.resolve(), base)
 
 
 def parse_resolved(text: str, source: str = "config.yaml") -> PipelineConfig:

@@ -14,7 +14,7 @@ from mindseye.dataset import Dataset
 from mindseye.dataset.format import FORMAT_VERSION
 from mindseye.errors import DatasetError, SimulationError
 
-COMMANDS = ["collect", "learn", "evaluate", "run", "inspect", "bench"]
+COMMANDS = ["collect", "learn", "evaluate", "run", "inspect", "view", "export", "import", "bench", "config"]
 TINY = [
     "--set",
     "collect.scenes=[icub_tool]",
@@ -44,8 +44,36 @@ def test_help_at_every_level(command, capsys):
     assert exit_.value.code == 0
     out = capsys.readouterr().out
     assert out.startswith("usage: mindseye")
-    if command not in (None, "inspect"):
+    if command not in (None, "inspect", "export"):
         assert "--config PATH" in out and "--profile NAME" in out and "--set KEY=VALUE" in out
+
+
+def test_version(capsys):
+    from mindseye import __version__
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code == 0 and capsys.readouterr().out == f"mindseye {__version__}\n"
+
+
+def test_without_a_pipeline_yaml_the_packaged_default_is_used_with_data_here(tmp_path):
+    result = _mindseye("config", "--profile", "paper", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith("# resolved from pipeline.yaml, profile paper") and "explored: 30" in result.stdout
+    from mindseye.config.pipeline import DEFAULT_CONFIG, load_pipeline
+
+    assert DEFAULT_CONFIG.is_file()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.chdir(tmp_path)
+        loaded = load_pipeline()
+    assert loaded.source == DEFAULT_CONFIG.resolve() and loaded.data_dir == (tmp_path / "data").resolve()
+
+
+def test_a_bad_override_is_blamed_on_set_not_on_the_file(write_config, tmp_path):
+    path = write_config({"data_dir": str(tmp_path / "data")})
+    result = _mindseye("config", "--config", str(path), "--set", "collect.workers=0")
+    assert result.returncode == 2
+    assert result.stderr == "mindseye: --set collect.workers: expected an integer >= 1 and <= 64, got 0\n"
 
 
 def test_bad_config_is_one_line_exit_2_and_writes_nothing(write_config, tmp_path):
