@@ -24,8 +24,9 @@ Per-test data is on two timelines: ``test_step`` (sequence, the step within the 
 ``sim_time`` (duration [s], the simulator's clock when known). The success series are on their own
 sequence timeline ``age`` (an age in months or a number of training cycles), the learning curves on
 ``cycles`` (the training cycles of a checkpoint; the converged points, a series of their own, at
-the median cycles the runs took), so select that timeline in the viewer's time panel to see them. ``log_time`` is switched off: the wall clock of the logging
-says nothing about the experiment and would only be one more timeline to pick from.
+the median cycles the runs took), so select that timeline in the viewer's time panel to see them.
+``log_time`` is switched off: the wall clock of the logging says nothing about the experiment and
+would only be one more timeline to pick from.
 
 **Why the camera image lives under a per-test copy of the pinhole.** ``test_step`` starts again at
 0 in every test, so one shared ``<experiment>/camera/image`` would hold the frames of every test at

@@ -241,8 +241,7 @@ def evaluate(cfg: PipelineConfig, *, data_dir: Path, run: str, resolved_config: 
     def problem(what: str, exc: BaseException) -> None:
         if strict or not isinstance(exc, MindseyeError):
             raise exc
-        problems.append(f"{what}: {exc}")
-        log.error("evaluate %s: %s", what, exc)
+        problems.append(f"{what}: {exc}")  # printed once, by the caller
 
     rows: list[dict[str, Any]] = []
     costs: list[dict[str, Any]] = []
@@ -273,6 +272,9 @@ def evaluate(cfg: PipelineConfig, *, data_dir: Path, run: str, resolved_config: 
             curves += result.get("curves", [])
             traces += result["traces"]
             cameras[tasks[0].scene] = result["camera"]
+    if not rows:  # nothing was evaluated: no report, no recording, no partial folder
+        shutil.rmtree(partial, ignore_errors=True)
+        return Evaluation(partial, partial / "report.md", partial / "recording.rrd", [], problems or ["nothing to evaluate"])
     key = ("experiment", "individual", "infant", "robot", "cycles", "strategy", "situation", "task")
     rows.sort(key=lambda r: tuple(str(r.get(k, "")).zfill(8) for k in key))
     traces.sort(key=lambda t: (t.experiment, t.individual, t.test))

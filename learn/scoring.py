@@ -76,9 +76,7 @@ def mean_shift_predict(before: np.ndarray, action: int, shifts: np.ndarray, layo
     return layout.pack(moved, layout.extra(before) if layout.n_extra else None)
 
 
-def _scores(
-    preds: dict[str, np.ndarray], real: np.ndarray, rows: np.ndarray, channel_names: Sequence[str]
-) -> dict[str, Any]:
+def _scores(preds: dict[str, np.ndarray], real: np.ndarray, rows: np.ndarray, channel_names: Sequence[str]) -> dict[str, Any]:
     """Mean IoUs over ``rows`` of each prediction (boolean (N, C, h, w)), all channels pooled and per
     channel: every prediction over the same transitions, nothing imagined where nothing is scoring 1."""
 

@@ -387,8 +387,7 @@ def learn(
     def problem(what: str, exc: BaseException) -> None:
         if strict or not isinstance(exc, MindseyeError):
             raise exc
-        result.problems.append(f"{what}: {exc}")
-        log.error("learn %s: %s", what, exc)
+        result.problems.append(f"{what}: {exc}")  # printed once, by the caller
 
     for name in cfg.datasets:
         root = Path(data_dir) / name

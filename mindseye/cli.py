@@ -117,8 +117,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _stage(name: str, loaded, strict: bool = False) -> list[str]:
-    """Run one stage; returns the problems it went on past (the datasets or individuals it could not do)."""
+def _stage(name: str, loaded, strict: bool = False) -> tuple[list[str], bool]:
+    """Run one stage; returns the problems it went on past (the datasets or individuals it could not
+    do) and whether it did anything."""
     if name == "collect":
         from mindseye.collect.run import collect
 
@@ -128,7 +129,7 @@ def _stage(name: str, loaded, strict: bool = False) -> list[str]:
         )
         for path in done:
             print(f"collect: dataset written to {path}")
-        return []
+        return [], True
     if name == "learn":
         from mindseye.learn.report import format_learn
         from mindseye.learn.stage import learn
@@ -137,7 +138,7 @@ def _stage(name: str, loaded, strict: bool = False) -> list[str]:
         result = learn(cfg.learn, seed=cfg.seed, data_dir=loaded.data_dir, executor=cfg.executor, strict=strict)
         print(format_learn(result.cards))
         print(f"learn: {result.learned} models learned, {result.kept} up to date and kept")
-        return result.problems
+        return result.problems, bool(result.learned or result.kept)
     if name == "evaluate":  # the last of STAGES
         from mindseye.evaluate.stage import evaluate
 
@@ -146,10 +147,11 @@ def _stage(name: str, loaded, strict: bool = False) -> list[str]:
         result = evaluate(cfg, data_dir=loaded.data_dir, run=run, resolved_config=loaded.to_yaml(), strict=strict)
         for line in result.lines:
             print(line)
-        print(f"evaluate: report {result.report}")
+        if result.report.is_file():
+            print(f"evaluate: report {result.report}")
         if result.recording.is_file():
             print(f"evaluate: recording {result.recording} (open it with: mindseye view {result.recording})")
-        return result.problems
+        return result.problems, result.report.is_file()
     raise ValueError(f"unknown stage {name!r}")
 
 
@@ -172,7 +174,10 @@ def _bench(loaded, json_path: str | None) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", datefmt="%H:%M:%S", stream=sys.stderr)
+    # mindseye's own progress lines at INFO; other libraries' only from WARNING on (their INFO lines,
+    # "No OpenGL_accelerate module loaded" and the like, say nothing to a user of this command)
+    logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(message)s", datefmt="%H:%M:%S", stream=sys.stderr)
+    log.setLevel(logging.INFO)
     from mindseye.config.pipeline import load_pipeline
 
     try:
@@ -224,16 +229,22 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
         strict = getattr(args, "strict", False)
         for name in STAGES if args.command == "run" else (args.command,):
-            problems = _stage(name, loaded, strict)
+            problems, done = _stage(name, loaded, strict)
             if problems:  # what was done is written; the run stops here
                 for line in problems:
                     print(f"mindseye: {line}", file=sys.stderr)
-                print(f"mindseye {name}: {len(problems)} problems (above); the rest was done", file=sys.stderr)
+                n = len(problems)
+                rest = "the rest was done and written" if done else "nothing was done"
+                print(f"mindseye {name}: {n} problem{'' if n == 1 else 's'} (above); {rest}", file=sys.stderr)
                 return 1
         return 0
     except MindseyeError as exc:
         print(f"mindseye: {exc}", file=sys.stderr)
         return exc.exit_code
+    except OSError as exc:  # a folder that cannot be made or written, a full disk: named, in one line
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"mindseye: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("mindseye: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -48,8 +48,25 @@ def test_learn_names_a_truncated_shard_and_learns_the_rest(copy, capsys):
     assert main(["learn", "--config", path, *sets]) == 1
     err = capsys.readouterr().err
     assert f"{shard}: truncated MCAP file" in err or f"{shard}: corrupt or truncated MCAP file" in err
-    assert "mindseye learn: 1 problems (above); the rest was done" in err
+    assert "mindseye learn: 1 problem (above); the rest was done and written" in err
+    assert err.count("truncated MCAP file") == 1  # printed once
     assert (data / "models" / "fetch_sort" / "robot-000" / "card.json").is_file()  # the other dataset was learned
+
+
+def test_evaluate_with_nothing_it_can_evaluate_writes_nothing_and_says_so(copy, capsys):
+    data, path, sets = copy
+    shutil.rmtree(data / "models")
+    assert main(["evaluate", "--config", path, *sets]) == 1
+    err = capsys.readouterr().err
+    assert "mindseye evaluate: 2 problems (above); nothing was done" in err
+    assert not (data / "results").exists() or not any((data / "results").iterdir())
+
+
+def test_an_unwritable_data_dir_is_one_line_exit_1(copy, capsys):
+    _, path, sets = copy
+    assert main(["collect", "--config", path, *sets, "--set", "data_dir=/proc/nope"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("mindseye: ") and "Traceback" not in err
 
 
 def test_learn_names_a_shard_with_flipped_bytes(copy, capsys):
