@@ -8,11 +8,17 @@ logged evidence (:mod:`mindseye.events`). The stages are subpackages: :mod:`mind
 """
 
 import os
+import sys
+
+# mindseye runs on Linux only: it renders offscreen through EGL and locks files with fcntl. The
+# command says so in one line elsewhere (mindseye.cli).
+SUPPORTED_PLATFORM = sys.platform.startswith("linux")
 
 # Offscreen rendering through EGL (Mesa's software renderer on machines without a GPU); it must be
 # set before mujoco is first imported, which only the collect stage does. A user's own choice is kept.
-os.environ.setdefault("MUJOCO_GL", "egl")
+if SUPPORTED_PLATFORM:
+    os.environ.setdefault("MUJOCO_GL", "egl")
 
 __version__ = "0.2.0"
 
-__all__ = ["__version__"]
+__all__ = ["SUPPORTED_PLATFORM", "__version__"]

@@ -174,6 +174,13 @@ def _bench(loaded, json_path: str | None) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from mindseye import SUPPORTED_PLATFORM
+
+    if not SUPPORTED_PLATFORM:
+        print(
+            f"mindseye: runs on Linux only (offscreen EGL rendering, fcntl file locks); this is {sys.platform}", file=sys.stderr
+        )
+        return 2
     # mindseye's own progress lines at INFO; other libraries' only from WARNING on (their INFO lines,
     # "No OpenGL_accelerate module loaded" and the like, say nothing to a user of this command)
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(message)s", datefmt="%H:%M:%S", stream=sys.stderr)

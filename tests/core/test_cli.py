@@ -48,6 +48,15 @@ def test_help_at_every_level(command, capsys):
         assert "--config PATH" in out and "--profile NAME" in out and "--set KEY=VALUE" in out
 
 
+def test_elsewhere_than_linux_one_line_exit_2(monkeypatch, capsys):
+    import mindseye
+
+    monkeypatch.setattr(mindseye, "SUPPORTED_PLATFORM", False)
+    assert main(["config"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("mindseye: runs on Linux only") and err.count("\n") == 1
+
+
 def test_version(capsys):
     from mindseye import __version__
 
