@@ -216,7 +216,8 @@ def test_view_names_a_missing_recording(evaluated, tmp_path, capsys):
     assert f"{tmp_path / 'none.rrd'}: no such recording" in capsys.readouterr().err
 
 
-def test_evaluate_leaves_no_temporary_folder(evaluated):
+def test_evaluate_leaves_no_partial_folder(evaluated):
     data, _, _ = evaluated
-    assert not list((data / "results").glob("*.tmp"))
-    shutil.rmtree(data / "results" / "again", ignore_errors=True)
+    finished = sorted(p.name for p in (data / "results").iterdir())
+    assert finished and not [name for name in finished if name.endswith(".partial")]  # renamed when complete
+    assert all((data / "results" / name / "report.md").is_file() for name in finished)
