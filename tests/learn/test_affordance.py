@@ -28,14 +28,15 @@ def _experience(seed: int, n: int) -> Transitions:
     before[np.arange(n), _LAYOUT.map_size + 8 + rng.integers(0, 2, n)] = 1.0  # a colour
     return Transitions(
         _LAYOUT, np.arange(n), rng.integers(0, 8, n), before, before.copy(), np.zeros(n, bool), np.zeros(n, bool),
-        np.ones(n, bool), -np.ones(n, np.int64), np.array([""] * n, object), -np.ones(n, np.int64), None,
+        np.ones(n, bool), -np.ones(n, np.int64), np.array([""] * n, object), -np.ones(n, np.int64),
+        np.array([""] * n, object), None,
     )  # fmt: skip
 
 
 def _join(a: Transitions, b: Transitions) -> Transitions:
     fields = {k: np.concatenate([getattr(a, k), getattr(b, k)]) for k in ("episode_id", "action", "before", "after")}
     fields |= {k: np.concatenate([getattr(a, k), getattr(b, k)]) for k in ("held_out", "moved", "effect", "event", "start")}
-    fields["parent_action"] = np.concatenate([a.parent_action, b.parent_action])
+    fields |= {k: np.concatenate([getattr(a, k), getattr(b, k)]) for k in ("parent_action", "group")}
     return replace(a, **fields)
 
 
