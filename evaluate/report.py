@@ -137,12 +137,9 @@ def _robot_section(figs: list[RobotFigures], folder: Path, variant: str) -> tupl
 def _record(
     path: Path, run: str, traces: Sequence[Trace], cameras: Mapping[str, Any], cells, robots, curves: Sequence[CurvePoint] = ()
 ) -> None:
-    experiments = sorted(
-        {t.experiment for t in traces}
-        | ({"tool_use"} if cells else set())
-        | ({"sorting"} if robots else set())
-        | {p.experiment for p in curves}
-    )
+    found = {t.experiment for t in traces} | ({"tool_use"} if cells else set()) | ({"sorting"} if robots else set())
+    found |= {p.experiment for p in curves}
+    experiments = [e for e in ("tool_use", "sorting") if e in found]  # the paper's order: experiment 1 first
     scene_of = {"tool_use": "icub_tool", "sorting": "fetch_sort"}
     if not experiments:
         return  # nothing was evaluated: no recording
