@@ -20,6 +20,8 @@ TINY = {
     "collect.infants.explored": 2,
     "collect.infants.n_events": [2],
     "collect.fetch_sort.robots": 2,
+    "collect.fetch_sort.test_positions": 2,  # the test tasks' X>M pairs cost most of a robot: two tasks, depth 1
+    "collect.fetch_sort.test_depth": 1,
     "learn.planning.cycles_converged": 10,
 }
 
