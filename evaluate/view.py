@@ -102,8 +102,23 @@ def _info(ep: Episode) -> str:
     return "\n".join(lines)
 
 
+def _eye(camera) -> rrb.EyeControls3D | None:
+    """A 3D eye a little behind and above the robot's camera, looking where it looks: the frustum, its
+    image and the tracked frames in view (the default eye frames the small frame axes alone)."""
+    if camera is None:
+        return None
+    position, forward = np.asarray(camera.position, float), -np.asarray(camera.rotation, float)[:, 2]
+    return rrb.EyeControls3D(
+        position=position - 0.6 * forward + np.array([0.0, 0.0, 0.2]), look_target=position + 0.8 * forward, eye_up=[0, 0, 1]
+    )
+
+
 def _episode_layout(root: str, ep: Episode) -> rrb.Container:
-    spatial = [rrb.Spatial3DView(origin=root, name="world: camera and tracked frames")] if ep.camera or ep.poses else []
+    spatial = (
+        [rrb.Spatial3DView(origin=root, name="world: camera and tracked frames", eye_controls=_eye(ep.camera))]
+        if ep.camera or ep.poses
+        else []
+    )
     return rrb.Horizontal(
         *spatial,
         rrb.Vertical(
