@@ -257,13 +257,13 @@ class RelativeImagery:
         """A channel present in one situation and absent in the other: the map's diagonal, in cells."""
         return float(np.hypot(self.layout.height, self.layout.width))
 
-    def distances(self, situation: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    def distances(self, situation: np.ndarray, rows: np.ndarray, moments: np.ndarray | None = None) -> np.ndarray:
         """Distance of ``situation`` to the kept transitions ``rows``: per channel, the centroid's and
         the spread's Euclidean distances (cells) where both have the channel, ``absent_cost`` where one
         has it; plus ``absent_cost`` per unit of the extra units' L1 distance over 2 (a different
-        belief or colour counts as an absent channel)."""
+        belief or colour counts as an absent channel). ``moments``: the situation's map_moments, if known."""
         lay = self.layout
-        q = map_moments(lay.map(situation))  # (C, 5)
+        q = map_moments(lay.map(situation)) if moments is None else moments  # (C, 5)
         m = self._moments[rows]  # (n, C, 5)
         both = (m[..., 0] > 0) & (q[:, 0] > 0)
         one = (m[..., 0] > 0) != (q[:, 0] > 0)
@@ -281,21 +281,21 @@ class RelativeImagery:
         )
         return self
 
-    def neighbours(self, situation: np.ndarray, action: int) -> np.ndarray:
+    def neighbours(self, situation: np.ndarray, action: int, moments: np.ndarray | None = None) -> np.ndarray:
         """The kept transitions of ``action`` nearest to ``situation``, nearest first (ties by order)."""
         rows = np.flatnonzero(self.action == action)
         if not rows.size:
             return rows
-        d = self.distances(situation, rows)
+        d = self.distances(situation, rows, moments)
         return rows[np.argsort(d, kind="stable")[: self.cfg.neighbours]]
 
     def imagine(self, situation: np.ndarray, action: int) -> np.ndarray:
         lay = self.layout
         situation = np.asarray(situation, float)
-        near = self.neighbours(situation, action)
+        q = map_moments(lay.map(situation))  # once: the distances and the offsets both need it
+        near = self.neighbours(situation, action, q)
         if not near.size:
             return situation.copy()
-        q = map_moments(lay.map(situation))
         planes = np.zeros((lay.channels, lay.height, lay.width))
         for j in near:
             nxt, m = lay.map(self.after[j]), self._moments[j]

@@ -118,18 +118,15 @@ def imagery_scores(
         "transitions": len(test),
         "all": _scores(preds, real, np.arange(len(test)), channel_names),
         "moved": _scores(preds, real, np.flatnonzero(test.moved), channel_names),
-        "repeat_agreement": repeat_agreement(_concat(train, test), cfg.occupied),
+        "repeat_agreement": repeat_agreement(
+            np.concatenate([train.group, test.group]), np.concatenate([train.after, test.after]), lay, cfg.occupied
+        ),
     }
 
 
-def _concat(a: Transitions, b: Transitions) -> tuple[np.ndarray, np.ndarray, Layout]:
-    return np.concatenate([a.group, b.group]), np.concatenate([a.after, b.after]), a.layout
-
-
-def repeat_agreement(data: tuple[np.ndarray, np.ndarray, Layout], occupied: float) -> dict[str, Any]:
+def repeat_agreement(group: np.ndarray, after: np.ndarray, lay: Layout, occupied: float) -> dict[str, Any]:
     """Mean binary IoU of the next maps of every pair of transitions in the same repeat group (a
     non-empty ``group``), all channels pooled (two empty maps agree: 1); None without a pair."""
-    group, after, lay = data
     members: dict[str, list[int]] = defaultdict(list)
     for i, g in enumerate(group):
         if g:

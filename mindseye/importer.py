@@ -183,51 +183,51 @@ def import_lerobot(
     partial = out.with_name(out.name + ".partial")  # renamed when complete: a failed import leaves no dataset
     if partial.exists():
         shutil.rmtree(partial)
+
+    def write(out: Path) -> int:
+        """Write the generic dataset ``out``; returns how many episodes were left out."""
+        left_out = 0
+        with GenericWriter(out, channels) as w:
+            for e in sorted(episodes, key=lambda e: int(e["episode_index"])):
+                k = int(e["episode_index"])
+                first, last = ends[k]
+                if last <= first or first not in frames or last not in frames:
+                    left_out += 1
+                    continue
+                f0, f1 = frames[first], frames[last]
+                where = f"{src}: episode {k}"
+                if dtype == "image":
+                    before, after = _decode(f0[key], src, where), _decode(f1[key], src, where)
+                else:
+                    video = src / info["video_path"].format(
+                        video_key=key, chunk_index=e[f"videos/{key}/chunk_index"], file_index=e[f"videos/{key}/file_index"]
+                    )
+                    offset = float(e.get(f"videos/{key}/from_timestamp", 0.0))
+                    before = _video_frame(video, offset + float(f0["timestamp"]), fps)
+                    after = _video_frame(video, offset + float(f1["timestamp"]), fps)
+                task = tasks.get(int(f0["task_index"]), "")
+                label = task if action is None else f0[action]
+                if isinstance(label, (list, tuple, np.ndarray)):
+                    if len(label) != 1:
+                        raise DatasetError(f"{src}: feature {action!r} holds vectors; choose a discrete column for the action")
+                    label = label[0]
+                # the frames' times from the episode's start, where they fit its log-time slot
+                span = float(f1["timestamp"]) - float(f0["timestamp"])
+                w.add(
+                    before,
+                    after,
+                    str(label),
+                    task=task,
+                    split=("test" if any(a <= k < b for a, b in test) else "train") if test else "",
+                    source_episode=k,
+                    times=(0.0, span) if 0.0 < span < MAX_SECONDS else (0.0, 1.0),
+                )
+        return left_out
+
     try:
-        left_out = _write(src, partial, info, key, dtype, action, channels, episodes, ends, frames, tasks, test, fps)
+        left_out = write(partial)
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
         raise
     partial.rename(out)
     return out, len(episodes) - left_out, left_out
-
-
-def _write(src, out, info, key, dtype, action, channels, episodes, ends, frames, tasks, test, fps) -> int:
-    """Write the generic dataset ``out``; returns how many episodes were left out."""
-    left_out = 0
-    with GenericWriter(out, channels) as w:
-        for e in sorted(episodes, key=lambda e: int(e["episode_index"])):
-            k = int(e["episode_index"])
-            first, last = ends[k]
-            if last <= first or first not in frames or last not in frames:
-                left_out += 1
-                continue
-            f0, f1 = frames[first], frames[last]
-            where = f"{src}: episode {k}"
-            if dtype == "image":
-                before, after = _decode(f0[key], src, where), _decode(f1[key], src, where)
-            else:
-                video = src / info["video_path"].format(
-                    video_key=key, chunk_index=e[f"videos/{key}/chunk_index"], file_index=e[f"videos/{key}/file_index"]
-                )
-                offset = float(e.get(f"videos/{key}/from_timestamp", 0.0))
-                before = _video_frame(video, offset + float(f0["timestamp"]), fps)
-                after = _video_frame(video, offset + float(f1["timestamp"]), fps)
-            task = tasks.get(int(f0["task_index"]), "")
-            label = task if action is None else f0[action]
-            if isinstance(label, (list, tuple, np.ndarray)):
-                if len(label) != 1:
-                    raise DatasetError(f"{src}: feature {action!r} holds vectors; choose a discrete column for the action")
-                label = label[0]
-            # the frames' times from the episode's start, where they fit its log-time slot
-            span = float(f1["timestamp"]) - float(f0["timestamp"])
-            w.add(
-                before,
-                after,
-                str(label),
-                task=task,
-                split=("test" if any(a <= k < b for a, b in test) else "train") if test else "",
-                source_episode=k,
-                times=(0.0, span) if 0.0 < span < MAX_SECONDS else (0.0, 1.0),
-            )
-    return left_out

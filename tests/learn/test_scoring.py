@@ -104,6 +104,6 @@ def test_the_channels_are_pooled_and_nothing_predicted_where_nothing_is_scores_o
 
 def test_the_repeat_agreement_pairs_the_repeats_of_a_group():
     after = np.stack([block(4), block(5), block(4), block(10)])
-    out = repeat_agreement((np.array(["a", "a", "a", ""], object), after, LAY), 0.25)
+    out = repeat_agreement(np.array(["a", "a", "a", ""], object), after, LAY, 0.25)
     # pairs (0,1): 2 of 6 cells, (0,2): identical, (1,2): 2 of 6; the ungrouped one pairs with nothing
     assert out["pairs"] == 3 and np.isclose(out["iou"], (1 / 3 + 1 + 1 / 3) / 3)
