@@ -11,4 +11,4 @@ subpackages: importing ``mindseye.collect`` itself, or its simulator-free contro
 """
 
 if __name__ != "mindseye.collect":  # the folder is reached as mindseye/collect (a symbolic link)
-    raise ImportError(f"import this stage as mindseye.collect, not {__name__} (see the README's Layout)")
+    raise ImportError(f"import this stage as mindseye.collect, not {__name__} (see docs/operations.md, Layout)")

@@ -1,4 +1,4 @@
-"""mindseye.evaluate: the paper's experiments, Rerun recordings and plots. Built by a later issue."""
+"""mindseye.evaluate: the paper's experiments, Rerun recordings and plots."""
 
 if __name__ != "mindseye.evaluate":  # the folder is reached as mindseye/evaluate (a symbolic link)
-    raise ImportError(f"import this stage as mindseye.evaluate, not {__name__} (see the README's Layout)")
+    raise ImportError(f"import this stage as mindseye.evaluate, not {__name__} (see docs/operations.md, Layout)")

@@ -1,6 +1,6 @@
 """The imagery connection (equation 2, supervised Kohonen), pure numpy: the mental image in PFC.1.
 
-Three kinds, chosen by ``learn.imagery.kind`` (the README's model notes measure them side by side):
+Three kinds, chosen by ``learn.imagery.kind`` (docs/imagery.md measures them side by side):
 
 * ``action`` -- equation 2 as printed: one unit per PMC neuron (action); only the winner (the
   action's unit) moves toward the observed next situation s', ``w[a] += eta a_win (s' - w[a])``. The

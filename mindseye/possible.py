@@ -173,9 +173,9 @@ class WorldFigures:
     at_rest: float = float("nan")  # share of the experience episodes that ended with the toy at rest
 
     def targets(self) -> dict[str, bool]:
-        """The world issue's preconditions: A1 >= 0.8 and A2 >= 0.9 in every group; A3 <= 0.15 for
-        the 2-event group, >= 0.5 for the 6-event group, no group 10 points below the one before;
-        95 % own every event; 95 % visibility."""
+        """The preconditions the paper's findings need (docs/experiments.md): A1 >= 0.8 and A2 >= 0.9
+        in every group; A3 <= 0.15 for the 2-event group, >= 0.5 for the 6-event group, no group 10
+        points below the one before; 95 % own every event; 95 % visibility."""
         g = {x.n_events: x for x in self.groups}
         ordered = [g[n] for n in sorted(g)]
         return {

@@ -58,7 +58,7 @@ ARM_JOINTS: tuple[str, ...] = (
 #   degrees to the robot's right (the margin does not allow it straighter);
 # * larger_gap (0.497, -0.354), "tool far from toy": the blade level with the toy's back and 17 cm
 #   to its right, so no straight or diagonal pull from there catches the toy.
-# See the README's model notes for why.
+# See docs/model-notes.md for why.
 POSTURES: dict[str, tuple[float, ...]] = {
     "tool_behind_toy": (-0.151, 0.309, -0.027, 1.206, -0.234, 0.091, -0.263),
     "small_gap": (-0.028, 0.309, 0.984, 1.655, -0.306, -0.978, -0.263),

@@ -122,7 +122,7 @@ class ICubToolSceneConfig:
     # m: the toy's rolling friction on the table (0: none, MuJoCo's default, with which a toppled
     # cylinder rolls on until it stops at the settle time or leaves the table). At 3 mm a toy on its
     # side rolling at 0.15 m/s stops within 0.5 s, 1.6 cm on (tests/collect/test_icub_scene.py), but
-    # north and south then almost never happen in babbling (README, "The world, measured"): off.
+    # north and south then almost never happen in babbling (docs/results.md): off.
     rolling_friction: float = param(0.0, ge=0.0)
 
     def __post_init__(self) -> None:
@@ -139,7 +139,7 @@ class InfantsConfig:
     ``explored`` infants are explored in the simulator, each detecting ``max(n_events)`` events; every
     one of them gives one infant per group by keeping the skills of pull, touch and ``n - 2`` of its
     moves drawn at random (exactly the skills and experience an ``n``-event infant with the same seed
-    would have found: see the README's model notes and ``collect.experiments.icub_tool``).
+    would have found: see docs/model-notes.md and ``collect.experiments.icub_tool``).
     """
 
     explored: int = param(2, ge=1)

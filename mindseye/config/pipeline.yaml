@@ -11,7 +11,7 @@ collect:
   scenes: [icub_tool, fetch_sort]   # experiment 1 (section 4) and 2 (section 5), each to data_dir/<scene>
   workers: 2                 # worker processes; one simulated infant or robot is one task
   shard_episodes: 200        # episodes per MCAP shard
-  image_format: raw          # raw (foxglove.RawImage rgb8, in zstd chunks: 0.16 of raw RGB) | png (foxglove.CompressedImage)
+  image_format: raw          # raw (foxglove.RawImage rgb8, in zstd chunks: smaller and cheaper than png, docs/benchmarks.md) | png (foxglove.CompressedImage)
   mcap_library: foxglove_sdk # the Rust foxglove-sdk MCAP writer | mcap (the pure-Python writer): the same files
   validate_messages: false   # check every JSON message against its channel's schema while writing (debugging)
   icub_tool:
@@ -46,8 +46,8 @@ collect:
     duration: 1.5            # s (tau)
     settle: 0.5              # s of holding the final target after tau
     width_overlap: 0.5
-    goal: absolute           # absolute joint goals | relative: a displacement from the start (tried, see README)
-    scaling: amplitude       # forcing term times g - y0 | none: the same shape from any start (tried, see README)
+    goal: absolute           # absolute joint goals | relative: a displacement from the start (tried: docs/results.md)
+    scaling: amplitude       # forcing term times g - y0 | none: the same shape from any start (tried: docs/results.md)
   pibb:                      # section 3.4
     n_samples: 10            # K
     eliteness: 10.0          # h

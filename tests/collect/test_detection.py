@@ -20,8 +20,10 @@ pytestmark = pytest.mark.slow
 
 YAW = (0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0)  # shoulder yaw: the blade swings to the robot's left
 STILL = (0.0,) * 7
-# Found by a search over straight reaches between the postures; each caused its event in all of 6
-# (touch: 5 of 6) reaches with goals perturbed by 0.03 rad, so the case is not at an edge of its event.
+# Found by a search over straight reaches between the postures. A contact outcome on an edge flips
+# between CPUs (MuJoCo's floating point differs with the instruction set), so every case must keep its
+# event when its goals are perturbed (EDGE_PROBES below): each caused its event in 9 of 9 reaches with
+# goals perturbed by 0.02 rad. A touch from the large gap (YAW) was dropped: 6 of 9.
 NORTH = (-0.44, 0.0, 0.02, 0.24, 0.0, 0.0, 0.0)  # toward the far posture, the arm raised: the blade pushes the toy away
 SOUTH = (0.56, 0.0, 0.36, 0.3, 0.0, 0.0, 0.0)  # arm lowered onto the toy's back, a short drag toward the robot
 CASES = [
@@ -34,17 +36,21 @@ CASES = [
     ("small_gap", "larger_gap", NORTH, "north"),
     ("tool_behind_toy", "large_gap", SOUTH, "south"),
     ("tool_behind_toy", "large_gap", YAW, "touch"),
-    ("large_gap", "large_gap", YAW, "touch"),
     ("larger_gap", "larger_gap", STILL, "none"),
     ("large_gap", "larger_gap", STILL, "none"),
 ]
+
+
+# Goal perturbations (rad) every case must survive: its physics outcome is then not on an edge, so a
+# machine whose floating point differs does not flip it.
+EDGE_PROBES = np.random.default_rng(0).normal(0.0, 0.02, (3, 7))
 
 
 @pytest.fixture(scope="module")
 def context(full_scene, tmp_path_factory):
     c = CollectConfig()
     writer = RotatingShardWriter(
-        tmp_path_factory.mktemp("det"), "icub_tool", 0, "png", 100, 0, 100, camera=full_scene.camera_model()
+        tmp_path_factory.mktemp("det"), "icub_tool", 0, "png", 100, 0, 1000, camera=full_scene.camera_model()
     )
     infant = Infant(0, ("pull", "touch"), np.random.SeedSequence(0))
     yield RolloutContext(full_scene, c.dmp, c.exploration, c.events, c.pc_map, writer.begin_episode, infant)
@@ -59,3 +65,7 @@ def test_the_detectors_see_the_known_event(context, start, goal, offset, event):
     result = rollout(context, theta, context.exploration.experience_image_rate, None, {"phase": "babbling", "posture": start})
     assert result.true == event  # the physics did what the geometry says
     assert result.seen == event  # and the robot perceived it
+    for delta in EDGE_PROBES:  # and the case is away from its event's edge
+        context.scene.reset(start)
+        theta = np.r_[np.array(POSTURES[goal]) + offset + delta, np.zeros(28)]
+        assert rollout(context, theta, 0, None, {"phase": "babbling", "posture": start}).true == event, delta

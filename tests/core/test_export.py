@@ -246,9 +246,9 @@ def test_rerun_mcap_convert_gives_a_recording_with_the_images_and_transforms(fet
 
 
 def test_the_readme_reads_a_dataset_with_plain_mcap_and_pyarrow(fetch_root):
-    """The README's example, run as written on a collected dataset, in a process that cannot import
+    """docs/datasets.md's example, run as written on a collected dataset, in a process that cannot import
     mindseye or mujoco."""
-    text = (REPO / "README.md").read_text()
+    text = (REPO / "docs" / "datasets.md").read_text()
     start = text.index("**Without our package.**")
     (code,) = re.findall(r"```python\n(.*?)\n```", text[start : start + 3000], re.S)[:1]
     code = code.replace('root = "data/fetch_sort"', f"root = {str(fetch_root)!r}")

@@ -1,9 +1,11 @@
-"""The README says what the code does: its commands, its layout, its dataset columns and channels."""
+"""The README and docs/ say what the code does: the commands, the layout, the dataset columns and
+channels; the README stays short and no file of the tree tells the project's issue history."""
 
 from __future__ import annotations
 
 import os
 import re
+import subprocess
 from pathlib import Path
 
 from support import REPO
@@ -11,12 +13,14 @@ from support import REPO
 from mindseye.dataset.format import CHANNELS, COMMON_COLUMNS, FETCH_COLUMNS, ICUB_COLUMNS
 
 README = (REPO / "README.md").read_text()
+DOCS = REPO / "docs"
 
 
-def _section(title: str) -> str:
-    start = README.index(f"\n## {title}\n")
-    end = README.find("\n## ", start + 1)
-    return README[start : end if end > 0 else None]
+def _section(doc: str, title: str) -> str:
+    text = (DOCS / doc).read_text()
+    start = text.index(f"\n## {title}\n")
+    end = text.find("\n## ", start + 1)
+    return text[start : end if end > 0 else None]
 
 
 def test_the_ci_runs_exactly_the_readme_test_command():
@@ -26,7 +30,7 @@ def test_the_ci_runs_exactly_the_readme_test_command():
 
 
 def test_the_layout_matches_the_tree():
-    (block,) = re.findall(r"```\n(mindseye/.*?)\n```", _section("Layout"), re.S)
+    (block,) = re.findall(r"```\n(mindseye/.*?)\n```", _section("operations.md", "Layout"), re.S)
     listed: set[str] = set()
     stack: list[tuple[int, str]] = []
     for line in block.splitlines():
@@ -56,7 +60,7 @@ def test_the_layout_matches_the_tree():
 
 
 def _columns(after: str) -> list[str]:
-    text = _section("The datasets")
+    text = (DOCS / "datasets.md").read_text()
     chunk = text[text.index(after) + len(after) :]
     names = chunk[chunk.index("`") + 1 : chunk.index("`", chunk.index("`") + 1)]
     return [c.strip() for c in names.split(",")]
@@ -69,7 +73,44 @@ def test_the_index_columns_are_the_declared_ones():
 
 
 def test_the_channel_table_is_the_declared_one():
-    rows = re.findall(r"^\| `(/[\w/]+)` \| `([\w.]+)`", _section("The datasets"), re.M)
+    rows = re.findall(r"^\| `(/[\w/]+)` \| `([\w.]+)`", (DOCS / "datasets.md").read_text(), re.M)
     assert {t for t, _ in rows} == {c.topic for c in CHANNELS.values()}
     declared = {(c.topic, c.schema_name) for c in CHANNELS.values()}
     assert set(rows) <= declared
+
+
+def test_the_readme_is_short_and_links_only_to_what_exists():
+    assert len(README.splitlines()) <= 200
+    for doc in [REPO / "README.md", *DOCS.glob("*.md")]:
+        text = doc.read_text()
+        for target in re.findall(r"\]\(([^)#\s]*)(?:#([\w-]+))?\)", text):
+            path, anchor = target
+            if path.startswith("http"):
+                continue
+            dest = (doc.parent / path) if path else doc
+            assert dest.exists(), f"{doc.name} links to {path}, which does not exist"
+            if anchor:
+                headings = re.findall(r"^#+ (.+)$", dest.read_text(), re.M)
+                slugs = {re.sub(r"[^\w\- ]", "", h).strip().lower().replace(" ", "-") for h in headings}
+                assert anchor in slugs, f"{doc.name} links to {path}#{anchor}, a heading {dest.name} lacks"
+
+
+def test_no_file_tells_the_issue_history():
+    files = subprocess.run(["git", "ls-files"], cwd=REPO, capture_output=True, text=True, check=True).stdout.split()
+    pattern = re.compile(r"\bissues? ?#?\d+|\b(world|learner|imagery|speed) issue\b", re.I)
+    hits = [
+        f"{name}: {m.group(0)}"
+        for name in files
+        if name.endswith((".py", ".md", ".yaml", ".toml", ".txt", ".cfg")) and name != "tests/core/test_readme.py"
+        for m in pattern.finditer((REPO / name).read_text(errors="replace"))
+    ]
+    assert not hits, hits
+
+
+def test_every_measured_section_names_its_commit():
+    """results.md and benchmarks.md: each section under a heading says at which commit it was measured."""
+    for doc in ("results.md", "benchmarks.md"):
+        sections = re.split(r"^#{2,} .+$", (DOCS / doc).read_text(), flags=re.M)[1:]
+        for body in sections:
+            if re.search(r"\d", body) and body.strip():
+                assert re.search(r"\b(?=[0-9a-f]*[a-f])(?=[0-9a-f]*\d)[0-9a-f]{7,40}\b", body), f"{doc}: a section without a commit: {body.strip()[:80]}"
