@@ -37,7 +37,7 @@ from mindseye.config.collect import CollectConfig
 from mindseye.config.params import ConfigError
 from mindseye.config.pipeline import parse_resolved
 from mindseye.dataset.format import CONFIG_PATH, PRODUCERS, ROWS_SUFFIX
-from mindseye.dataset.writer import atomic_write, gather_rows, write_config, write_index, write_info, write_table
+from mindseye.dataset.tables import atomic_write, gather_rows, write_config, write_index, write_info, write_table
 from mindseye.executor import PROCESS, ExecutorConfig, episode_counter, run_tasks
 from mindseye.lifeline import FolderLock
 

@@ -43,9 +43,10 @@ from mindseye.evaluate.judge import fetch_sorted, toy_retrieved
 from mindseye.evaluate.worlds import FetchWorld, ICubWorld
 from mindseye.events import icub_scene_info
 from mindseye.learn.convergence import greedy_policy, train_cycles
+from mindseye.learn.goal import fetch_goal, icub_goal
 from mindseye.learn.imagery import Imagery
+from mindseye.learn.models import load_model, model_imagery
 from mindseye.learn.qlearning import LinearQ
-from mindseye.learn.stage import fetch_goal, icub_goal, load_model, model_imagery
 from mindseye.learn.world import Layout, PlanningWorld, Step, trial
 from mindseye.possible import retrievals, sorting_possible
 from mindseye.vocab import ACTIONS, POSTURES, TOOL_BEHIND_TOY, TOOL_FAR_FROM_TOY

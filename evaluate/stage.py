@@ -26,12 +26,12 @@ import yaml
 
 from mindseye.config.pipeline import PipelineConfig
 from mindseye.dataset.reader import Dataset
-from mindseye.dataset.writer import atomic_write
+from mindseye.dataset.tables import atomic_write
 from mindseye.errors import ConfigError, MindseyeError
 from mindseye.evaluate.experiments import EvalTask, Trace, run_fetch, run_icub
 from mindseye.evaluate.report import write_outputs
 from mindseye.executor import run_tasks
-from mindseye.learn.stage import MODELS_DIR
+from mindseye.learn.models import MODELS_DIR
 from mindseye.perception.camera import CameraModel
 
 __all__ = ["RESULTS_DIR", "Evaluation", "evaluate"]

@@ -13,13 +13,11 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
-import numpy as np
-
 from mindseye.config.collect import CollectConfig
 from mindseye.dataset.writer import RotatingShardWriter
 from mindseye.perception.camera import CameraModel
 
-__all__ = ["EPISODES_PER_TASK", "EXPERIMENTS", "Experiment", "keyed_rng", "register_experiment", "shard_writer"]
+__all__ = ["EPISODES_PER_TASK", "EXPERIMENTS", "Experiment", "register_experiment", "shard_writer"]
 
 EPISODES_PER_TASK = 100_000  # individual i's episode ids start at i * EPISODES_PER_TASK
 
@@ -39,13 +37,6 @@ EXPERIMENTS: dict[str, Experiment] = {}
 def register_experiment(experiment: Experiment) -> Experiment:
     EXPERIMENTS[experiment.scene] = experiment
     return experiment
-
-
-def keyed_rng(seed: np.random.SeedSequence, *key: int) -> np.random.Generator:
-    """The random stream of one step of an individual's exploration, keyed by what the step is (not by
-    how many draws came before it): an infant detecting fewer events, or a robot with fewer tasks,
-    draws the same numbers for the same steps."""
-    return np.random.default_rng(np.random.SeedSequence(seed.entropy, spawn_key=(*seed.spawn_key, *key)))
 
 
 def shard_writer(

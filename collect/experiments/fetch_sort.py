@@ -41,12 +41,13 @@ from typing import NamedTuple
 import numpy as np
 
 from mindseye.collect.control.ik import execute_action
-from mindseye.collect.experiments.base import Experiment, keyed_rng, register_experiment, shard_writer
+from mindseye.collect.experiments.base import Experiment, register_experiment, shard_writer
 from mindseye.collect.sim.fetch_sort import ARM_JOINTS, FetchScene
 from mindseye.config.collect import CollectConfig, PCMapConfig, SortingConfig
 from mindseye.dataset.writer import EpisodeRecorder
 from mindseye.errors import SimulationError
 from mindseye.events import judge_fetch, perceive_fetch
+from mindseye.seeds import FETCH_SPLIT, fetch_robot_seeds, keyed_rng
 from mindseye.vocab import ACTIONS, COLORS, INIT
 
 __all__ = ["Robot", "Task", "centre_placement", "explore_robot", "plan_robots", "robot_tasks", "run_robot"]
@@ -216,7 +217,7 @@ def explore_robot(
     """All one robot tries: training at the centre for both colours, then its test tasks (``pc``:
     the colour filter the robot sees with)."""
     # Two keyed streams of the robot's seed, so exploring the same robot twice gives the same data.
-    train_rng, test_rng = keyed_rng(robot.seed, 0), keyed_rng(robot.seed, 1)
+    train_rng, test_rng = keyed_rng(robot.seed, FETCH_SPLIT["train"]), keyed_rng(robot.seed, FETCH_SPLIT["test"])
     explorer = _Explorer(scene, cfg, pc, begin, train_rng)
     for color in COLORS:
         position = centre_placement(cfg, train_rng)
@@ -237,7 +238,7 @@ def explore_robot(
 
 def plan_robots(cfg: CollectConfig, seed: int) -> list[Robot]:
     # A different stream from the infants' (entropy (seed, 1)), so adding infants changes no robot.
-    return [Robot(i, s) for i, s in enumerate(np.random.SeedSequence([seed, 1]).spawn(cfg.fetch_sort.robots))]
+    return [Robot(i, s) for i, s in enumerate(fetch_robot_seeds(seed, cfg.fetch_sort.robots))]
 
 
 def run_robot(cfg: CollectConfig, robot: Robot, folder: Path, tick: Callable[[], None] | None) -> dict[str, list[dict]]:

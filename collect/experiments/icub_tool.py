@@ -39,7 +39,7 @@ import numpy as np
 
 from mindseye.collect.control.dmp import integrate, n_params
 from mindseye.collect.control.pibb import SearchDistribution, optimize
-from mindseye.collect.experiments.base import Experiment, keyed_rng, register_experiment, shard_writer
+from mindseye.collect.experiments.base import Experiment, register_experiment, shard_writer
 from mindseye.collect.sim.icub_tool import ARM_JOINTS, POSTURES, ICubToolScene
 from mindseye.config.collect import (
     CollectConfig,
@@ -53,6 +53,7 @@ from mindseye.config.collect import (
 from mindseye.dataset.writer import EpisodeRecorder
 from mindseye.errors import SimulationError
 from mindseye.events import ICubRecord, ICubSceneInfo, icub_scene_info, judge_icub, judgement_columns
+from mindseye.seeds import ICUB_STEP, infant_seeds, keyed_rng
 from mindseye.vocab import EVENTS, MOVE_EVENTS
 
 __all__ = [
@@ -95,10 +96,8 @@ def plan_infants(cfg: CollectConfig, seed: int) -> list[Infant]:
     """The infants explored in the simulator, each detecting ``max(n_events)`` events, with its own
     seed sequence."""
     groups = tuple(cfg.infants.n_events)
-    seeds = np.random.SeedSequence(seed).spawn(cfg.infants.explored)
     infants = []
-    for i, s in enumerate(seeds):
-        events_seed, explore_seed, derive_seed = s.spawn(3)
+    for i, (events_seed, explore_seed, derive_seed) in enumerate(infant_seeds(seed, cfg.infants.explored)):
         events = infant_events(max(groups), np.random.default_rng(events_seed))
         infants.append(Infant(i, events, explore_seed, groups, derive_seed))
     return infants
@@ -106,7 +105,6 @@ def plan_infants(cfg: CollectConfig, seed: int) -> list[Infant]:
 
 # Keys of the streams: a babbling rollout, the PI^BB refinement it starts, an experience rollout, the
 # motor noise of a PI^BB rollout.
-_BABBLE, _REFINE, _EXPERIENCE, _REFINE_NOISE = 0, 1, 2, 3
 
 
 def derive_infants(infant: Infant, skills: list[Skill], first_id: int) -> list[dict[str, Any]]:
@@ -354,7 +352,7 @@ def explore_infant(ctx: RolloutContext, pibb: PIBBConfig) -> list[Skill]:
     for b in range(ex.babbling_rollouts):
         if set(infant.events) <= owned or len(skills) >= ex.n_neurons:
             break
-        rng = keyed_rng(infant.seed, _BABBLE, b)
+        rng = keyed_rng(infant.seed, ICUB_STEP["babble"], b)
         posture = postures[int(rng.integers(len(postures)))]
         scene.reset(posture)
         theta = babbling_theta(scene.arm_qpos(), scene.arm_range, ex, ctx.dmp, rng)
@@ -367,7 +365,7 @@ def explore_infant(ctx: RolloutContext, pibb: PIBBConfig) -> list[Skill]:
                 return rollout(ctx, theta, ex.search_image_rate, target, {**meta, "babbling": b})
 
             def noise(k: int, i: int, r: int, b: int = b) -> np.ndarray:
-                return motor_noise(ex, n_params(n, ctx.dmp), keyed_rng(infant.seed, _REFINE_NOISE, b, k, i + 1, r))
+                return motor_noise(ex, n_params(n, ctx.dmp), keyed_rng(infant.seed, ICUB_STEP["refine_noise"], b, k, i + 1, r))
 
             refined = refine(
                 roll,
@@ -376,7 +374,7 @@ def explore_infant(ctx: RolloutContext, pibb: PIBBConfig) -> list[Skill]:
                 posture,
                 pibb,
                 ex,
-                keyed_rng(infant.seed, _REFINE, b),
+                keyed_rng(infant.seed, ICUB_STEP["refine"], b),
                 noise if pibb.execution_noise else None,
             )
             skill = bind(refined._replace(babbling=b), infant.events, skills)
@@ -401,7 +399,7 @@ def _experience(ctx: RolloutContext, skills: list[Skill]) -> None:
     scene, ex = ctx.scene, ctx.exploration
 
     def noisy(skill: Skill, *key: int) -> np.ndarray:
-        return skill.theta + motor_noise(ex, skill.theta.size, keyed_rng(ctx.infant.seed, _EXPERIENCE, *key))
+        return skill.theta + motor_noise(ex, skill.theta.size, keyed_rng(ctx.infant.seed, ICUB_STEP["experience"], *key))
 
     def code(skill: Skill) -> int:  # noise is keyed by the skills' events, not by their neuron numbers
         return EVENTS.index(skill.event)

@@ -31,7 +31,8 @@ import cv2
 import numpy as np
 
 from mindseye.dataset.format import EPISODE_SLOT_NS, GENERIC, INFO_PATH
-from mindseye.dataset.writer import ImageFormat, RotatingShardWriter, write_index, write_info
+from mindseye.dataset.tables import ImageFormat, write_index, write_info
+from mindseye.dataset.writer import RotatingShardWriter
 from mindseye.errors import DatasetError
 
 __all__ = ["GenericWriter", "MapChannel", "channel_planes", "map_channels"]

@@ -1,4 +1,4 @@
-"""Writing datasets: MCAP shards of episodes, the Parquet index, side tables and the info file.
+"""Writing datasets: MCAP shards of episodes (the index, side tables and info file: :mod:`mindseye.dataset.tables`).
 
 The writer API is LeRobot's in spirit: :meth:`ShardWriter.begin_episode` returns an
 :class:`EpisodeRecorder`, which logs an episode's messages (times in seconds from its start) and
@@ -20,57 +20,29 @@ from typing import Any, Literal
 import cv2
 import numpy as np
 import orjson
-import pyarrow as pa
-import pyarrow.parquet as pq
 from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 from google.protobuf.timestamp_pb2 import Timestamp
-from mcap.writer import CompressionType, Writer
-from mcap_protobuf.schema import build_file_descriptor_set
 
 from mindseye.dataset.format import (
     CAMERA_FRAME,
     CHANNELS,
-    CONFIG_PATH,
     EPISODE_SLOT_NS,
     FORMAT_VERSION,
-    INDEX_COLUMNS,
-    INDEX_PATH,
-    INFO_PATH,
     PRODUCERS,
     ROWS_SUFFIX,
-    SCENE_CHANNELS,
-    SIDE_TABLES,
     WORLD_FRAME,
-    index_schema,
     shard_name,
-    side_schema,
 )
+from mindseye.dataset.mcap_files import McapLibrary, open_mcap, schema_of
+from mindseye.dataset.tables import ImageFormat, write_index
 from mindseye.perception.camera import CameraModel, calibration
 
-__all__ = [
-    "EpisodeRecorder",
-    "RotatingShardWriter",
-    "ShardWriter",
-    "atomic_write",
-    "gather_rows",
-    "write_config",
-    "write_index",
-    "write_info",
-    "write_table",
-]
+__all__ = ["EpisodeRecorder", "RotatingShardWriter", "ShardWriter"]
 
-ImageFormat = Literal["png", "raw"]
-McapLibrary = Literal["foxglove_sdk", "mcap"]
 _PNG_FAST = [cv2.IMWRITE_PNG_COMPRESSION, 1]  # lossless either way; level 1 is twice as fast as 3
-_PROTO = {
-    "foxglove.CompressedImage": CompressedImage,
-    "foxglove.RawImage": RawImage,
-    "foxglove.FrameTransforms": FrameTransforms,
-    "foxglove.CameraCalibration": CameraCalibration,
-}
 
 
 def _json_bytes(payload: Mapping[str, Any]) -> bytes:
@@ -88,71 +60,6 @@ def _validator(kind: str):
     schema = CHANNELS[kind].json_schema
     cls = jsonschema.validators.validator_for(schema)
     return cls(schema)
-
-
-class _SdkFile:
-    """An MCAP file written by the Rust ``foxglove-sdk`` writer (about 1 µs per message)."""
-
-    def __init__(self, path: Path, chunk_size: int) -> None:
-        import foxglove
-        from foxglove.mcap import MCAPCompression, MCAPWriteOptions
-
-        self._foxglove = foxglove
-        self._context = foxglove.Context()
-        # compression_threads=0: chunks are compressed on this thread (collect keeps every core busy).
-        options = MCAPWriteOptions(compression=MCAPCompression.Zstd, chunk_size=chunk_size, profile="", compression_threads=0)
-        self._writer = foxglove.open_mcap(path, allow_overwrite=True, context=self._context, writer_options=options)
-        self._channels: list[Any] = []
-
-    def channel(self, topic: str, encoding: str, schema: tuple[str, str, bytes]) -> Callable[[int, bytes], None]:
-        name, schema_encoding, data = schema
-        fx = self._foxglove
-        schema_ = fx.Schema(name=name, encoding=schema_encoding, data=data)
-        channel = fx.Channel(topic, message_encoding=encoding, schema=schema_, context=self._context)
-        self._channels.append(channel)
-        log = channel.log
-        return lambda log_time, payload: log(payload, log_time=log_time)
-
-    def metadata(self, name: str, values: Mapping[str, str]) -> None:
-        self._writer.write_metadata(name, dict(values))
-
-    def finish(self) -> None:
-        self._writer.close()
-        for channel in self._channels:
-            channel.close()
-
-
-class _PyFile:
-    """An MCAP file written by the pure-Python ``mcap`` writer (the reference implementation)."""
-
-    def __init__(self, path: Path, chunk_size: int) -> None:
-        self._file = open(path, "wb")
-        self._mcap = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
-        self._mcap.start(profile="", library="mindseye")
-        self._schemas: dict[str, int] = {}
-
-    def channel(self, topic: str, encoding: str, schema: tuple[str, str, bytes]) -> Callable[[int, bytes], None]:
-        name, schema_encoding, data = schema
-        if name not in self._schemas:
-            self._schemas[name] = self._mcap.register_schema(name, schema_encoding, data)
-        channel_id = self._mcap.register_channel(topic, encoding, self._schemas[name])
-        add = self._mcap.add_message
-        return lambda log_time, payload: add(channel_id, log_time=log_time, data=payload, publish_time=log_time)
-
-    def metadata(self, name: str, values: Mapping[str, str]) -> None:
-        self._mcap.add_metadata(name, dict(values))
-
-    def finish(self) -> None:
-        self._mcap.finish()
-        self._file.close()
-
-
-def _schema(kind: str) -> tuple[str, str, bytes]:
-    """(name, encoding, data) of the schema of channel ``kind``."""
-    spec = CHANNELS[kind]
-    if spec.encoding == "protobuf":
-        return spec.schema_name, "protobuf", build_file_descriptor_set(_PROTO[spec.schema_name]).SerializeToString()
-    return spec.schema_name, "jsonschema", json.dumps(spec.json_schema).encode()
 
 
 class ShardWriter:
@@ -188,7 +95,7 @@ class ShardWriter:
         self._tmp = self.path.with_name(self.path.name + ".tmp")
         if library not in ("foxglove_sdk", "mcap"):
             raise ValueError(f"unknown MCAP library {library!r} (expected foxglove_sdk or mcap)")
-        self._mcap = (_SdkFile if library == "foxglove_sdk" else _PyFile)(self._tmp, chunk_size)
+        self._mcap = open_mcap(library, self._tmp, chunk_size)
         self._mcap.metadata("mindseye", {"format_version": str(FORMAT_VERSION), **(metadata or {})})
         self._log: dict[str, Callable[[int, bytes], None]] = {}  # kind -> write(log_time, payload)
         self._tf: dict[tuple[str, ...], FrameTransforms] = {}  # one reused /tf message per set of frames
@@ -200,7 +107,7 @@ class ShardWriter:
         :class:`EpisodeRecorder`, which serializes for you."""
         log = self._log.get(kind)
         if log is None:
-            log = self._log[kind] = self._mcap.channel(CHANNELS[kind].topic, CHANNELS[kind].encoding, _schema(kind))
+            log = self._log[kind] = self._mcap.channel(CHANNELS[kind].topic, CHANNELS[kind].encoding, schema_of(kind))
         log(log_time, data)
 
     def write_json(self, kind: str, log_time: int, payload: Mapping[str, Any]) -> None:
@@ -436,87 +343,3 @@ class RotatingShardWriter:
     def close(self) -> list[dict[str, Any]]:
         self._close_shard()
         return self.rows
-
-
-def gather_rows(root: Path) -> list[dict[str, Any]]:
-    """The index rows that every producer saved in ``root`` (``*.rows.parquet``)."""
-    rows: list[dict[str, Any]] = []
-    for path in sorted(Path(root).glob(f"*{ROWS_SUFFIX}")):
-        rows += pq.read_table(path).to_pylist()
-    return rows
-
-
-def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
-    """``write(tmp)`` a sibling temporary file, flush it to disk, then rename it over ``path``."""
-    tmp = path.with_name(path.name + ".tmp")
-    write(tmp)
-    with open(tmp, "rb+") as f:
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def _table(rows: list[dict[str, Any]], schema: pa.Schema, what: str) -> pa.Table:
-    unknown = sorted({k for r in rows for k in r} - set(schema.names))
-    if unknown:
-        raise ValueError(f"{what}: undeclared column {unknown[0]!r} (declare it in mindseye.dataset.format)")
-    return pa.table({f.name: pa.array([r.get(f.name) for r in rows], type=f.type) for f in schema}, schema=schema)
-
-
-def write_index(root: Path, rows: list[dict[str, Any]], scene: str, name: str = INDEX_PATH) -> Path:
-    """Write the index ``name`` of a ``scene`` dataset (rows sorted by episode id) atomically.
-
-    Every column is the declared one (:func:`~mindseye.dataset.format.index_schema`), in its declared
-    order and type; a row with an undeclared column is refused, an absent value is null.
-    """
-    rows = sorted(rows, key=lambda r: r["episode_id"])
-    table = _table(rows, index_schema(scene), f"{scene} index")
-    path = Path(root) / name
-    atomic_write(path, lambda p: pq.write_table(table, p))
-    return path
-
-
-def write_table(root: Path, name: str, rows: list[dict[str, Any]]) -> Path:
-    """Write the side table ``name`` (:data:`~mindseye.dataset.format.SIDE_TABLES`) atomically."""
-    path = Path(root) / SIDE_TABLES[name][0]
-    table = _table(rows, side_schema(name), f"side table {name}")
-    atomic_write(path, lambda p: pq.write_table(table, p))
-    return path
-
-
-def write_config(root: Path, text: str) -> Path:
-    """Write the resolved configuration beside the data (``config.yaml``)."""
-    path = Path(root) / CONFIG_PATH
-    atomic_write(path, lambda p: p.write_text(text))
-    return path
-
-
-def write_info(
-    root: Path,
-    scene: str,
-    image_format: ImageFormat,
-    side_tables: tuple[str, ...] = (),
-    channels: tuple[str, ...] | None = None,
-    **extra: Any,
-) -> Path:
-    """Write ``info.json``: the format version and what the dataset holds (its own description).
-
-    ``channels``: the channel kinds the dataset holds beside its images (default: its scene's);
-    ``extra``: further JSON entries (a generic dataset's ``map_channels``)."""
-    from mindseye import __version__
-
-    kinds = ("image_png" if image_format == "png" else "image_raw", *(SCENE_CHANNELS[scene] if channels is None else channels))
-    info = {
-        "format_version": FORMAT_VERSION,
-        "codebase_version": __version__,
-        "scene": scene,
-        "producer": PRODUCERS[scene],
-        "image_format": image_format,
-        "episode_slot_ns": EPISODE_SLOT_NS,
-        "channels": {CHANNELS[k].topic: CHANNELS[k].schema_name for k in kinds},
-        "index_columns": {c.name: str(c.type) for c in INDEX_COLUMNS[scene]},
-        "side_tables": {name: SIDE_TABLES[name][0] for name in side_tables},
-        **extra,
-    }
-    path = Path(root) / INFO_PATH
-    atomic_write(path, lambda p: p.write_text(json.dumps(info, indent=2) + "\n"))
-    return path

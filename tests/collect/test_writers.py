@@ -14,7 +14,8 @@ from mindseye.collect.experiments.icub_tool import Infant, RolloutContext, rollo
 from mindseye.collect.sim.icub_tool import POSTURES
 from mindseye.config.collect import CollectConfig
 from mindseye.dataset.reader import Dataset
-from mindseye.dataset.writer import RotatingShardWriter, write_config, write_index, write_info
+from mindseye.dataset.tables import write_config, write_index, write_info
+from mindseye.dataset.writer import RotatingShardWriter
 
 pytestmark = pytest.mark.slow
 

@@ -11,7 +11,8 @@ import pytest
 
 from mindseye.check import check_dataset
 from mindseye.cli import main
-from mindseye.dataset.writer import ShardWriter, write_config, write_index, write_info
+from mindseye.dataset.tables import write_config, write_index, write_info
+from mindseye.dataset.writer import ShardWriter
 
 
 def _write(root) -> None:

@@ -101,7 +101,9 @@ def test_no_file_tells_the_issue_history():
     hits = [
         f"{name}: {m.group(0)}"
         for name in files
-        if name.endswith((".py", ".md", ".yaml", ".toml", ".txt", ".cfg")) and name != "tests/core/test_readme.py"
+        if name.endswith((".py", ".md", ".yaml", ".toml", ".txt", ".cfg"))
+        and name != "tests/core/test_readme.py"
+        and (REPO / name).is_file()
         for m in pattern.finditer((REPO / name).read_text(errors="replace"))
     ]
     assert not hits, hits
@@ -113,4 +115,6 @@ def test_every_measured_section_names_its_commit():
         sections = re.split(r"^#{2,} .+$", (DOCS / doc).read_text(), flags=re.M)[1:]
         for body in sections:
             if re.search(r"\d", body) and body.strip():
-                assert re.search(r"\b(?=[0-9a-f]*[a-f])(?=[0-9a-f]*\d)[0-9a-f]{7,40}\b", body), f"{doc}: a section without a commit: {body.strip()[:80]}"
+                assert re.search(r"\b(?=[0-9a-f]*[a-f])(?=[0-9a-f]*\d)[0-9a-f]{7,40}\b", body), (
+                    f"{doc}: a section without a commit: {body.strip()[:80]}"
+                )

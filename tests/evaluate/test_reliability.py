@@ -13,7 +13,7 @@ from support import small_pipeline
 
 from mindseye.cli import main
 from mindseye.dataset.reader import Dataset
-from mindseye.dataset.writer import write_index
+from mindseye.dataset.tables import write_index
 from mindseye.evaluate import stage as evaluate_stage
 from mindseye.learn.transitions import icub_transitions
 

@@ -20,7 +20,8 @@ import pytest
 import rerun as rr
 from support import REPO, blueprint_views, query_matches
 
-from mindseye.dataset.writer import ShardWriter, write_index, write_info
+from mindseye.dataset.tables import write_index, write_info
+from mindseye.dataset.writer import ShardWriter
 from mindseye.evaluate.view import dataset_recording
 from mindseye.perception.camera import CameraModel
 

@@ -13,7 +13,7 @@ from mindseye.cli import main
 from mindseye.dataset.format import FORMAT_VERSION
 from mindseye.dataset.reader import Dataset
 from mindseye.errors import DatasetError
-from mindseye.learn.stage import load_model
+from mindseye.learn.models import load_model
 
 pytestmark = pytest.mark.slow
 
@@ -51,7 +51,7 @@ def test_a_model_read_back_is_identical_and_another_datasets_is_refused(learned)
     assert set(card["variants"]) == {"paper", "ours"} and card["variants"]["ours"]["cycles"] == [10]
     # the imagery rebuilt from the file holds the training transitions, as logged
     from mindseye.config.learn import LearnConfig
-    from mindseye.learn.stage import model_imagery
+    from mindseye.learn.models import model_imagery
     from mindseye.learn.transitions import fetch_transitions
 
     tr = fetch_transitions(ds, 0, 32, 24)
