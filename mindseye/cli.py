@@ -75,6 +75,9 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("format", choices=["lerobot"], help="the format to write")
             p.add_argument("dataset", metavar="DATASET", help="dataset folder (e.g. data/fetch_sort)")
             p.add_argument("out", metavar="OUT", help="the folder to write (must not exist, or be empty)")
+            p.add_argument(
+                "--fps", type=float, help="the declared frame rate, the step of timestamp (default: the dataset's own, or 10)"
+            )
             continue
         if name == "import":
             p.add_argument("format", choices=["lerobot"], help="the format to read")
@@ -194,12 +197,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             problems = check_dataset(Path(args.path))
             for line in problems:
                 print(f"mindseye: {line}", file=sys.stderr)
-            print(f"{args.path}: {len(problems)} problems" if problems else f"{args.path}: every file checked, no problem")
+            n = len(problems)
+            print(f"{args.path}: {n} problem{'' if n == 1 else 's'}" if n else f"{args.path}: every file checked, no problem")
             return 1 if problems else 0
         if args.command == "export":
             from mindseye.export import export_lerobot
 
-            print(f"export: LeRobot dataset written to {export_lerobot(Path(args.dataset), Path(args.out))}")
+            print(f"export: LeRobot dataset written to {export_lerobot(Path(args.dataset), Path(args.out), args.fps)}")
             return 0
         if args.command == "inspect":  # reads only the dataset (which carries its own config.yaml)
             from mindseye.summary import summarize

@@ -19,14 +19,20 @@ column                      type                        content
 observation.images.camera   struct<bytes, path>         the camera frame as PNG (lossless; the HF ``Image`` struct)
 observation.state           float32[n_joints]           arm joint positions [rad] of the joint state nearest the frame
 action                      float32[n_joints]           the joint targets [rad] being executed at that joint state
-timestamp                   float32                     s from the episode start, when the frame was taken
+observation.sim_time        float32[1]                  s from the episode start, when the frame was taken (simulation time)
+timestamp                   float32                     frame_index / fps: the frame's place at the declared rate
 frame_index, episode_index  int64                       the frame in its episode; the episode (0, 1, ... in export order)
 index, task_index           int64                       the frame in the whole export; its task in meta/tasks.parquet
 ==========================  ==========================  =========================================================
 
-Frames are not resampled: ``timestamp`` is the frame's own time, so frames need not be ``1 / fps``
-apart (babbling and PI^BB rollouts keep only their first and last frame, a Fetch action its frame
-before and after). ``fps`` is the nominal rate info.json declares. Tasks (:func:`episode_task`):
+Frames are not resampled: every logged frame is exported once, none is duplicated or invented, so
+the frames are not evenly spaced in time (babbling and PI^BB rollouts keep only their first and last
+frame, a Fetch action its frame before and after, an experience rollout its 10 Hz frames and the
+one taken when the toy came to rest). LeRobot expects ``timestamp`` to step by exactly ``1 / fps``
+(its loader checks it to 1e-4 s), so ``timestamp`` is ``frame_index / fps`` and each frame's own
+simulation time is kept in ``observation.sim_time``. ``fps`` defaults to the dataset's own frame
+rate where it has one (the iCub's experience frames, ``collect.exploration.experience_image_rate``)
+and to 10 Hz otherwise. Tasks (:func:`episode_task`):
 iCub ``babble from large_gap``, ``refine toward touch from tool_behind_toy``, ``play the touch skill
 from small_gap`` (``... after another skill`` for a chained one); Fetch ``PL the red object``.
 
@@ -64,6 +70,8 @@ CHUNKS_SIZE = 1000  # files per chunk folder
 DATA_FILES_SIZE_IN_MB = 100
 VIDEO_FILES_SIZE_IN_MB = 200  # declared as LeRobot does; no video is written
 IMAGE_KEY = "observation.images.camera"
+SIM_TIME_KEY = "observation.sim_time"  # each frame's own simulation time (timestamp steps by 1 / fps)
+DEFAULT_FPS = 10.0  # the declared rate of a dataset with no frame rate of its own (the Fetch: frames before and after)
 ROBOT_TYPES = {"icub_tool": "icub", "fetch_sort": "fetch"}
 
 _ARROW = {"float32": pa.float32(), "int64": pa.int64()}
@@ -91,6 +99,7 @@ def _features(height: int, width: int, joints: list[str]) -> dict[str, dict[str,
         IMAGE_KEY: {"dtype": "image", "shape": [height, width, 3], "names": ["height", "width", "channels"]},
         "observation.state": {"dtype": "float32", "shape": [len(joints)], "names": joints},
         "action": {"dtype": "float32", "shape": [len(joints)], "names": joints},
+        SIM_TIME_KEY: {"dtype": "float32", **scalar},
         "timestamp": {"dtype": "float32", **scalar},
         "frame_index": {"dtype": "int64", **scalar},
         "episode_index": {"dtype": "int64", **scalar},
@@ -211,7 +220,7 @@ def _vectors(x: np.ndarray, type_: pa.DataType) -> pa.Array:
     return pa.FixedSizeListArray.from_arrays(pa.array(x.ravel(), type_.value_type), x.shape[1])
 
 
-def _frames(ep: Episode, schema: pa.Schema, episode: int, first: int, task: int) -> tuple[pa.Table, dict[str, Stats]]:
+def _frames(ep: Episode, schema: pa.Schema, episode: int, first: int, task: int, fps: float) -> tuple[pa.Table, dict[str, Stats]]:
     """One episode's frames as a table of the data schema, and their statistics per feature."""
     n = len(ep.images)
     if not ep.joints:
@@ -220,7 +229,8 @@ def _frames(ep: Episode, schema: pa.Schema, episode: int, first: int, task: int)
     columns: dict[str, np.ndarray] = {
         "observation.state": ep.joints["position"][k].astype(np.float32),  # (N, n_joints)
         "action": ep.joints["target"][k].astype(np.float32),
-        "timestamp": ep.image_time.astype(np.float32),  # (N,)
+        SIM_TIME_KEY: ep.image_time.astype(np.float32),  # (N,) when each frame was taken
+        "timestamp": (np.arange(n) / fps).astype(np.float32),  # its place at the declared rate
         "frame_index": np.arange(n),
         "episode_index": np.full(n, episode),
         "index": np.arange(first, first + n),
@@ -249,6 +259,12 @@ def _write_tasks(path: Path, tasks: list[str]) -> None:
     pq.write_table(table, path)
 
 
+def _own_rate(ds: Dataset) -> float:
+    """The dataset's own frame rate [Hz]: the iCub's experience frames, else DEFAULT_FPS."""
+    rate = ds.config.collect.exploration.experience_image_rate if ds.scene == "icub_tool" else 0.0
+    return float(rate) if rate > 0 else DEFAULT_FPS
+
+
 def export_lerobot(
     root: Path, out: Path, fps: float | None = None, *, data_files_size_in_mb: float = DATA_FILES_SIZE_IN_MB
 ) -> Path:
@@ -259,8 +275,8 @@ def export_lerobot(
         root: a dataset folder (``data/<scene>``).
         out: the folder to create; it must not exist or be empty. Written as ``<out>.partial`` and
             renamed when complete.
-        fps: the frame rate info.json declares [Hz]; default: the median rate between consecutive
-            frames of the exported episodes.
+        fps: the frame rate info.json declares [Hz], and the step of ``timestamp``; default: the
+            iCub's experience frame rate, or 10 Hz for a dataset without one.
         data_files_size_in_mb: a data file past this size is closed and the next one started.
 
     Returns:
@@ -278,12 +294,14 @@ def export_lerobot(
     partial = out.with_name(out.name + ".partial")
     shutil.rmtree(partial, ignore_errors=True)
     joints = _joint_names(ds, rows[0])
+    rate = float(fps) if fps is not None else _own_rate(ds)
+    if not rate > 0:
+        raise DatasetError(f"fps {fps}: must be above 0")
     keep = {r["episode_id"] for r in rows}
 
     tasks: dict[str, int] = {}
     episodes: list[dict[str, Any]] = []
     episode_stats: list[dict[str, Stats]] = []
-    intervals: list[np.ndarray] = []
     features: dict[str, dict[str, Any]] = {}
     files: _DataFiles | None = None
     frames = 0
@@ -297,7 +315,7 @@ def export_lerobot(
                 raise DatasetError(f"{ds.root}: episode {ep.meta['episode_id']}: images {ep.images.shape[1:]}, not {shape}")
             text = episode_task(ep.meta)
             task = tasks.setdefault(text, len(tasks))
-            table, stats = _frames(ep, files.schema, len(episodes), frames, task)
+            table, stats = _frames(ep, files.schema, len(episodes), frames, task, rate)
             chunk, file = files.write(table)
             episodes.append(
                 {
@@ -315,17 +333,11 @@ def export_lerobot(
                 }
             )
             episode_stats.append(stats)
-            intervals.append(np.diff(ep.image_time))
             frames += len(table)
     finally:
         if files is not None:
             files.close()
 
-    gaps = np.concatenate(intervals)
-    gaps = gaps[gaps > 0]
-    if fps is None and not len(gaps):
-        raise DatasetError(f"{ds.root}: every episode has a single frame; give the fps")
-    rate = float(fps) if fps is not None else round(1.0 / float(np.median(gaps)), 6)
     path = partial / EPISODES_PATH.format(chunk_index=0, file_index=0)
     path.parent.mkdir(parents=True, exist_ok=True)
     pq.write_table(pa.Table.from_pylist(episodes), path)

@@ -19,7 +19,7 @@ from support import REPO, run_collect
 
 from mindseye.dataset import Dataset
 from mindseye.errors import DatasetError
-from mindseye.export import IMAGE_KEY, _aggregate, _image_stats, _stats, episode_task, export_lerobot
+from mindseye.export import IMAGE_KEY, SIM_TIME_KEY, _aggregate, _image_stats, _stats, episode_task, export_lerobot
 
 RERUN = Path(sys.executable).parent / "rerun"
 FETCH = (
@@ -129,8 +129,7 @@ def test_info_stats_and_tables_read_with_plain_pyarrow(fetch_root, exported):
         len(rows),
         n_frames,
     )
-    gaps = np.concatenate([np.diff(ep.image_time) for ep in ds.episodes()])  # a frame before and one after each action
-    assert info["fps"] == pytest.approx(1 / np.median(gaps), rel=1e-6)
+    assert info["fps"] == 10  # the Fetch has no frame rate of its own: a frame before and one after each action
     assert info["data_path"] == "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
     assert info["features"][IMAGE_KEY] == {"dtype": "image", "shape": [60, 80, 3], "names": ["height", "width", "channels"]}
     assert len(info["features"]["action"]["names"]) == 7
@@ -143,6 +142,13 @@ def test_info_stats_and_tables_read_with_plain_pyarrow(fetch_root, exported):
         part = data.slice(e["dataset_from_index"], e["length"])
         assert set(part.column("episode_index").to_pylist()) == {e["episode_index"]}
         assert part.column("frame_index").to_pylist() == list(range(e["length"]))
+    for e in episodes:  # LeRobot's loader: timestamps 1 / fps apart to 1e-4 s; the true times kept beside
+        part = data.slice(e["dataset_from_index"], e["length"])
+        stamps = np.asarray(part.column("timestamp").to_pylist(), np.float64)
+        np.testing.assert_allclose(np.diff(stamps), 1 / info["fps"], atol=1e-4)
+        assert stamps[0] == 0.0
+        source = ds.episode(e["mindseye/episode_id"])
+        np.testing.assert_array_equal(part.column(SIM_TIME_KEY).to_numpy(), source.image_time.astype(np.float32))
     tasks = pq.read_table(exported / "meta/tasks.parquet").to_pylist()
     assert [t["task_index"] for t in tasks] == list(range(info["total_tasks"]))
     assert {t["task"] for t in tasks} == {f"{r['action']} the {r['color']} object" for r in rows}
@@ -203,6 +209,12 @@ def test_export_refuses_a_folder_that_is_not_empty(fetch_root, tmp_path):
     with pytest.raises(DatasetError) as raised:
         export_lerobot(fetch_root, tmp_path / "out")
     assert str(raised.value) == f"{tmp_path / 'out'}: exists and is not empty"
+    out = subprocess.run(
+        [sys.executable, "-m", "mindseye", "export", "lerobot", str(fetch_root), str(tmp_path / "new"), "--fps", "0"],
+        capture_output=True,
+        text=True,
+    )
+    assert (out.returncode, out.stderr) == (1, "mindseye: fps 0.0: must be above 0\n") and not (tmp_path / "new").exists()
 
 
 # --- the raw logs in Rerun ----------------------------------------------------------------------
