@@ -14,10 +14,16 @@ Three kinds, chosen by ``learn.imagery.kind`` (docs/imagery.md measures them sid
   training transition is kept; for a situation and an action, the ``neighbours`` transitions of that
   action whose situations are nearest by where each channel's object is and how it is spread
   (centroid and standard deviations in map cells, a channel present in one and absent in the other
-  counting as the whole map's diagonal), each channel of their next maps translated by the offset
-  between the situation's centroid and theirs, averaged. The extra units (the Fetch's belief and
-  object information) are the neighbours' next units, averaged. A pull learned with the toy at one
-  place imagines the toy pulled from another.
+  counting as the whole map's diagonal). Each channel of a neighbour is carried to the situation in
+  one of two ways (``carry: rigid``, the default): where the neighbour's next map of that channel
+  is its own map moved (the IoU of the two, after shifting by the centroid's displacement, at least
+  ``rigid_iou``: an object that stayed or slid), the situation's own map is moved by that
+  displacement, so its shape and place are kept; otherwise (the arm moved the tool and turned it,
+  the hand hid the object) the neighbour's next map is translated by the offset between the
+  situation's centroid and the neighbour's. ``carry: after`` always does the latter. The neighbours'
+  images are averaged; the extra units (the Fetch's belief and object information) are the
+  neighbours' next units, averaged. A pull learned with the toy at one place imagines the toy pulled
+  from another.
 
 In every kind an action never experienced imagines no change: nothing is imagined for what was never
 done. With ``eta * a_win = 1`` a Kohonen unit holds the last next situation seen, below 1 a running
@@ -237,6 +243,8 @@ class RelativeImagery:
     action: np.ndarray = field(init=False)  # (N,)
     after: np.ndarray = field(init=False)  # (N, D)
     _moments: np.ndarray = field(init=False, repr=False)  # (N, C, 5) of ``before``
+    _shift: np.ndarray = field(init=False, repr=False)  # (N, C, 2): each channel's centroid displacement (cells)
+    _rigid: np.ndarray = field(init=False, repr=False)  # (N, C): the next map is the map moved by ``_shift``
 
     def __post_init__(self) -> None:
         self._set(np.zeros((0, self.layout.dim)), np.zeros(0, np.int64), np.zeros((0, self.layout.dim)))
@@ -245,8 +253,18 @@ class RelativeImagery:
         lay = self.layout
         self.before, self.after = np.asarray(before, float), np.asarray(after, float)
         self.action = np.asarray(action, np.int64)
-        maps = self.before[:, : lay.map_size].reshape(-1, lay.channels, lay.height, lay.width)
+        shape = (-1, lay.channels, lay.height, lay.width)
+        maps, nexts = self.before[:, : lay.map_size].reshape(shape), self.after[:, : lay.map_size].reshape(shape)
         self._moments = map_moments(maps)
+        following = map_moments(nexts)
+        both = (self._moments[..., 0] > 0) & (following[..., 0] > 0)
+        self._shift = np.where(both[..., None], following[..., 1:3] - self._moments[..., 1:3], 0.0)
+        self._rigid = np.zeros(both.shape, bool)
+        for j, c in zip(*np.nonzero(both)):
+            moved = translate(maps[j, c], *self._shift[j, c]) >= self.cfg.occupied
+            real = nexts[j, c] >= self.cfg.occupied
+            union = (moved | real).sum()
+            self._rigid[j, c] = union > 0 and (moved & real).sum() / union >= self.cfg.rigid_iou
 
     @property
     def units(self) -> int:
@@ -292,15 +310,19 @@ class RelativeImagery:
     def imagine(self, situation: np.ndarray, action: int) -> np.ndarray:
         lay = self.layout
         situation = np.asarray(situation, float)
-        q = map_moments(lay.map(situation))  # once: the distances and the offsets both need it
+        own = lay.map(situation)
+        q = map_moments(own)  # once: the distances and the offsets both need it
         near = self.neighbours(situation, action, q)
         if not near.size:
             return situation.copy()
+        rigid = self.cfg.carry == "rigid"
         planes = np.zeros((lay.channels, lay.height, lay.width))
         for j in near:
             nxt, m = lay.map(self.after[j]), self._moments[j]
             for c in range(lay.channels):
-                if q[c, 0] > 0 and m[c, 0] > 0:  # carried to where this situation's object is
+                if q[c, 0] > 0 and m[c, 0] > 0 and rigid and self._rigid[j, c]:  # this object, moved as that one
+                    planes[c] += translate(own[c], *self._shift[j, c])
+                elif q[c, 0] > 0 and m[c, 0] > 0:  # that next map, carried to where this situation's object is
                     planes[c] += translate(nxt[c], q[c, 1] - m[c, 1], q[c, 2] - m[c, 2])
                 else:
                     planes[c] += nxt[c]

@@ -53,6 +53,11 @@ class ImageryConfig:
 
     kind: Literal["relative", "situated", "action"] = "relative"
     neighbours: int = param(1, ge=1)  # relative: the nearest transitions averaged (1, 3 and 5 measured: docs/imagery.md)
+    # relative: how a neighbour's next map is carried to the situation. rigid: a channel the neighbour
+    # only moved (its next map is its map shifted, IoU >= rigid_iou) moves the situation's own map by
+    # that shift; any other is the neighbour's next map translated. after: always the latter.
+    carry: Literal["rigid", "after"] = "rigid"
+    rigid_iou: float = param(0.8, gt=0.0, le=1.0)  # 0.7, 0.8 and 0.9 give the same scores to 0.003 (docs/imagery.md)
     eta: float = param(2.0, gt=0.0)  # the paper's value
     winner_activation: float = param(0.25, gt=0.0, le=1.0)  # a_win: eta * a_win = 0.5, a running average
     new_situation: float = param(0.3, gt=0.0)  # situated: relative L1 distance beyond which a situation gets its own prototype

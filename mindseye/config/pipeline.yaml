@@ -167,6 +167,8 @@ learn:                       # offline, from the datasets only (no simulator)
     kind: relative           # relative: the action's nearest transitions carried to where the objects are |
                              # situated: a Kohonen unit per situation prototype x action | action: the paper's unit per action
     neighbours: 1            # relative: the nearest transitions averaged (1, 3, 5 measured: docs/imagery.md)
+    carry: rigid             # relative: a channel the neighbour only moved shifts the situation's own map | after: its next map carried
+    rigid_iou: 0.8           # relative, rigid: "only moved" = its next map is its map shifted to this IoU (occupied cells)
     eta: 2.0                 # the paper's value (action, situated) ...
     winner_activation: 0.25  # ... with a_win 0.25: eta * a_win = 0.5 <= 1, a running average (1: the last seen)
     new_situation: 0.3       # situated: relative L1 distance beyond which a situation gets its own prototype

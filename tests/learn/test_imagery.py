@@ -35,6 +35,27 @@ def test_the_relative_imagery_carries_a_push_to_a_position_it_never_saw():
     np.testing.assert_array_equal(im.imagine(block(15), 1), block(15))  # action 1 never done: no change
 
 
+def test_an_object_that_only_moved_is_imagined_with_the_situations_own_shape():
+    push = RelativeImagery(1, LAY, ImageryConfig()).fit(block(2), np.zeros(1, int), block(5))  # 3 cells right
+    wide = block(10, width=4)  # an object the training never saw, twice as wide
+    np.testing.assert_array_equal(push.imagine(wide, 0), block(13, width=4))  # itself, moved as that one moved
+    stay = RelativeImagery(1, LAY, ImageryConfig()).fit(block(2), np.zeros(1, int), block(2))
+    np.testing.assert_array_equal(stay.imagine(wide, 0), wide)  # a stay keeps the situation exactly
+    # carry: after, the earlier form: the neighbour's next map, moved to the situation's centroid
+    # (11.5 against 2.5: 9 cells), keeps the neighbour's shape
+    after = RelativeImagery(1, LAY, ImageryConfig(carry="after")).fit(block(2), np.zeros(1, int), block(5))
+    np.testing.assert_array_equal(after.imagine(wide, 0), block(14))
+
+
+def test_a_channel_whose_shape_changed_is_carried_as_the_neighbours_next_map():
+    # block(2) -> block(5, width 4): shifted by its centroid's 4 cells it overlaps the next map by half
+    # (IoU 0.5 < rigid_iou 0.8), so the next map itself is carried (9 cells, to the situation's centroid)
+    grow = RelativeImagery(1, LAY, ImageryConfig()).fit(block(2), np.zeros(1, int), block(5, width=4))
+    np.testing.assert_array_equal(grow.imagine(block(11), 0), block(14, width=4))
+    loose = RelativeImagery(1, LAY, ImageryConfig(rigid_iou=0.5)).fit(block(2), np.zeros(1, int), block(5, width=4))
+    np.testing.assert_array_equal(loose.imagine(block(11), 0), block(15))  # at 0.5 it counts as moved: shifted by 4
+
+
 def test_the_nearest_transitions_decide_and_are_averaged():
     # action 0 pushes a block right where it starts left of column 8, and does nothing further right
     before = np.stack([block(1), block(2), block(12), block(13)])
