@@ -79,7 +79,8 @@ class LoadedConfig:
 
     def to_yaml(self) -> str:
         """The resolved configuration, as written beside every output."""
-        head = f"# resolved from {self.source.name}, profile {self.profile or '(none)'}\n"
+        source = "mindseye's own pipeline.yaml" if self.source == DEFAULT_CONFIG else self.source.name
+        head = f"# resolved from {source}, profile {self.profile or '(none)'}\n"
         return head + yaml.safe_dump(to_mapping(self.config), sort_keys=False)
 
 
