@@ -46,15 +46,16 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / n if n > 0 else v
 
 
-def block_features(pc: np.ndarray, blocks: Sequence[np.ndarray] = ()) -> np.ndarray:
+def block_features(pc: np.ndarray, blocks: Sequence[np.ndarray] = (), conjunction: str = "with") -> np.ndarray:
     """The ``blocks`` input: the map (C, H, W) flattened and normalised, each extra block normalised,
-    and with two or more extra blocks their normalised outer product (an all-zero block stays zero)."""
+    and with two or more extra blocks their normalised outer product (an all-zero block stays zero):
+    beside the blocks (``conjunction="with"``), not at all (``"none"``) or instead of them (``"only"``)."""
     parts = [_unit(np.asarray(pc, float).ravel())] + [_unit(np.asarray(b, float)) for b in blocks]
-    if len(blocks) >= 2:
+    if len(blocks) >= 2 and conjunction != "none":
         conj = parts[1]
         for b in parts[2:]:
             conj = np.outer(conj, b).ravel()
-        parts.append(_unit(conj))
+        parts = [parts[0], _unit(conj)] if conjunction == "only" else [*parts, _unit(conj)]
     return np.concatenate(parts)
 
 
@@ -66,7 +67,7 @@ def features(pc: np.ndarray, cfg: QConfig, extra: np.ndarray | None = None, bloc
         if extra is None or np.size(extra) == 0:
             return block_features(pc)
         sizes = list(blocks) or [np.size(extra)]
-        return block_features(pc, np.split(np.asarray(extra, float), np.cumsum(sizes)[:-1]))
+        return block_features(pc, np.split(np.asarray(extra, float), np.cumsum(sizes)[:-1]), cfg.conjunction)
     x = pc.ravel() * map_scale(pc.shape[-2], pc.shape[-1], cfg)
     return x if extra is None else np.concatenate([x, np.asarray(extra, float)])
 
@@ -74,8 +75,8 @@ def features(pc: np.ndarray, cfg: QConfig, extra: np.ndarray | None = None, bloc
 def input_size(map_size: int, blocks: Sequence[int], cfg: QConfig) -> int:
     """The length of :func:`features`' output for a map of ``map_size`` values and extra ``blocks``."""
     n = map_size + sum(blocks)
-    if cfg.input == "blocks" and len(blocks) >= 2:
-        n += int(np.prod(blocks))
+    if cfg.input == "blocks" and len(blocks) >= 2 and cfg.conjunction != "none":
+        n += int(np.prod(blocks)) - (sum(blocks) if cfg.conjunction == "only" else 0)
     return n
 
 

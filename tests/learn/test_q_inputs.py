@@ -36,6 +36,18 @@ def test_every_block_carries_a_quarter_of_the_fetch_input(h, w, area):
     assert conj[2, 1] == pytest.approx(1.0) and np.count_nonzero(conj) == 1  # belief AND colour: one unit
 
 
+@pytest.mark.parametrize(("mode", "size", "blocks"), [("none", 7, 3), ("only", 12, 2)])
+def test_the_conjunction_can_be_left_out_or_stand_alone(mode, size, blocks):
+    """The ablation's forms: the blocks without their conjunction, or the map and the conjunction only."""
+    layout = Layout(1, 3, 4, 7, (4, 3))
+    cfg = QConfig(input="blocks", step="normalised", conjunction=mode)
+    x = layout.q_input(layout.pack(_map(3, 4, 0.25), np.r_[np.eye(4)[2], np.eye(3)[1]]), cfg)
+    assert x.size == layout.q_dim(cfg) == 12 + size
+    assert x @ x == pytest.approx(blocks)  # the map and each remaining block: unit norm
+    if mode == "only":
+        assert x[12:].reshape(4, 3)[2, 1] == pytest.approx(1.0) and np.count_nonzero(x[12:]) == 1
+
+
 @pytest.mark.parametrize(("h", "w"), RESOLUTIONS)
 def test_the_papers_input_is_dominated_by_the_map(h, w):
     layout = Layout(1, h, w, 7, (4, 3))
