@@ -12,6 +12,8 @@ moving work onto another thread or core is no gain: collection already keeps eve
 * babbling and experience rollouts: :func:`rollout` as collect runs it (DMP, physics, renders,
   logging every joint state, pose and image, event detection) versus a bare loop of the same physics
   steps and renders, with first and last frame (babbling) and at the experience image rate;
+* Fetch actions: :func:`execute_action` with our QP of the arm's joints versus the same actions
+  solved iteration by iteration by ``mink.solve_ik`` (the ``fetch_action`` row);
 * bytes per image: the shard bytes of an experience rollout's frames over their raw RGB bytes;
 * worker memory: the peak resident memory of a worker process collecting one infant, at 1x and 4x
   the babbling budget.
@@ -266,8 +268,9 @@ def bench_scaling(cfg: PipelineConfig, b: BenchConfig) -> list[tuple[int, int, f
     return out
 
 
-def bench_fetch(cfg: PipelineConfig, b: BenchConfig) -> tuple[BenchRow, dict[str, float]]:
-    """Fetch physics next to a bare loop, and the IK solve time of each action (ms, median)."""
+def bench_fetch(cfg: PipelineConfig, b: BenchConfig) -> tuple[list[BenchRow], dict[str, float]]:
+    """Fetch physics next to a bare loop, its actions next to mink's solve loop, and the IK solve
+    time of each action (ms, median)."""
     from mindseye.collect.control.ik import action_target, solve_ik
     from mindseye.collect.sim.fetch_sort import INIT_POSTURE, FetchScene
     from mindseye.vocab import ACTIONS
@@ -291,6 +294,7 @@ def bench_fetch(cfg: PipelineConfig, b: BenchConfig) -> tuple[BenchRow, dict[str
         return b.physics_steps
 
     row = _side_by_side("fetch_sort physics", "steps/s", ours, bare, b.repeats)
+    action_row = _bench_fetch_actions(scene, f.actions, b.repeats)
     scene.reset("red")
     obj = scene.object_pose().position
     qpos = scene.data.qpos.copy()
@@ -306,7 +310,39 @@ def bench_fetch(cfg: PipelineConfig, b: BenchConfig) -> tuple[BenchRow, dict[str
             runs.append(time.perf_counter() - t)
         times[action] = 1e3 * statistics.median(runs)
     scene.close()
-    return row, times
+    return [row, action_row], times
+
+
+# Every action once, each from where the one before left the arm: from Init, after an approach, a
+# prepare and a push (with its retreat), and the two sweeps that move the object.
+_ACTION_SEQUENCES: tuple[tuple[str, ...], ...] = (("AC", "PL", "MR"), ("AR", "ML"), ("PC", "AL", "MR"), ("PR", "AR", "ML"))
+
+
+def _bench_fetch_actions(scene: "FetchScene", cfg: "ActionConfig", repeats: int) -> BenchRow:
+    """The Fetch's actions as collect executes them (Cartesian path, IK at every waypoint, physics,
+    settle and retreat) with our solver of the arm's QP, next to the same loop solving each
+    iteration with ``mink.solve_ik`` (the same waypoints and iterations: the two solvers' joints
+    agree within 1e-9 rad, ``tests/collect/test_ik.py``)."""
+    from dataclasses import replace
+
+    from mindseye.collect.control.ik import execute_action
+
+    def run(solver: str) -> Callable[[], int]:
+        actions = replace(cfg, solver=solver)
+
+        def go() -> int:
+            n = 0
+            for sequence in _ACTION_SEQUENCES:
+                scene.reset("red")
+                previous = None
+                for action in sequence:
+                    previous = execute_action(scene, action, previous, actions).target
+                    n += 1
+            return n
+
+        return go
+
+    return _side_by_side("fetch_action (mink loop)", "actions/s", run("arm"), run("mink"), repeats)
 
 
 def small_collection(cfg: PipelineConfig, b: BenchConfig, data_dir: Path) -> Path:
@@ -346,8 +382,8 @@ def run_bench(cfg: PipelineConfig) -> BenchReport:
     rows = bench_icub(cfg, cfg.bench)
     rollout_rows, per_image = bench_rollouts(cfg, cfg.bench)
     rows += rollout_rows
-    fetch_row, ik_ms = bench_fetch(cfg, cfg.bench)
-    rows.append(fetch_row)
+    fetch_rows, ik_ms = bench_fetch(cfg, cfg.bench)
+    rows += fetch_rows
     more = bool(cfg.bench.scaling_rollouts)
     return BenchReport(
         rows,
@@ -387,7 +423,9 @@ def format_scaling(runs: list[tuple[int, int, float]]) -> str:
 
 def format_rows(rows: list[BenchRow]) -> str:
     def fmt(v: float, unit: str) -> str:
-        return f"{v / 1e6:,.1f} MB/s" if unit == "bytes/s" else f"{v:,.0f} {unit}"
+        if unit == "bytes/s":
+            return f"{v / 1e6:,.1f} MB/s"
+        return f"{v:,.1f} {unit}" if v < 100 else f"{v:,.0f} {unit}"
 
     out = [f"{'benchmark':<28} {'ours':>16} {'bare':>16} {'ours/bare':>10}"]
     for r in rows:

@@ -19,8 +19,8 @@ MR      (x_prev,   y - 0.3, z_prev)         move the object to the right
 ``x_prev, z_prev`` are those of the previous action's target ("ML and MR do not update the x and z
 values since the two variables can be taken from the previous action").
 
-The paper reached these targets with MoveIt; here :func:`solve_ik` does it with ``mink`` (solver
-``daqp``), moving only the seven arm joints, with the gripper held in one fixed orientation, and
+The paper reached these targets with MoveIt; here :func:`solve_ik` does it by differential IK
+(``mink``'s problem, solved for the arm's joints alone with ``daqp``), moving only the seven arm joints, with the gripper held in one fixed orientation, and
 :func:`execute_action` drives the arm there under position control so that the object is pushed by
 the physics. The gripper point is the ``wrist`` site (the origin of ``wrist_roll_link``), the frame
 Fetch's MoveIt interface poses by default; see :class:`ActionConfig`.
@@ -45,10 +45,12 @@ Beliefs (Table 2): the robot's state is its last action, with ``N/A`` after ML o
 
 from __future__ import annotations
 
+import math
 import weakref
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple
 
+import daqp
 import mink
 import mujoco
 import numpy as np
@@ -135,20 +137,104 @@ def gripper_rotation(pitch_deg: float) -> np.ndarray:
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])  # rotation about +y by +a
 
 
+class _ArmQP:
+    """One differential-IK step of the arm joints alone, solved by daqp directly.
+
+    It is the problem ``mink.solve_ik`` solves for our tasks (the frame task with unit costs, the
+    posture task, ``damping`` on the diagonal, mink's configuration limit with its gain and the
+    velocity limit ``step_limit``), restricted to the arm's DOFs: with every other DOF frozen by an
+    equality constraint their velocities are zero, so the full problem's optimum is this one's. The
+    reduction skips mink's full-size (nv) matrices and the conversions of qpsolvers, which were most
+    of an action's cost; ``tests/collect/test_ik.py`` holds the two within 1e-9 rad along a path.
+    """
+
+    def __init__(self, model: mujoco.MjModel, site: int, qpos_adr: np.ndarray, dof_adr: np.ndarray, gain: float):
+        self.model, self.data = model, mujoco.MjData(model)
+        self.site, self.qpos_adr, self.dof_adr, self.gain = site, qpos_adr, dof_adr, gain
+        joints = model.dof_jntid[dof_adr]
+        limited = model.jnt_limited[joints].astype(bool)
+        self.lower = np.where(limited, model.jnt_range[joints, 0], -np.inf)
+        self.upper = np.where(limited, model.jnt_range[joints, 1], np.inf)
+        self._jac = np.zeros((6, model.nv))
+        contiguous = np.array_equal(dof_adr, np.arange(dof_adr[0], dof_adr[0] + len(dof_adr)))
+        self._columns = slice(int(dof_adr[0]), int(dof_adr[-1]) + 1) if contiguous else dof_adr  # a slice is a view
+        self._body = np.zeros((6, len(dof_adr)))
+        self._none = np.zeros((0, len(dof_adr)))
+        self._sense = np.zeros(len(dof_adr), dtype=np.intc)
+
+    def update(self, qpos: np.ndarray) -> None:
+        """Forward kinematics at ``qpos`` (nq,) (mink's ``Configuration.update``)."""
+        self.data.qpos[:] = qpos
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+
+    def velocity(
+        self, target: np.ndarray, rest: np.ndarray, posture_cost: float, damping: float, step_limit: float
+    ) -> np.ndarray | None:
+        """The arm's joint step (7,) towards ``target`` (wxyz_xyz (7,)) at the current configuration,
+        or None when daqp finds no solution."""
+        d, site = self.data, self.site
+        xmat = d.site_xmat[site]
+        error, tb = _rminus_and_inverse_multiply(target, _pose(xmat, d.site_xpos[site]))  # log(T_bt), T_tb
+        jac6, body = self._jac, self._body
+        mujoco.mj_jacSite(self.model, d, jac6[:3], jac6[3:], site)
+        arm = jac6[:, self._columns]
+        r = xmat.reshape(3, 3).T
+        np.matmul(r, arm[:3], out=body[:3])  # the site's Jacobian in its own frame (6, 7)
+        np.matmul(r, arm[3:], out=body[3:])
+        jac = -_jlog(tb) @ body
+        q = d.qpos[self.qpos_adr]
+        w2 = posture_cost * posture_cost
+        h = jac.T @ jac
+        h.flat[:: h.shape[0] + 1] += w2 + damping
+        c = error @ jac + w2 * (q - rest)
+        upper = np.minimum(self.gain * (self.upper - q), step_limit)
+        lower = np.maximum(-self.gain * (q - self.lower), -step_limit)
+        x, _, exitflag, _ = daqp.solve(h, c, self._none, upper, lower, self._sense)
+        return x if exitflag > 0 else None
+
+
+# SE(3) operations on wxyz_xyz arrays: mink's compiled ones where it ships them (what its own
+# FrameTask uses), else its Python classes; the same numbers either way.
+try:
+    from mink.lie import _lie_ops_c as _lie
+except ImportError:  # pragma: no cover - an older or pure-Python mink
+    _lie = None
+
+
+def _pose(xmat: np.ndarray, xpos: np.ndarray) -> np.ndarray:
+    if _lie is not None:
+        return _lie.xmat_xpos_to_wxyz_xyz(xmat, xpos)
+    return mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(xmat.reshape(3, 3)), xpos).wxyz_xyz
+
+
+def _rminus_and_inverse_multiply(target: np.ndarray, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    if _lie is not None:
+        return _lie.se3_rminus(target, frame), _lie.se3_inverse_multiply(target, frame)
+    t, f = mink.SE3(wxyz_xyz=target), mink.SE3(wxyz_xyz=frame)
+    return t.minus(f), (t.inverse() @ f).wxyz_xyz
+
+
+def _jlog(pose: np.ndarray) -> np.ndarray:
+    return _lie.se3_jlog(pose) if _lie is not None else mink.SE3(wxyz_xyz=pose).jlog()
+
+
 @dataclass
 class _Solver:
-    """mink objects reused across the solves of one model (building them allocates)."""
+    """The objects reused across the solves of one model (building them allocates)."""
 
     configuration: mink.Configuration
     frame: mink.FrameTask
     posture: mink.PostureTask
     limits: list[mink.Limit]
     freeze: mink.DofFreezingTask
+    arm: _ArmQP
     site: int
     qpos_adr: np.ndarray  # (7,) arm entries of qpos
     dof_adr: np.ndarray  # (7,) arm entries of qvel
     limited_qpos_adr: np.ndarray  # (k,) qpos entries of the limited hinge and slide joints
     limited_range: np.ndarray  # (k, 2) their ranges
+    rest: np.ndarray | None = None  # (7,) the posture task's target for the arm's joints
 
 
 # Per model (weakly held, so a dropped scene frees its solvers): (site, joints, step limit) -> solver.
@@ -160,19 +246,22 @@ def _solver(model: mujoco.MjModel, site: str, joints: tuple[str, ...], step_limi
     key = (site, joints, step_limit)
     if key not in per_model:
         dofs = np.array([int(model.joint(j).dofadr[0]) for j in joints])
+        qpos_adr = np.array([int(model.joint(j).qposadr[0]) for j in joints])
         others = sorted(set(range(model.nv)) - set(dofs.tolist()))
         scalar = (model.jnt_type == mujoco.mjtJoint.mjJNT_HINGE) | (model.jnt_type == mujoco.mjtJoint.mjJNT_SLIDE)
         limited = np.flatnonzero(scalar & model.jnt_limited.astype(bool))
+        configuration_limit = mink.ConfigurationLimit(model)
         per_model[key] = _Solver(
             configuration=mink.Configuration(model),
             frame=mink.FrameTask(site, "site", position_cost=1.0, orientation_cost=1.0),
             posture=mink.PostureTask(model, cost=0.0),
-            limits=[mink.ConfigurationLimit(model), mink.VelocityLimit(model, dict.fromkeys(joints, step_limit))],
+            limits=[configuration_limit, mink.VelocityLimit(model, dict.fromkeys(joints, step_limit))],
             # Every other DOF (the fingers, the object's free joint) is held exactly by an equality
             # constraint, so the QP moves the arm joints only.
             freeze=mink.DofFreezingTask(model, dof_indices=others),
+            arm=_ArmQP(model, model.site(site).id, qpos_adr, dofs, configuration_limit.gain),
             site=model.site(site).id,
-            qpos_adr=np.array([int(model.joint(j).qposadr[0]) for j in joints]),
+            qpos_adr=qpos_adr,
             dof_adr=dofs,
             limited_qpos_adr=model.jnt_qposadr[limited],
             limited_range=model.jnt_range[limited],
@@ -186,10 +275,12 @@ def _prepare(
     s = _solver(model, cfg.point, tuple(joints), cfg.step_limit)
     rest = np.asarray(qpos, dtype=float).copy()
     rest[s.qpos_adr] = posture
-    s.posture.set_target(rest)
-    cost = np.zeros(model.nv)
-    cost[s.dof_adr] = cfg.posture_cost
-    s.posture.set_cost(cost)
+    s.rest = rest[s.qpos_adr].copy()
+    if cfg.solver == "mink":
+        s.posture.set_target(rest)
+        cost = np.zeros(model.nv)
+        cost[s.dof_adr] = cfg.posture_cost
+        s.posture.set_cost(cost)
     return s
 
 
@@ -197,32 +288,48 @@ def _iterate(
     s: _Solver, qpos: np.ndarray, position: np.ndarray, rotation: np.ndarray, cfg: ActionConfig, max_iterations: int
 ) -> IKResult:
     """Differential IK from ``qpos`` (nq,) towards the site pose (position (3,), rotation (3, 3))."""
-    s.frame.set_target(mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(rotation), position))
-    conf = s.configuration
+    goal = _pose(np.ascontiguousarray(rotation).reshape(9), np.asarray(position, dtype=float))  # wxyz_xyz (7,)
     q = np.asarray(qpos, dtype=float).copy()
     # A simulated joint can sit a hair outside its range (soft limits); mink's limit would then ask
     # it to move back while the freeze holds it, an infeasible QP. Start inside the ranges.
     q[s.limited_qpos_adr] = np.clip(q[s.limited_qpos_adr], s.limited_range[:, 0], s.limited_range[:, 1])
-    conf.update(q)
-    data = conf.data
+    use_mink = cfg.solver == "mink"
+    if use_mink:
+        s.frame.set_target(mink.SE3(wxyz_xyz=goal))
+        conf = s.configuration
+        conf.update(q)
+        data = conf.data
+    else:
+        s.arm.update(q)
+        data = s.arm.data
     tol_rot = np.deg2rad(cfg.orientation_tolerance)
 
+    flat = rotation.reshape(9)
+
     def errors() -> tuple[float, float]:
-        pos = float(np.linalg.norm(data.site_xpos[s.site] - position))
-        rel = rotation.T @ data.site_xmat[s.site].reshape(3, 3)
-        return pos, float(np.arccos(np.clip((np.trace(rel) - 1) / 2, -1.0, 1.0)))
+        """Distance (m) and angle (rad) from the site's pose to the target (trace(R^T M) = sum(R * M))."""
+        dp = data.site_xpos[s.site] - position
+        cos = (float(flat @ data.site_xmat[s.site]) - 1.0) / 2.0
+        return math.sqrt(float(dp @ dp)), math.acos(min(1.0, max(-1.0, cos)))
 
     pos_err, rot_err = errors()
     it = 0
     # Converge well inside the tolerances (a tenth), so the executed pose keeps a margin.
     while it < max_iterations and not (pos_err <= cfg.position_tolerance / 10 and rot_err <= tol_rot / 10):
-        try:
-            v = mink.solve_ik(
-                conf, [s.frame, s.posture], dt=1.0, solver="daqp", damping=cfg.damping, limits=s.limits, constraints=[s.freeze]
-            )
-        except mink.NoSolutionFound:
-            break
-        conf.integrate_inplace(v, 1.0)
+        if use_mink:
+            try:
+                v = mink.solve_ik(
+                    conf, [s.frame, s.posture], dt=1.0, solver="daqp", damping=cfg.damping, limits=s.limits, constraints=[s.freeze]
+                )
+            except mink.NoSolutionFound:
+                break
+            conf.integrate_inplace(v, 1.0)
+        else:
+            step = s.arm.velocity(goal, s.rest, cfg.posture_cost, cfg.damping, cfg.step_limit)
+            if step is None:
+                break
+            q[s.qpos_adr] = data.qpos[s.qpos_adr] + step
+            s.arm.update(q)
         it += 1
         new_pos, new_rot = errors()
         stalled = abs(new_pos - pos_err) < 1e-6 and abs(new_rot - rot_err) < 1e-6
@@ -230,7 +337,7 @@ def _iterate(
         if stalled:  # at the closest pose the limits allow
             break
     reached = pos_err <= cfg.position_tolerance and rot_err <= tol_rot
-    return IKResult(q=conf.q[s.qpos_adr].copy(), reached=bool(reached), position_error=pos_err, iterations=it)
+    return IKResult(q=data.qpos[s.qpos_adr].copy(), reached=bool(reached), position_error=pos_err, iterations=it)
 
 
 def solve_ik(
@@ -243,11 +350,12 @@ def solve_ik(
 ) -> IKResult:
     """Arm joints that put the ``cfg.point`` site at ``target`` (3,) with the fixed gripper rotation.
 
-    Differential IK (mink, QP solver daqp) iterated from the full configuration ``qpos`` (nq,), of
-    which only the ``joints`` entries change (the other DOFs are frozen); a light posture task pulls
-    the redundant DOF towards ``posture``. If the iterations stall short of the target (a local
-    minimum at a joint limit) they are restarted once from ``posture``. An unreachable target gives
-    ``reached=False`` and the closest joints found; it never raises.
+    Differential IK (the QP of ``mink.solve_ik``, solved by daqp; :class:`_ArmQP`) iterated from the
+    full configuration ``qpos`` (nq,), of which only the ``joints`` entries change (the other DOFs
+    are frozen); a light posture task pulls the redundant DOF towards ``posture``. If the iterations
+    stall short of the target (a local minimum at a joint limit) they are restarted once from
+    ``posture``. An unreachable target gives ``reached=False`` and the closest joints found; it
+    never raises.
     """
     s = _prepare(model, qpos, cfg, joints, posture)
     goal, rotation = np.asarray(target, dtype=float), gripper_rotation(cfg.pitch)
@@ -397,12 +505,11 @@ def _follow(scene: FetchScene, qpos: np.ndarray, points: np.ndarray, n: int, ste
     Returns ``qpos`` (nq,) with the last waypoint's arm joints."""
     qpos = qpos.copy()
     s = _prepare(scene.model, qpos, cfg, ARM_JOINTS, READY_POSTURE)
-    rot0 = mink.SO3.from_matrix(_site_rotation(s, qpos))
-    rot1 = mink.SO3.from_matrix(gripper_rotation(cfg.pitch))
+    turned = np.array([_min_jerk(min(1.0, i / (n * cfg.turn))) for i in range(1, n + 1)])
+    rotations = _slerp(_site_rotation(s, qpos), gripper_rotation(cfg.pitch), turned)
     q_prev = qpos[scene.arm_qpos_adr].copy()
-    for i, waypoint in enumerate(polyline_waypoints(points, n), start=1):
-        turned = _min_jerk(min(1.0, i / (n * cfg.turn)))
-        step = _iterate(s, qpos, waypoint, rot0.interpolate(rot1, turned).as_matrix(), cfg, cfg.waypoint_iterations)
+    for waypoint, rotation in zip(polyline_waypoints(points, n), rotations):
+        step = _iterate(s, qpos, waypoint, rotation, cfg, cfg.waypoint_iterations)
         qpos[scene.arm_qpos_adr] = step.q
         scene.set_arm_target(step.q, (step.q - q_prev) / cfg.control_dt)
         q_prev = step.q
@@ -414,3 +521,21 @@ def _site_rotation(s: _Solver, qpos: np.ndarray) -> np.ndarray:
     """Rotation (3, 3) of the solver's site at ``qpos`` (forward kinematics on the solver's data)."""
     s.configuration.update(np.asarray(qpos, dtype=float).copy())
     return s.configuration.data.site_xmat[s.site].reshape(3, 3).copy()
+
+
+def _slerp(r0: np.ndarray, r1: np.ndarray, fractions: np.ndarray) -> np.ndarray:
+    """Rotations (n, 3, 3) from ``r0`` (3, 3) towards ``r1`` by each of ``fractions`` (n,) of the
+    angle between them, about their fixed relative axis: ``r0 exp(f log(r0^T r1))`` (Rodrigues)."""
+    rel = r0.T @ r1
+    angle = math.acos(min(1.0, max(-1.0, (np.trace(rel) - 1.0) / 2.0)))
+    if angle < 1e-12:
+        return np.repeat(r0[None], len(fractions), axis=0)
+    if angle > math.pi - 1e-6:  # the axis is ill-conditioned near a half turn: mink's quaternion slerp
+        start, end = mink.SO3.from_matrix(r0), mink.SO3.from_matrix(r1)
+        return np.stack([start.interpolate(end, float(f)).as_matrix() for f in fractions])
+    axis = np.array([rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1]])
+    axis = axis / np.linalg.norm(axis)
+    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    a = np.asarray(fractions, dtype=float)[:, None, None] * angle
+    steps = np.eye(3) + np.sin(a) * k + (1.0 - np.cos(a)) * (k @ k)
+    return r0 @ steps

@@ -128,6 +128,7 @@ collect:
       waypoint_iterations: 10
       step_limit: 0.2        # rad per IK iteration
       damping: 0.001
+      solver: arm            # the same QP on the arm's joints alone, solved by daqp | mink: mink.solve_ik, the other DOFs frozen
       posture_cost: 0.01
       path: cartesian        # cartesian (straight gripper path) | joint
       duration: 2.0          # s per action

@@ -37,6 +37,7 @@ def test_bench_reports_side_by_side_ratios(write_config, tmp_path, capsys):
         "babbling rollouts (2 frames)",
         "experience rollouts (21 frames)",
         "fetch_sort physics",
+        "fetch_action (mink loop)",
     ]
     for r in report["rows"]:
         assert r["ours"] > 0 and r["bare"] > 0 and math.isclose(r["ratio"], r["ours"] / r["bare"])
@@ -53,5 +54,5 @@ def test_bench_reports_side_by_side_ratios(write_config, tmp_path, capsys):
     assert learn["peak_rss_mib_1x"] > 50 and learn["peak_ratio_4x_1x"] > 0
     text = capsys.readouterr().out
     assert text.splitlines()[0].split() == ["benchmark", "ours", "bare", "ours/bare"]
-    assert "steps/s" in text and "frames/s" in text and "rollouts/s" in text and "bytes per image" in text
+    assert "steps/s" in text and "actions/s" in text and "frames/s" in text and "rollouts/s" in text and "bytes per image" in text
     assert "collect scaling" in text and "IK solve from Init" in text and "learn:" in text

@@ -370,3 +370,74 @@ def test_a_move_after_a_move_starts_from_the_retreat_and_leaves_the_object(scene
     assert direction * first[1] == pytest.approx(0.388, abs=0.02)
     np.testing.assert_allclose(outcomes[2].object_after.position, outcomes[1].object_after.position, atol=0.01)
     assert scene.object_on_table()
+
+
+# -- the arm's QP against mink's -------------------------------------------------------------
+MINK = ActionConfig(solver="mink")
+
+
+@pytest.mark.parametrize("action", ACTIONS)
+def test_the_arm_qp_solves_minks_problem(scene, action):
+    """Our QP of the arm's joints alone is mink.solve_ik's problem with the other DOFs frozen: from
+    Init and from a neighbouring solution, the same joints (1e-9 rad) after the same iterations."""
+    scene.reset("red")
+    obj = scene.object_pose().position
+    previous = action_target("AR", obj)
+    target = action_target(action, obj, previous)
+    iterations = 0
+    for qpos in (scene.data.qpos.copy(), _with_arm(scene, solve_ik(scene.model, scene.data.qpos, previous, MINK).q)):
+        ours, theirs = solve_ik(scene.model, qpos, target, CFG), solve_ik(scene.model, qpos, target, MINK)
+        assert ours.iterations == theirs.iterations
+        iterations += ours.iterations
+        assert ours.reached == theirs.reached
+        np.testing.assert_allclose(ours.q, theirs.q, rtol=0, atol=1e-9)
+    assert iterations > 0
+
+
+def test_the_arm_qp_with_a_torso_joint_solves_minks_problem():
+    """Joints that are not neighbours in the model's DOFs (the arm and a torso slide) and a joint at its limit."""
+    spec = build_fetch_spec(FetchSceneConfig())
+    spec.body("robot0:torso_lift_link").add_joint(
+        name="torso", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1], range=[0.0, 0.4], limited=mujoco.mjtLimited.mjLIMITED_TRUE
+    )
+    spec.fuse_static()
+    model = spec.compile()
+    qpos = model.qpos0.copy()
+    qpos[[model.joint(j).qposadr[0] for j in ARM_JOINTS]] = READY_POSTURE
+    joints, posture = (*ARM_JOINTS, "torso"), (*READY_POSTURE, 0.0)
+    target = np.array([0.6, 0.0, 1.45])
+    ours = solve_ik(model, qpos, target, CFG, joints, posture)
+    theirs = solve_ik(model, qpos, target, MINK, joints, posture)
+    assert ours.reached and theirs.reached and ours.iterations == theirs.iterations
+    np.testing.assert_allclose(ours.q, theirs.q, rtol=0, atol=1e-9)
+
+
+def test_an_action_executed_with_either_solver_moves_the_same(scene):
+    """A push streamed through ~150 waypoints: the arm and the pushed object end where mink's
+    solves put them (1e-8), so the solver changes the cost of a path, not the path."""
+    ends = []
+    for cfg in (CFG, MINK):
+        scene.reset("red")
+        approach = execute_action(scene, "AR", None, cfg)
+        push = execute_action(scene, "ML", approach.target, cfg)
+        ends.append((scene.data.qpos.copy(), push.object_after.position))
+    np.testing.assert_allclose(ends[0][0], ends[1][0], rtol=0, atol=1e-8)
+    assert abs(ends[0][1][1] - ends[1][1][1]) < 1e-8 and ends[0][1][1] > scene.cfg.placement_center[1] + 0.2
+
+
+def test_the_gripper_turns_as_minks_slerp():
+    """The waypoints' rotations: r0 exp(f log(r0^T r1)), as mink's SO3.interpolate, near a half turn too."""
+    import mink
+
+    from mindseye.collect.control.ik import _slerp
+
+    rng = np.random.default_rng(3)
+    fractions = np.array([0.0, 0.1, 0.5, 0.9, 1.0])
+    for angle in (0.3, 2.0, np.pi - 1e-7):
+        q = rng.normal(size=4)
+        r0 = mink.SO3(wxyz=q / np.linalg.norm(q)).as_matrix()
+        axis = rng.normal(size=3)
+        r1 = r0 @ mink.SO3.exp(angle * axis / np.linalg.norm(axis)).as_matrix()
+        start, end = mink.SO3.from_matrix(r0), mink.SO3.from_matrix(r1)
+        expected = np.stack([start.interpolate(end, f).as_matrix() for f in fractions])
+        np.testing.assert_allclose(_slerp(r0, r1, fractions), expected, rtol=0, atol=1e-9)
