@@ -127,6 +127,47 @@ def bench_icub(cfg: PipelineConfig, b: BenchConfig) -> list[BenchRow]:
     return rows
 
 
+def _bench_settle(
+    scene: ICubToolScene, posture: str, trajectories: list, substeps: int, settle_steps: int, events, repeats: int
+) -> BenchRow:
+    """The settle phase as :meth:`ICubToolScene.play` runs it after each movement (the arm held, the
+    toy's pose read and the at-rest test applied every control step, until the toy rests or the
+    settle time is spent) next to ``mj_step`` for the same control steps from the same states."""
+    starts = []
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    for traj in trajectories:  # the state at each movement's end
+        scene.reset(posture)
+        for k in range(1, len(traj.position)):
+            scene.set_arm_target(traj.position[k])
+            scene.step(substeps)
+        state = np.zeros(mujoco.mj_stateSize(scene.model, spec))
+        mujoco.mj_getState(scene.model, scene.data, state, spec)
+        starts.append((state, scene.arm_qpos()))
+    data = mujoco.MjData(scene.model)
+
+    def hold(state: np.ndarray) -> int:
+        mujoco.mj_setState(scene.model, scene.data, state, spec)
+        mujoco.mj_forward(scene.model, scene.data)
+        n = 0
+        for n, _ in scene.play(scene.arm_qpos()[None], substeps, settle_steps, events):
+            pass
+        return n
+
+    counts = [hold(state) for state, _ in starts]
+
+    def ours() -> int:
+        return sum(hold(state) for state, _ in starts)
+
+    def bare() -> int:
+        for (state, q), n in zip(starts, counts):
+            mujoco.mj_setState(scene.model, data, state, spec)
+            data.ctrl[:] = q
+            mujoco.mj_step(scene.model, data, nstep=substeps * n)
+        return sum(counts)
+
+    return _side_by_side(f"settle ({statistics.median(counts):g} control steps)", "steps/s", ours, bare, repeats)
+
+
 def bench_rollouts(cfg: PipelineConfig, b: BenchConfig) -> tuple[list[BenchRow], dict[str, float]]:
     """Babbling and experience rollouts as collect runs them (DMP, physics, renders, logging, event
     detection) versus a bare loop of the same physics steps and renders; and the bytes per image.
@@ -158,8 +199,15 @@ def bench_rollouts(cfg: PipelineConfig, b: BenchConfig) -> tuple[list[BenchRow],
         )
         infant = Infant(0, ("pull", "touch"), np.random.SeedSequence(0))
         ctx = RolloutContext(scene, c.dmp, c.exploration, c.events, c.pc_map, writer.begin_episode, infant)
+        # Each rollout's control steps, its settle phase included (the toy comes to rest at a
+        # different step after each movement): the bare loops run exactly as many.
+        steps = []
+        for theta in thetas:
+            scene.reset(posture)
+            rollout(ctx, theta, 0.0, None, {"phase": "babbling", "posture": posture})
+            steps.append(round(scene.time / (substeps * scene.model.opt.timestep)) + 1)
         for phase, rate in (("babbling", c.exploration.search_image_rate), ("experience", c.exploration.experience_image_rate)):
-            take = frame_schedule(trajectories[0].time, rate)
+            takes = [frame_schedule(np.arange(n) * c.exploration.control_dt, rate) for n in steps]
 
             def ours(phase=phase, rate=rate) -> int:
                 for theta in thetas:
@@ -167,24 +215,26 @@ def bench_rollouts(cfg: PipelineConfig, b: BenchConfig) -> tuple[list[BenchRow],
                     rollout(ctx, theta, rate, None, {"phase": phase, "posture": posture})
                 return len(thetas)
 
-            def bare(take=take) -> int:
-                for traj in trajectories:
+            def bare(takes=takes) -> int:
+                for traj, take in zip(trajectories, takes):
                     mujoco.mj_resetData(scene.model, data)
                     data.qpos[scene.arm_qpos_adr] = y0
                     data.ctrl[:] = y0
                     mujoco.mj_forward(scene.model, data)
-                    last = len(traj.position) - 1
+                    last = len(take) - 1
                     for k in range(last + 1):
                         if take[k]:
                             renderer.update_scene(data, camera=cam, scene_option=option)
                             renderer.render()
                         if k < last:
-                            data.ctrl[:] = traj.position[k + 1]
+                            data.ctrl[:] = traj.position[min(k + 1, len(traj.position) - 1)]  # then held
                             mujoco.mj_step(scene.model, data, nstep=substeps)
                 return len(trajectories)
 
-            name = f"{phase} rollouts ({int(take.sum())} frames)"
+            frames = statistics.median(int(t.sum()) for t in takes)
+            name = f"{phase} rollouts ({frames:g} frames, settle included)"
             rows.append(_side_by_side(name, "rollouts/s", ours, bare, b.repeats))
+        rows.append(_bench_settle(scene, posture, trajectories, substeps, c.exploration.settle_steps, c.events, b.repeats))
         writer.close()
     renderer.close()
     # Bytes per image: one experience rollout's frames, written in each format.

@@ -31,14 +31,9 @@ def test_bench_reports_side_by_side_ratios(write_config, tmp_path, capsys):
     assert code == 0
     report = json.loads(out_json.read_text())
     names = [r["name"] for r in report["rows"]]
-    assert names == [
-        "icub_tool physics",
-        "icub_tool render",
-        "babbling rollouts (2 frames)",
-        "experience rollouts (21 frames)",
-        "fetch_sort physics",
-        "fetch_action (mink loop)",
-    ]
+    assert [n.split()[0] for n in names] == ["icub_tool", "icub_tool", "babbling", "experience", "settle", "fetch_sort", "fetch_action"]
+    assert names[2] == "babbling rollouts (2 frames, settle included)" and names[3].endswith("frames, settle included)")
+    assert int(names[3].split("(")[1].split()[0]) >= 16  # 10 Hz over the 1.5 s movement, and its settle
     for r in report["rows"]:
         assert r["ours"] > 0 and r["bare"] > 0 and math.isclose(r["ratio"], r["ours"] / r["bare"])
     assert [(s["infants"], s["workers"]) for s in report["scaling"]] == [(1, 1), (2, 1), (2, 2), (4, 2)]

@@ -185,7 +185,10 @@ def test_reactive_and_planning_worlds_agree_where_the_imagery_is_exact(evaluated
     tr = icub_transitions(ds, row["individual"], 32, 24)
     k = int(np.flatnonzero(tr.episode_id == row["episode_id"])[0])
     before, after, neuron = tr.before[k], tr.after[k], int(tr.action[k])
-    imagery = make_imagery(collect.exploration.n_neurons, tr.layout, ImageryConfig()).fit(before[None], [neuron], after[None])
+    # carry "after": the one transition's next map carried by a zero shift is that map exactly (the
+    # default rigid carry would shift the situation's own map, exact only to the map's cells)
+    exact = ImageryConfig(carry="after")
+    imagery = make_imagery(collect.exploration.n_neurons, tr.layout, exact).fit(before[None], [neuron], after[None])
     imagined, _ = PlanningWorld(imagery, lambda s: 0.0).step(before, neuron)
     scene = ICubToolScene(collect.icub_tool)
     try:
