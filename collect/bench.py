@@ -477,7 +477,8 @@ def format_rows(rows: list[BenchRow]) -> str:
             return f"{v / 1e6:,.1f} MB/s"
         return f"{v:,.1f} {unit}" if v < 100 else f"{v:,.0f} {unit}"
 
-    out = [f"{'benchmark':<28} {'ours':>16} {'bare':>16} {'ours/bare':>10}"]
+    width = max([28, *(len(r.name) for r in rows)])
+    out = [f"{'benchmark':<{width}} {'ours':>16} {'bare':>16} {'ours/bare':>10}"]
     for r in rows:
-        out.append(f"{r.name:<28} {fmt(r.ours, r.unit):>16} {fmt(r.bare, r.unit):>16} {r.ratio:>10.3f}")
+        out.append(f"{r.name:<{width}} {fmt(r.ours, r.unit):>16} {fmt(r.bare, r.unit):>16} {r.ratio:>10.3f}")
     return "\n".join(out)
