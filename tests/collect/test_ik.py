@@ -156,8 +156,8 @@ def _with_arm(scene, q: np.ndarray) -> np.ndarray:
     return qpos
 
 
-def test_ik_moves_only_the_arm_joints():
-    """With a torso joint put back, a target above the arm's reach is out of reach: the torso is frozen."""
+def _fetch_with_a_torso_joint() -> tuple[mujoco.MjModel, np.ndarray]:
+    """The Fetch with its torso lift put back as a slide joint (at its lower limit), the arm at READY_POSTURE."""
     spec = build_fetch_spec(FetchSceneConfig())
     spec.body("robot0:torso_lift_link").add_joint(
         name="torso", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1], range=[0.0, 0.4], limited=mujoco.mjtLimited.mjLIMITED_TRUE
@@ -165,8 +165,14 @@ def test_ik_moves_only_the_arm_joints():
     spec.fuse_static()
     model = spec.compile()
     qpos = model.qpos0.copy()
+    qpos[[model.joint(j).qposadr[0] for j in ARM_JOINTS]] = READY_POSTURE
+    return model, qpos
+
+
+def test_ik_moves_only_the_arm_joints():
+    """With a torso joint put back, a target above the arm's reach is out of reach: the torso is frozen."""
+    model, qpos = _fetch_with_a_torso_joint()
     arm = [model.joint(j).qposadr[0] for j in ARM_JOINTS]
-    qpos[arm] = READY_POSTURE
     qpos[[model.joint(j).qposadr[0] for j in ("robot0:r_gripper_finger_joint", "robot0:l_gripper_finger_joint")]] = 0.05
     target = np.array([0.6, 0.0, 1.45])  # 0.8 m from the shoulder, the arm reaches 0.67 m; with the torso up it is in reach
 
@@ -396,14 +402,7 @@ def test_the_arm_qp_solves_minks_problem(scene, action):
 
 def test_the_arm_qp_with_a_torso_joint_solves_minks_problem():
     """Joints that are not neighbours in the model's DOFs (the arm and a torso slide) and a joint at its limit."""
-    spec = build_fetch_spec(FetchSceneConfig())
-    spec.body("robot0:torso_lift_link").add_joint(
-        name="torso", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1], range=[0.0, 0.4], limited=mujoco.mjtLimited.mjLIMITED_TRUE
-    )
-    spec.fuse_static()
-    model = spec.compile()
-    qpos = model.qpos0.copy()
-    qpos[[model.joint(j).qposadr[0] for j in ARM_JOINTS]] = READY_POSTURE
+    model, qpos = _fetch_with_a_torso_joint()
     joints, posture = (*ARM_JOINTS, "torso"), (*READY_POSTURE, 0.0)
     target = np.array([0.6, 0.0, 1.45])
     ours = solve_ik(model, qpos, target, CFG, joints, posture)
