@@ -131,7 +131,8 @@ def test_evaluate_refuses_a_model_of_another_dataset_by_name_and_goes_on(copy, c
 
 def test_an_evaluation_killed_after_one_task_reruns_only_the_others(copy, monkeypatch):
     data, path, sets = copy
-    sets = [*sets, "--set", "evaluate.workers=1"]
+    # one worker, so the order of the tasks is known; no learning curves or replays (three evaluations)
+    sets = [*sets, "--set", "evaluate.workers=1", "--set", "evaluate.curves=false", "--set", "evaluate.replays=0"]
     real, calls = evaluate_stage._run, []
 
     def dies_on_the_fetch(task):
