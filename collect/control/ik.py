@@ -20,10 +20,11 @@ MR      (x_prev,   y - 0.3, z_prev)         move the object to the right
 values since the two variables can be taken from the previous action").
 
 The paper reached these targets with MoveIt; here :func:`solve_ik` does it by differential IK
-(``mink``'s problem, solved for the arm's joints alone with ``daqp``), moving only the seven arm joints, with the gripper held in one fixed orientation, and
-:func:`execute_action` drives the arm there under position control so that the object is pushed by
-the physics. The gripper point is the ``wrist`` site (the origin of ``wrist_roll_link``), the frame
-Fetch's MoveIt interface poses by default; see :class:`ActionConfig`.
+(``mink``'s problem, solved for the arm's joints alone with ``daqp``), moving only the seven arm
+joints, with the gripper held in one fixed orientation, and :func:`execute_action` drives the arm
+there under position control so that the object is pushed by the physics. The gripper point is
+the ``wrist`` site (the origin of ``wrist_roll_link``), the frame Fetch's MoveIt interface poses by
+default; see :class:`ActionConfig`.
 
 What the physics makes of the paper's offsets (gripper open, box at the placement centre): from a
 prepare target (x - 0.3) the fingers are 16 cm behind the object, so ML or MR right after PC/PL/PR
@@ -318,9 +319,8 @@ def _iterate(
     while it < max_iterations and not (pos_err <= cfg.position_tolerance / 10 and rot_err <= tol_rot / 10):
         if use_mink:
             try:
-                v = mink.solve_ik(
-                    conf, [s.frame, s.posture], dt=1.0, solver="daqp", damping=cfg.damping, limits=s.limits, constraints=[s.freeze]
-                )
+                tasks, frozen = [s.frame, s.posture], [s.freeze]
+                v = mink.solve_ik(conf, tasks, dt=1.0, solver="daqp", damping=cfg.damping, limits=s.limits, constraints=frozen)
             except mink.NoSolutionFound:
                 break
             conf.integrate_inplace(v, 1.0)
@@ -328,7 +328,7 @@ def _iterate(
             step = s.arm.velocity(goal, s.rest, cfg.posture_cost, cfg.damping, cfg.step_limit)
             if step is None:
                 break
-            q[s.qpos_adr] = data.qpos[s.qpos_adr] + step
+            q[s.qpos_adr] += step  # q is the configuration the solver's data holds
             s.arm.update(q)
         it += 1
         new_pos, new_rot = errors()

@@ -276,7 +276,8 @@ class ActionConfig:
     waypoint_iterations: int = param(10, ge=1)  # IK iterations per waypoint of a Cartesian path
     step_limit: float = param(0.2, gt=0.0)  # rad: largest joint change per IK iteration
     damping: float = param(1e-3, ge=0.0)  # Levenberg-Marquardt damping of the QP
-    solver: Literal["arm", "mink"] = "arm"  # the QP of the arm's joints alone (daqp) | mink.solve_ik over every DOF, the others frozen
+    # the QP of the arm's joints alone (daqp) | mink.solve_ik over every DOF, the others frozen: the same joints
+    solver: Literal["arm", "mink"] = "arm"
     posture_cost: float = param(1e-2, ge=0.0)  # pull of the redundant DOF towards READY_POSTURE
     path: Literal["cartesian", "joint"] = "cartesian"  # how the arm gets there; see execute_action
     duration: float = param(2.0, gt=0.0)  # s: time to move from the current pose to the target

@@ -31,7 +31,8 @@ def test_bench_reports_side_by_side_ratios(write_config, tmp_path, capsys):
     assert code == 0
     report = json.loads(out_json.read_text())
     names = [r["name"] for r in report["rows"]]
-    assert [n.split()[0] for n in names] == ["icub_tool", "icub_tool", "babbling", "experience", "settle", "fetch_sort", "fetch_action"]
+    first_words = ["icub_tool", "icub_tool", "babbling", "experience", "settle", "fetch_sort", "fetch_action"]
+    assert [n.split()[0] for n in names] == first_words
     assert names[2] == "babbling rollouts (2 frames, settle included)" and names[3].endswith("frames, settle included)")
     assert int(names[3].split("(")[1].split()[0]) >= 16  # 10 Hz over the 1.5 s movement, and its settle
     for r in report["rows"]:
