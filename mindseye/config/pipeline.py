@@ -23,6 +23,7 @@ keys are reported first, anywhere in the file; then the result is validated into
 from __future__ import annotations
 
 import copy
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -70,7 +71,7 @@ class LoadedConfig:
     config: PipelineConfig
     profile: str  # the profile merged over the base, "" if none
     source: Path
-    base: Path | None = None  # what data_dir is relative to: the config file's folder (None) or this
+    base: Path | None = None  # what data_dir is relative to: the folder the file was named in (None: its own)
 
     @property
     def data_dir(self) -> Path:
@@ -164,6 +165,9 @@ def load_pipeline(path: str | Path | None = None, profile: str | None = None, ov
             located = ConfigError("", f"--set {exc}" if not str(exc).startswith("--set") else str(exc))
             located.key = exc.key
             raise located from None
+    # data_dir is relative to the folder the file was named in: a symlinked pipeline.yaml (the
+    # repository root's points into the package) keeps its data beside the link, not its target.
+    base = base or Path(os.path.abspath(source)).parent
     return LoadedConfig(config, chosen or "", source.resolve(), base)
 
 

@@ -175,3 +175,17 @@ def test_resolved_yaml_round_trips(write_config):
     loaded = load_pipeline(write_config(), overrides=["seed=7"])
     again = from_mapping(PipelineConfig, yaml.safe_load(loaded.to_yaml()))
     assert again == loaded.config
+
+
+def test_data_dir_is_beside_a_symlinked_config_not_its_target(tmp_path):
+    # The repository root's pipeline.yaml is a symlink into the package: `mindseye run` there must
+    # write ./data, not mindseye/config/data.
+    target = tmp_path / "package" / "pipeline.yaml"
+    target.parent.mkdir()
+    target.write_text("data_dir: data\n")
+    link = tmp_path / "work" / "pipeline.yaml"
+    link.parent.mkdir()
+    link.symlink_to(target)
+    loaded = load_pipeline(link)
+    assert loaded.data_dir == (tmp_path / "work" / "data").resolve()
+    assert load_pipeline(target).data_dir == (tmp_path / "package" / "data").resolve()
