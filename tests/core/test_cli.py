@@ -68,7 +68,10 @@ def test_version(capsys):
 def test_without_a_pipeline_yaml_the_packaged_default_is_used_with_data_here(tmp_path):
     result = _mindseye("config", "--profile", "paper", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
-    assert result.stdout.startswith("# resolved from mindseye's own pipeline.yaml, profile paper") and "explored: 30" in result.stdout
+    assert (
+        result.stdout.startswith("# resolved from mindseye's own pipeline.yaml, profile paper")
+        and "explored: 30" in result.stdout
+    )
     from mindseye.config.pipeline import DEFAULT_CONFIG, load_pipeline
 
     assert DEFAULT_CONFIG.is_file()
