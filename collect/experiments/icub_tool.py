@@ -30,6 +30,7 @@ the same function that judges a logged episode again.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,7 +41,7 @@ import numpy as np
 from mindseye.collect.control.dmp import integrate, n_params
 from mindseye.collect.control.pibb import SearchDistribution, optimize
 from mindseye.collect.experiments.base import Experiment, register_experiment, shard_writer
-from mindseye.collect.sim.icub_tool import ARM_JOINTS, POSTURES, ICubToolScene
+from mindseye.collect.sim.icub_tool import ARM_JOINTS, POSTURES, ICubToolScene, StepTrace
 from mindseye.config.collect import (
     CollectConfig,
     DMPConfig,
@@ -205,32 +206,35 @@ def rollout(ctx: RolloutContext, theta: np.ndarray, image_rate: float, target: s
     t0 = scene.time
     size = last + settle_steps + 1
     times, distance = np.zeros(size), np.zeros(size)  # s, m per control step
-    tool_pos, tool_quat, toy_pos = np.zeros((size, 3)), np.zeros((size, 4)), np.zeros((size, 3))
-    frames: list[np.ndarray] = []
+    trace = StepTrace.empty(size, len(ARM_JOINTS))  # written out after the rollout, in one pass
+    images: dict[int, np.ndarray] = {}  # control step -> its camera frame
     error = ""
     k, framed = 0, -1  # the step recorded last, and the last step with a frame
+    tick = -1.0  # the camera clock's last whole tick
 
-    def frame(k: int, t: float) -> None:
+    def frame(k: int) -> None:
         nonlocal framed
-        frames.append(scene.render())
-        rec.image(t, frames[-1])
+        images[k] = scene.render()
         framed = k
 
     try:
         for k, q_target in scene.play(traj.position, ctx.substeps, settle_steps, ctx.events):
             times[k] = t = scene.time - t0
-            rec.joint_state(t, ARM_JOINTS, scene.arm_qpos(), scene.arm_qvel(), q_target)
-            toy, tip = scene.toy_pose(), scene.tool_tip_pose()
-            rec.poses(t, {"toy": toy, "tool_tip": tip})
-            toy_pos[k], tool_pos[k], tool_quat[k] = toy.position, tip.position, tip.quaternion
+            scene.trace(trace, k, q_target)
             distance[k] = scene.tool_toy_distance()
-            if k == 0 or _tick(t, image_rate) > _tick(times[k - 1], image_rate):
-                frame(k, t)
+            now = math.floor(t * image_rate + 1e-9)  # the rule of frame_schedule, step by step
+            if k == 0 or now > tick:
+                frame(k)
+            tick = now
         if framed != k:
-            frame(k, times[k])  # the last frame: the toy at rest (or the settle time spent)
+            frame(k)  # the last frame: the toy at rest (or the settle time spent)
     except SimulationError as exc:
         error = str(exc)
-    n = k + 1  # control steps recorded
+    finally:  # also when something else went wrong: what ran is logged
+        n = k + 1  # control steps recorded
+        rec.steps(times[:n], ARM_JOINTS, *trace.joints(n), trace.poses(n), images)
+    frames = list(images.values())
+    toy_pos, tool_pos, tool_quat = trace.toy_position, trace.tool_position, trace.tool_quaternion
     settle_time = float(times[n - 1] - times[min(last, n - 1)])
     record = ICubRecord(
         frames,

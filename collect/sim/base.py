@@ -27,7 +27,7 @@ __all__ = [
 ]
 
 FULL_STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # physics, controls and solver warm start
-_BAD_STATE = [int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQVEL), int(mujoco.mjtWarning.mjWARN_BADQACC)]
+_BAD_STATE = slice(int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQACC) + 1)  # qpos, qvel, qacc
 
 
 class Pose(NamedTuple):

@@ -34,7 +34,7 @@ from mindseye.collect.sim.base import ArmScene, Pose, register_scene
 from mindseye.config.collect import EventConfig, ICubToolSceneConfig
 from mindseye.events import TableArea, icub_scene_info, toy_at_rest, toy_in_reach
 
-__all__ = ["ARM_JOINTS", "POSTURES", "ICubToolScene", "build_icub_tool_spec"]
+__all__ = ["ARM_JOINTS", "POSTURES", "ICubToolScene", "StepTrace", "build_icub_tool_spec"]
 
 ARM_JOINTS: tuple[str, ...] = (
     "r_shoulder_pitch",
@@ -198,6 +198,35 @@ def _look_at_quat(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
     return quat
 
 
+@dataclass(frozen=True)
+class StepTrace:
+    """What a rollout logs of each control step, kept in preallocated arrays while it runs (row k:
+    step k) and written out after it (:meth:`mindseye.dataset.writer.EpisodeRecorder.steps`)."""
+
+    arm_position: np.ndarray  # (size, 7) rad
+    arm_velocity: np.ndarray  # (size, 7) rad/s
+    arm_target: np.ndarray  # (size, 7) rad, the target the arm was driven toward to get there
+    toy_position: np.ndarray  # (size, 3) m
+    toy_quaternion: np.ndarray  # (size, 4) w, x, y, z
+    tool_position: np.ndarray  # (size, 3) m, the tool_tip frame
+    tool_quaternion: np.ndarray  # (size, 4) w, x, y, z
+
+    @classmethod
+    def empty(cls, size: int, joints: int) -> StepTrace:
+        return cls(*(np.zeros((size, m)) for m in (joints, joints, joints, 3, 4, 3, 4)))
+
+    def joints(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The first ``n`` steps' joint positions, velocities and targets."""
+        return self.arm_position[:n], self.arm_velocity[:n], self.arm_target[:n]
+
+    def poses(self, n: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """The first ``n`` steps' poses of the logged frames (the ``/tf`` frames ``toy`` and ``tool_tip``)."""
+        return {
+            "toy": (self.toy_position[:n], self.toy_quaternion[:n]),
+            "tool_tip": (self.tool_position[:n], self.tool_quaternion[:n]),
+        }
+
+
 @register_scene("icub_tool")
 @dataclass
 class ICubToolScene(ArmScene):
@@ -247,6 +276,18 @@ class ICubToolScene(ArmScene):
         mujoco.mju_mat2Quat(quat, self.data.site_xmat[self._tip_site])
         return Pose(self.data.site_xpos[self._tip_site].copy(), quat)
 
+    def trace(self, out: StepTrace, k: int, target: np.ndarray) -> None:
+        """Copy the current state into row ``k`` of ``out`` (the values :meth:`arm_qpos`,
+        :meth:`arm_qvel`, :meth:`toy_pose` and :meth:`tool_tip_pose` give, without their objects)."""
+        d, adr = self.data, self.toy_qpos_adr
+        out.arm_position[k] = d.qpos[self.arm_qpos_adr]
+        out.arm_velocity[k] = d.qvel[self.arm_dof_adr]
+        out.arm_target[k] = target
+        out.toy_position[k] = d.qpos[adr : adr + 3]
+        out.toy_quaternion[k] = d.qpos[adr + 3 : adr + 7]
+        out.tool_position[k] = d.site_xpos[self._tip_site]
+        mujoco.mju_mat2Quat(out.tool_quaternion[k], d.site_xmat[self._tip_site])
+
     def tip_to_toy_distance(self) -> float:
         """Horizontal distance between the tool tip's centre and the toy's axis (m)."""
         return float(np.linalg.norm(self.tool_tip_pose().position[:2] - self.toy_pose().position[:2]))
@@ -269,15 +310,16 @@ class ICubToolScene(ArmScene):
         """
         last = len(targets) - 1
         t0 = self.time
-        times, positions = [], []
+        times, positions = np.zeros(last + settle_steps + 1), np.zeros((last + settle_steps + 1, 3))
+        toy = self.data.qpos[self.toy_qpos_adr : self.toy_qpos_adr + 3]  # a view: the toy's position now
         target = np.asarray(targets[0], float)
         k = 0
         while True:
             yield k, target
-            times.append(self.time - t0)
-            positions.append(self.toy_pose().position)
+            times[k] = self.time - t0
+            positions[k] = toy
             if k >= last:
-                self.at_rest = toy_at_rest(times, positions, events)
+                self.at_rest = toy_at_rest(times[: k + 1], positions[: k + 1], events)
                 if self.at_rest or k >= last + settle_steps:
                     return
                 if k == last:
@@ -290,7 +332,9 @@ class ICubToolScene(ArmScene):
 
     def tool_toy_distance(self, distmax: float = 0.2) -> float:
         """Smallest signed distance between the tool (tip or handle) and the toy, capped at ``distmax`` (m)."""
-        return min(mujoco.mj_geomDistance(self.model, self.data, g, self._toy_geom, distmax, None) for g in self._tool_geoms)
+        m, d, toy = self.model, self.data, self._toy_geom
+        tip, handle = self._tool_geoms
+        return min(mujoco.mj_geomDistance(m, d, tip, toy, distmax, None), mujoco.mj_geomDistance(m, d, handle, toy, distmax, None))
 
     def table_area(self) -> TableArea:
         """The table top and the reachable area in world x, y: the frame of the event detectors."""

@@ -53,6 +53,15 @@ def _json_bytes(payload: Mapping[str, Any]) -> bytes:
         raise TypeError(f"cannot write to a JSON channel: {exc}") from None
 
 
+def _json_rows(array: np.ndarray, n: int) -> list[bytes]:
+    """orjson's text of each row of a float array (n, J), split from one call on the whole array."""
+    a = np.asarray(array, dtype=np.float64).reshape(n, -1)
+    text = orjson.dumps(np.ascontiguousarray(a), option=orjson.OPT_SERIALIZE_NUMPY)
+    if a.shape[1] == 0:
+        return [b"[]"] * n
+    return [b"[" + row + b"]" for row in text[2:-2].split(b"],[")]
+
+
 def _validator(kind: str):
     """A JSON Schema validator of channel ``kind`` (jsonschema is only needed when validating)."""
     import jsonschema
@@ -226,18 +235,21 @@ class EpisodeRecorder:
         """World poses of named frames at ``t``: {name: (position (3,), quaternion w, x, y, z (4,))},
         as one ``foxglove.FrameTransforms`` message (built once per set of frames and refilled)."""
         ns = self._ns(t)
-        msg = self.shard._tf.get(tuple(frames))
+        self.shard.write_message("tf", ns, self._tf_bytes(ns, tuple(frames), list(frames.values())))
+
+    def _tf_bytes(self, ns: int, names: tuple[str, ...], poses: list[tuple[np.ndarray, np.ndarray]]) -> bytes:
+        msg = self.shard._tf.get(names)
         if msg is None:
-            msg = self.shard._tf[tuple(frames)] = FrameTransforms()
-            for name in frames:
+            msg = self.shard._tf[names] = FrameTransforms()
+            for name in names:
                 msg.transforms.add(parent_frame_id=WORLD_FRAME, child_frame_id=name)
         seconds, nanos = divmod(ns, 10**9)
-        for tf, (position, quaternion_wxyz) in zip(msg.transforms, frames.values()):
+        for tf, (position, quaternion_wxyz) in zip(msg.transforms, poses):
             tf.timestamp.seconds, tf.timestamp.nanos = seconds, nanos
             tr, rot = tf.translation, tf.rotation
             tr.x, tr.y, tr.z = np.asarray(position).tolist()
             rot.w, rot.x, rot.y, rot.z = np.asarray(quaternion_wxyz).tolist()  # foxglove orders x, y, z, w
-        self.shard.write_message("tf", ns, msg.SerializeToString())
+        return msg.SerializeToString()
 
     def joint_state(
         self, t: float, names: tuple[str, ...], position: np.ndarray, velocity: np.ndarray, target: np.ndarray
@@ -246,6 +258,53 @@ class EpisodeRecorder:
             "joint_states", self._ns(t), {"name": list(names), "position": position, "velocity": velocity, "target": target}
         )
         self.n_joint_states += 1
+
+    def steps(
+        self,
+        times: np.ndarray,
+        names: tuple[str, ...],
+        position: np.ndarray,
+        velocity: np.ndarray,
+        target: np.ndarray,
+        poses: Mapping[str, tuple[np.ndarray, np.ndarray]],
+        images: Mapping[int, np.ndarray] | None = None,
+    ) -> None:
+        """A rollout's per-control-step messages, kept as arrays while it ran and written in one pass:
+        the same messages, bytes and order as a :meth:`joint_state`, a :meth:`poses` and, at the steps
+        in ``images``, an :meth:`image` call per step would write, with the rollout off the encoder.
+
+        Args:
+            times: (T,) s from the episode's start, one per control step.
+            position, velocity, target: (T, J) float64 joint positions, velocities and targets.
+            poses: {frame name: (positions (T, 3), quaternions w, x, y, z (T, 4))}.
+            images: {step index: RGB image (H, W, 3)}, written after that step's poses.
+        """
+        times = np.asarray(times, float)
+        n = len(times)
+        if n == 0:
+            return
+        ns = self.base_ns + np.rint(times * 1e9).astype(np.int64)
+        bad = (ns - self.base_ns < 0) | (ns - self.base_ns >= EPISODE_SLOT_NS - 1)
+        if bad.any():
+            raise ValueError(f"episode {self.episode_id}: time {times[bad.argmax()]} s is outside its log-time slot")
+        # One orjson call per array: its rows are exactly what orjson writes for each (J,) row alone.
+        head = b'{"name":' + orjson.dumps(list(names)) + b',"position":'
+        rows = [_json_rows(a, n) for a in (position, velocity, target)]
+        validators, write = self.shard._validators, self.shard.write_message
+        names_tf, tracks = tuple(poses), [(np.asarray(p), np.asarray(q)) for p, q in poses.values()]
+        images = images or {}
+        for k in range(n):
+            t_ns = int(ns[k])
+            data = b"".join((head, rows[0][k], b',"velocity":', rows[1][k], b',"target":', rows[2][k], b"}"))
+            if validators is not None:
+                self.shard.write_json("joint_states", t_ns, orjson.loads(data))
+            else:
+                write("joint_states", t_ns, data)
+            write("tf", t_ns, self._tf_bytes(t_ns, names_tf, [(p[k], q[k]) for p, q in tracks]))
+            if k in images:
+                self.image(float(times[k]), images[k])
+        self.last_ns = max(self.last_ns, int(ns.max()))
+        self.n_joint_states += n
 
     def record(self, kind: Literal["action", "outcome", "evidence"], t: float, payload: Mapping[str, Any]) -> None:
         self.shard.write_json(kind, self._ns(t), payload)

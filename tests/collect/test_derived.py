@@ -34,6 +34,9 @@ class Recorder:
     def joint_state(self, *args):
         pass
 
+    def steps(self, *args):
+        pass
+
     def record(self, *args):
         pass
 

@@ -139,3 +139,58 @@ def test_reused_tf_messages_serialize_as_fresh_ones(tmp_path):
             ]
         )
         assert data == fresh.SerializeToString()
+
+
+def _per_step(rec, times, names, position, velocity, target, poses, images=None):
+    """Today's encoder: the per-step calls a rollout made while it ran, one control step at a time."""
+    for k, t in enumerate(times):
+        rec.joint_state(float(t), names, position[k], velocity[k], target[k])
+        rec.poses(float(t), {name: (p[k], q[k]) for name, (p, q) in poses.items()})
+        if images and k in images:
+            rec.image(float(t), images[k])
+
+
+@pytest.mark.parametrize("validate", [False, True])
+def test_rollouts_written_in_one_pass_are_byte_identical_to_step_by_step(small_scene, tmp_path, monkeypatch, validate):
+    from mindseye.dataset.writer import EpisodeRecorder
+
+    def shard(name):
+        c = CollectConfig()
+        (tmp_path / name).mkdir()
+        camera = small_scene.camera_model()
+        writer = RotatingShardWriter(tmp_path / name, "icub_tool", 0, "raw", 100, 0, 100, camera=camera, validate=validate)
+        infant = Infant(0, ("pull",), np.random.SeedSequence(0))
+        ctx = RolloutContext(small_scene, c.dmp, c.exploration, c.events, c.pc_map, writer.begin_episode, infant)
+        for rate in (0.0, 10.0, 25.0):  # first and last frame, the experience rate, a frame every other step
+            small_scene.reset("tool_behind_toy")
+            rollout(ctx, THETA, rate, "pull", {"phase": "babbling", "posture": "tool_behind_toy"})
+        rows = writer.close()
+        return (tmp_path / name / rows[0]["file"]).read_bytes(), rows
+
+    batch, rows = shard("batch")
+    monkeypatch.setattr(EpisodeRecorder, "steps", _per_step)
+    step_by_step, rows_before = shard("step_by_step")
+    assert [r["n_joint_states"] for r in rows] == [r["n_joint_states"] for r in rows_before]
+    assert rows[-1]["n_images"] > rows[1]["n_images"] > rows[0]["n_images"] == 2
+    assert batch == step_by_step
+
+
+def test_a_step_trace_holds_what_the_scene_getters_give(small_scene):
+    from mindseye.collect.sim.icub_tool import StepTrace
+
+    small_scene.reset("small_gap")
+    small_scene.set_arm_target(np.array(POSTURES["large_gap"]))
+    small_scene.step(40)  # moving: velocities and tool orientation change
+    trace = StepTrace.empty(3, 7)
+    target = np.arange(7.0)
+    small_scene.trace(trace, 1, target)
+    toy, tip = small_scene.toy_pose(), small_scene.tool_tip_pose()
+    np.testing.assert_array_equal(trace.arm_position[1], small_scene.arm_qpos())
+    np.testing.assert_array_equal(trace.arm_velocity[1], small_scene.arm_qvel())
+    np.testing.assert_array_equal(trace.arm_target[1], target)
+    assert np.abs(trace.arm_velocity[1]).max() > 0.01
+    for got, want in ((trace.toy_position, toy.position), (trace.toy_quaternion, toy.quaternion)):
+        np.testing.assert_array_equal(got[1], want)
+    for got, want in ((trace.tool_position, tip.position), (trace.tool_quaternion, tip.quaternion)):
+        np.testing.assert_array_equal(got[1], want)
+    assert not trace.arm_position[[0, 2]].any()
