@@ -92,10 +92,10 @@ class QConfig:
     reference_cells: int = param(320 * 240, ge=1)  # the paper's PC map: 320x240
     # The `ours` variant's form (the `paper` variant always uses paper / fixed).
     input: Literal["paper", "blocks"] = "blocks"
-    # blocks, with two or more extra blocks (the Fetch's belief and colour): "with" their conjunction
-    # beside them, "none" the blocks alone, "only" the conjunction instead of them (the ablation in
-    # docs/model-notes.md).
-    conjunction: Literal["with", "none", "only"] = "with"
+    # blocks, with two or more extra blocks (the Fetch's belief and colour): "only" their conjunction
+    # instead of them (the default: it learnt fastest in imagination and passed the most simulator
+    # tests), "with" it beside them, "none" the blocks alone (the ablation in docs/model-notes.md).
+    conjunction: Literal["with", "none", "only"] = "only"
     step: Literal["fixed", "normalised"] = "normalised"
     # The normalised step's fraction: 0.5 makes each update a running average that weights its newest
     # target by half, as the imagery's eta * a_win = 0.5 does (1 would copy the last, noisy target).

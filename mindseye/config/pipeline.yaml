@@ -181,7 +181,7 @@ learn:                       # offline, from the datasets only (no simulator)
     gamma: 0.8
     reference_cells: 76800   # ... map inputs scaled by sqrt(76800 / map cells): the same step at any resolution
     input: blocks            # ours: each block of unit norm, belief x colour | paper: the map (scaled) and the units as they are
-    conjunction: with        # blocks: belief x colour beside the blocks | none: the blocks alone | only: instead of them
+    conjunction: only        # blocks: belief x colour instead of the belief and colour blocks | with: beside them | none: the blocks alone
     step: normalised         # ours: alpha / |x|^2, Q(s, a) moves alpha of the way to its target | fixed: eta
     alpha: 0.5               # the normalised step: a running average weighting its newest target by half
   choice:

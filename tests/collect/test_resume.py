@@ -34,6 +34,8 @@ SETS = [
     "collect.exploration.babbling_rollouts=40",
     "collect.exploration.experience_repeats=1",
     "collect.pibb.max_updates=2",
+    "collect.pibb.n_samples=4",
+    "collect.exploration.experience_depth=1",
     "collect.shard_episodes=20",
 ]
 

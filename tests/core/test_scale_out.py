@@ -57,6 +57,13 @@ def test_ray_gives_the_process_pools_index_shards_and_weights(pool, tmp_path):
 
 
 def test_another_seed_gives_other_individuals(pool, tmp_path):
-    data, _, _ = small_pipeline(tmp_path, ["collect"], main, {**TINY, "seed": 1, "collect.scenes": ["icub_tool"]})
-    mine, theirs = (Dataset(d / "icub_tool").table("skills") for d in (data, pool))
-    assert [s["dmp_params"] for s in mine] != [s["dmp_params"] for s in theirs]
+    # Three babbling rollouts per infant are enough to tell them apart (and cost a few seconds).
+    other = {**TINY, "seed": 1, "collect.scenes": ["icub_tool"], "collect.exploration.babbling_rollouts": 3}
+    data, _, _ = small_pipeline(tmp_path, ["collect"], main, other)
+
+    def first_babbling(root: Path) -> dict[int, list[float]]:
+        rows = sorted((r for r in Dataset(root / "icub_tool").rows if r["phase"] == "babbling"), key=lambda r: r["episode_id"])
+        return {i: next(r["dmp_params"] for r in rows if r["individual"] == i) for i in (0, 1)}
+
+    mine, theirs = first_babbling(data), first_babbling(pool)
+    assert mine[0] != theirs[0] and mine[1] != theirs[1] and mine[0] != mine[1]

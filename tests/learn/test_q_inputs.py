@@ -10,7 +10,8 @@ from mindseye.config.learn import QConfig
 from mindseye.learn.qlearning import LinearQ, features
 from mindseye.learn.world import Layout
 
-BLOCKS = QConfig(input="blocks", step="normalised")
+BLOCKS = QConfig(input="blocks", step="normalised")  # the default form: the Fetch's belief x colour only
+WITH = QConfig(input="blocks", step="normalised", conjunction="with")  # the conjunction beside the blocks
 PAPER = QConfig(input="paper", step="fixed")
 RESOLUTIONS = [(3, 4), (24, 32), (240, 320)]
 
@@ -24,11 +25,11 @@ def _map(h: int, w: int, area: float, channels: int = 1) -> np.ndarray:
 
 @pytest.mark.parametrize(("h", "w"), RESOLUTIONS)
 @pytest.mark.parametrize("area", [0.01, 0.25])
-def test_every_block_carries_a_quarter_of_the_fetch_input(h, w, area):
+def test_every_block_carries_a_quarter_of_the_fetch_input_with_the_conjunction_beside(h, w, area):
     layout = Layout(1, h, w, 7, (4, 3))  # four beliefs, three colours
     belief, colour = np.eye(4)[2], np.eye(3)[1]
-    x = layout.q_input(layout.pack(_map(h, w, area), np.r_[belief, colour]), BLOCKS)
-    assert x.size == layout.q_dim(BLOCKS) == h * w + 4 + 3 + 12
+    x = layout.q_input(layout.pack(_map(h, w, area), np.r_[belief, colour]), WITH)
+    assert x.size == layout.q_dim(WITH) == h * w + 4 + 3 + 12
     m = h * w
     shares = [x[:m] @ x[:m], x[m : m + 4] @ x[m : m + 4], x[m + 4 : m + 7] @ x[m + 4 : m + 7], x[m + 7 :] @ x[m + 7 :]]
     np.testing.assert_allclose(shares, [1.0, 1.0, 1.0, 1.0], rtol=1e-12)  # each block 1/4 of |x|^2 = 4
@@ -36,7 +37,18 @@ def test_every_block_carries_a_quarter_of_the_fetch_input(h, w, area):
     assert conj[2, 1] == pytest.approx(1.0) and np.count_nonzero(conj) == 1  # belief AND colour: one unit
 
 
-@pytest.mark.parametrize(("mode", "size", "blocks"), [("none", 7, 3), ("only", 12, 2)])
+@pytest.mark.parametrize(("h", "w"), RESOLUTIONS)
+@pytest.mark.parametrize("area", [0.01, 0.25])
+def test_the_default_fetch_input_is_half_map_half_conjunction(h, w, area):
+    layout = Layout(1, h, w, 7, (4, 3))
+    x = layout.q_input(layout.pack(_map(h, w, area), np.r_[np.eye(4)[2], np.eye(3)[1]]), BLOCKS)
+    m = h * w
+    assert BLOCKS.conjunction == "only" and x.size == layout.q_dim(BLOCKS) == m + 12
+    np.testing.assert_allclose([x[:m] @ x[:m], x[m:] @ x[m:]], [1.0, 1.0], rtol=1e-12)
+    assert x[m:].reshape(4, 3)[2, 1] == pytest.approx(1.0) and np.count_nonzero(x[m:]) == 1
+
+
+@pytest.mark.parametrize(("mode", "size", "blocks"), [("none", 7, 3), ("only", 12, 2), ("with", 19, 4)])
 def test_the_conjunction_can_be_left_out_or_stand_alone(mode, size, blocks):
     """The ablation's forms: the blocks without their conjunction, or the map and the conjunction only."""
     layout = Layout(1, 3, 4, 7, (4, 3))
@@ -59,7 +71,7 @@ def test_the_papers_input_is_dominated_by_the_map(h, w):
 
 
 def test_an_empty_block_stays_empty():
-    x = features(np.zeros((1, 2, 2)), BLOCKS, np.r_[1.0, 0, 0, 0, 0, 0], (4, 2))
+    x = features(np.zeros((1, 2, 2)), WITH, np.r_[1.0, 0, 0, 0, 0, 0], (4, 2))
     np.testing.assert_array_equal(x[:4], 0.0)  # no object seen
     np.testing.assert_array_equal(x[8:], 0.0)  # no colour: no conjunction either
     assert x[4] == 1.0

@@ -43,10 +43,11 @@ def test_a_model_read_back_is_identical_and_another_datasets_is_refused(learned)
     with np.load(folder / "weights.npz", allow_pickle=False) as z:
         for k in z.files:
             np.testing.assert_array_equal(arrays[k], z[k])
-    # the paper's input: map and units as they are; ours: unit blocks and the belief x colour conjunction
+    # the paper's input: map and units as they are; ours: the unit map block and the belief x colour
+    # conjunction in place of the belief and colour blocks (learn.q.conjunction: only)
     assert arrays["q_paper_10"].shape == arrays["affordance_paper"].shape == (8, 24 * 32 + 10)
-    assert arrays["q_ours_10"].shape == arrays["q_ours_converged"].shape == (8, 24 * 32 + 10 + 8 * 2)
-    assert arrays["affordance_ours"].shape == (8, 24 * 32 + 10 + 8 * 2)
+    assert arrays["q_ours_10"].shape == arrays["q_ours_converged"].shape == (8, 24 * 32 + 8 * 2)
+    assert arrays["affordance_ours"].shape == (8, 24 * 32 + 8 * 2)
     assert {f"q_ours_curve_{c}" for c in (1, 2, 5, 10, 20, 50, 100)} <= set(arrays)
     assert set(card["variants"]) == {"paper", "ours"} and card["variants"]["ours"]["cycles"] == [10]
     # the imagery rebuilt from the file holds the training transitions, as logged
