@@ -19,7 +19,9 @@ Two forms of the input x(s) and of the step (``QConfig.input``, ``QConfig.step``
   map's resolution or the area its objects cover: the map (all channels) / |map|, then each block of
   extra units / its norm, then, when there are two or more extra blocks, their conjunction (the
   outer product of the normalised blocks, a one-hot of belief x colour on the Fetch) so that a
-  linear Q can value an action differently for the same belief with another colour. The step is
+  linear Q can value an action differently for the same belief with another colour; by default
+  (``QConfig.conjunction = "only"``) the conjunction stands in place of the blocks it is made of,
+  ``"with"`` keeps them beside it, ``"none"`` leaves it out. The step is
   alpha / |x|^2 (normalised LMS): one update moves Q(s, a) the fraction ``alpha`` of the way to its
   target, at any resolution and for any number of blocks.
 """
