@@ -234,14 +234,13 @@ def rollout(ctx: RolloutContext, theta: np.ndarray, image_rate: float, target: s
         n = k + 1  # control steps recorded
         rec.steps(times[:n], ARM_JOINTS, *trace.joints(n), trace.poses(n), images)
     frames = list(images.values())
-    toy_pos, tool_pos, tool_quat = trace.toy_position, trace.tool_position, trace.tool_quaternion
     settle_time = float(times[n - 1] - times[min(last, n - 1)])
     record = ICubRecord(
         frames,
         scene.camera_model(),
-        tool_pos[:n],
-        tool_quat[:n],
-        toy_pos[:n],
+        trace.tool_position[:n],
+        trace.tool_quaternion[:n],
+        trace.toy_position[:n],
         distance[:n],
         target or "",
         bool(error),
@@ -263,7 +262,7 @@ def rollout(ctx: RolloutContext, theta: np.ndarray, image_rate: float, target: s
             "label": judged.detected,
             "true_event": judged.true,
             "reward": judged.reward,
-            "toy_displacement": toy_pos[n - 1] - toy_pos[0],
+            "toy_displacement": trace.toy_position[n - 1] - trace.toy_position[0],
             "min_tool_toy_distance": judged.min_distance,
             "contact": judged.contact,
         },

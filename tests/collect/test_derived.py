@@ -25,15 +25,6 @@ class Recorder:
     def __init__(self, rows: list[dict], meta: dict):
         self.rows, self.meta = rows, meta
 
-    def image(self, *args):
-        pass
-
-    def poses(self, *args):
-        pass
-
-    def joint_state(self, *args):
-        pass
-
     def steps(self, *args):
         pass
 
