@@ -27,6 +27,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -36,6 +37,10 @@ from mindseye.collect.sim.icub_tool import POSTURES, ICubToolScene
 from mindseye.config.collect import control_substeps
 from mindseye.config.pipeline import BenchConfig, PipelineConfig
 from mindseye.dataset.writer import ShardWriter
+
+if TYPE_CHECKING:  # the Fetch's modules load only when its rows run
+    from mindseye.collect.sim.fetch_sort import FetchScene
+    from mindseye.config.collect import ActionConfig
 
 __all__ = ["BenchReport", "BenchRow", "format_rows", "run_bench"]
 
@@ -149,7 +154,7 @@ def _bench_settle(
         mujoco.mj_setState(scene.model, scene.data, state, spec)
         mujoco.mj_forward(scene.model, scene.data)
         n = 0
-        for n, _ in scene.play(scene.arm_qpos()[None], substeps, settle_steps, events):
+        for n, _ in scene.play(scene.arm_qpos()[None], substeps, settle_steps, events):  # noqa: B007 (the last count)
             pass
         return n
 
@@ -368,7 +373,7 @@ def bench_fetch(cfg: PipelineConfig, b: BenchConfig) -> tuple[list[BenchRow], di
 _ACTION_SEQUENCES: tuple[tuple[str, ...], ...] = (("AC", "PL", "MR"), ("AR", "ML"), ("PC", "AL", "MR"), ("PR", "AR", "ML"))
 
 
-def _bench_fetch_actions(scene: "FetchScene", cfg: "ActionConfig", repeats: int) -> BenchRow:
+def _bench_fetch_actions(scene: FetchScene, cfg: ActionConfig, repeats: int) -> BenchRow:
     """The Fetch's actions as collect executes them (Cartesian path, IK at every waypoint, physics,
     settle and retreat) with our solver of the arm's QP, next to the same loop solving each
     iteration with ``mink.solve_ik`` (the same waypoints and iterations: the two solvers' joints

@@ -24,7 +24,6 @@ the steps of their tests (:class:`Trace`).
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -36,7 +35,6 @@ import numpy as np
 from mindseye.collect.sim.fetch_sort import FetchScene
 from mindseye.collect.sim.icub_tool import ICubToolScene
 from mindseye.config.learn import LearnConfig, variant_config
-from mindseye.config.params import to_mapping
 from mindseye.dataset.reader import Dataset
 from mindseye.errors import DatasetError, SimulationError
 from mindseye.evaluate.judge import fetch_sorted, toy_retrieved
@@ -45,7 +43,7 @@ from mindseye.events import icub_scene_info
 from mindseye.learn.convergence import greedy_policy, train_cycles
 from mindseye.learn.goal import fetch_goal, icub_goal
 from mindseye.learn.imagery import Imagery
-from mindseye.learn.models import load_model, model_imagery
+from mindseye.learn.models import load_model, model_imagery, same_training
 from mindseye.learn.qlearning import LinearQ
 from mindseye.learn.world import Layout, PlanningWorld, Step, trial
 from mindseye.possible import retrievals, sorting_possible
@@ -145,7 +143,7 @@ def _mind(task: EvalTask, name: str, ds: Dataset) -> Mind:
     if not folder.is_dir():
         raise DatasetError(f"{folder}: no model (run mindseye learn first)")
     card, arrays = load_model(folder, ds)
-    if json.dumps(card["config"], sort_keys=True) != json.dumps(to_mapping(task.learn), sort_keys=True):
+    if not same_training(card.get("config"), task.learn):
         raise DatasetError(f"{folder}: trained with another learn configuration than this one (run mindseye learn again)")
     lay = card["layout"]
     layout = Layout(lay["channels"], lay["height"], lay["width"], lay["extra"], tuple(lay.get("blocks", ())))

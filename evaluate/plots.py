@@ -12,6 +12,7 @@ for a measured line, so they are found without relying on drawing order or legen
 from __future__ import annotations
 
 import math
+import textwrap
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -37,6 +38,17 @@ def _new_figure(width: float, height: float) -> Figure:
     fig = Figure(figsize=(width, height), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)  # attaches itself as fig.canvas
     return fig
+
+
+def _suptitle(fig: Figure, title: str) -> None:
+    """The figure title, wrapped onto more lines until it fits the figure's width (a one-panel
+    figure is narrower than a long title)."""
+    text = fig.suptitle(title)
+    renderer = fig.canvas.get_renderer()
+    room, chars = 0.96 * fig.bbox.width, len(title)
+    while text.get_window_extent(renderer).width > room and chars > 12:
+        chars = int(chars * 0.85)
+        text.set_text(textwrap.fill(title, chars))
 
 
 def _save(fig: Figure, path: Path) -> Figure:
@@ -150,7 +162,7 @@ def development(
         for handle, label in zip(*ax.get_legend_handles_labels()):
             handles.setdefault(label, handle)
     axes[0].set_ylabel("success rate [%]")
-    fig.suptitle(title)
+    _suptitle(fig, title)
     # One legend row per situation: matplotlib fills a legend column by column, so the order is by kind first.
     kinds = [k for k in ("", " (possible)", " (paper)") if any(f"{name}{k}" in handles for name, _ in SITUATIONS.values())]
     order = [f"{name}{k}" for k in kinds for name, _ in SITUATIONS.values() if f"{name}{k}" in handles]
@@ -244,7 +256,7 @@ def pmc_bars(
         ax.set_visible(False)  # the empty cells of the last row
     for ax in axes[::columns]:
         ax.set_ylabel("activation")
-    fig.suptitle(title)
+    _suptitle(fig, title)
     return _save(fig, path)
 
 
@@ -307,7 +319,7 @@ def learning_curves(points: Sequence, path: Path, checkpoints: Sequence[int]) ->
         ax.set_xlabel("training cycles (greedy tests)")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("success rate [%]")
-    fig.suptitle("Learning curves (95 % Wilson bands; conv.: each individual at convergence)")
+    _suptitle(fig, "Learning curves (95 % Wilson bands; conv.: each individual at convergence)")
     if handles:
         fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncol=len(handles), fontsize="small",
                    frameon=False)  # fmt: skip

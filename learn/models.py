@@ -24,9 +24,32 @@ from mindseye.learn.imagery import Imagery, imagery_from_arrays
 from mindseye.learn.train import Model
 from mindseye.learn.world import Layout
 
-__all__ = ["MODELS_DIR", "index_hash", "load_model", "model_imagery", "model_names", "up_to_date", "write_model"]
+__all__ = [
+    "MODELS_DIR",
+    "index_hash",
+    "load_model",
+    "model_imagery",
+    "model_names",
+    "same_training",
+    "up_to_date",
+    "write_model",
+]
 
 MODELS_DIR = "models"
+
+# Learn settings that say which datasets a run learns and how many processes it uses, not what a
+# model is: a model learned with other values of these is the same model.
+_RUN_ONLY = ("datasets", "workers")
+
+
+def same_training(card_config: dict[str, Any] | None, cfg: LearnConfig) -> bool:
+    """Whether a model card's learn configuration trains the same model as ``cfg`` (every setting
+    but which datasets a run learns and its worker count)."""
+
+    def settings(m: dict[str, Any] | None) -> str:
+        return json.dumps({k: v for k, v in (m or {}).items() if k not in _RUN_ONLY}, sort_keys=True)
+
+    return card_config is not None and settings(card_config) == settings(to_mapping(cfg))
 
 
 def index_hash(root: Path) -> str:
@@ -124,6 +147,6 @@ def up_to_date(folder: Path, digest: str, cfg: LearnConfig) -> dict[str, Any] | 
         card = json.loads((folder / "card.json").read_text())
     except (OSError, ValueError):
         return None
-    same = json.dumps(card.get("config"), sort_keys=True) == json.dumps(to_mapping(cfg), sort_keys=True)
+    same = same_training(card.get("config"), cfg)
     fresh = card.get("index_sha256") == digest and card.get("format_version") == FORMAT_VERSION
     return card if same and fresh and (folder / "weights.npz").is_file() else None

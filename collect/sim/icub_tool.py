@@ -334,7 +334,9 @@ class ICubToolScene(ArmScene):
         """Smallest signed distance between the tool (tip or handle) and the toy, capped at ``distmax`` (m)."""
         m, d, toy = self.model, self.data, self._toy_geom
         tip, handle = self._tool_geoms
-        return min(mujoco.mj_geomDistance(m, d, tip, toy, distmax, None), mujoco.mj_geomDistance(m, d, handle, toy, distmax, None))
+        return min(
+            mujoco.mj_geomDistance(m, d, tip, toy, distmax, None), mujoco.mj_geomDistance(m, d, handle, toy, distmax, None)
+        )
 
     def table_area(self) -> TableArea:
         """The table top and the reachable area in world x, y: the frame of the event detectors."""

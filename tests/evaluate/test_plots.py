@@ -219,6 +219,15 @@ def test_pmc_bars_wraps_panels_and_checks_shapes(tmp_path):
     assert str(error.value) == "activations['robot 1']: expected shape (8,) (one per label), got (7,)"
 
 
+def test_a_title_longer_than_a_one_panel_figure_is_wrapped_inside_it(tmp_path):
+    title = "PMC at Init, first test task (10 cycles, variant ours)"  # the report's, with one panel
+    fig = plots.pmc_bars({"b) improper: robot 2 (20 %)": np.ones(8)}, PMC_LABELS, tmp_path / "one.png", title)
+    text = fig._suptitle
+    box = text.get_window_extent(fig.canvas.get_renderer())
+    assert "\n" in text.get_text() and text.get_text().replace("\n", " ") == title
+    assert 0 <= box.x0 and box.x1 <= fig.bbox.width and box.y1 <= fig.bbox.height
+
+
 _CHILD = """
 import sys
 from pathlib import Path

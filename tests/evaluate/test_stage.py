@@ -159,12 +159,15 @@ def test_report_plots_and_a_recording_rerun_accepts(evaluated):
 
 
 def test_the_same_config_gives_the_same_results_on_one_worker_without_replays_or_curves(evaluated):
+    # (the models were learned on two workers: a learn setting that names no model property, such
+    # as its workers, does not make them another configuration's)
     # Every purpose draws from its own stream (mindseye.seeds), so the tests' rows depend neither on
     # the workers nor on whether the replays and learning curves ran beside them; only the reactive
     # strategy's converged training, which runs on the curve's infants, goes with the curves.
     data, path, sets = evaluated
     first = pq.read_table(data / "results" / "small" / "results.parquet").to_pylist()
-    lighter = ["--set", "evaluate.workers=1", "--set", "evaluate.replays=0", "--set", "evaluate.curves=false"]
+    lighter = ["--set", "evaluate.workers=1", "--set", "learn.workers=1", "--set", "evaluate.replays=0"]
+    lighter += ["--set", "evaluate.curves=false"]
     assert main(["evaluate", "--config", str(path), *sets, *lighter, "--set", "evaluate.run=again"]) == 0
     assert not (data / "results" / "again" / "replays.parquet").exists()
     with_curves = [r for r in first if r["experiment"] == "tool_use" and r["strategy"] == "reactive" and r["converged"]]

@@ -75,6 +75,16 @@ def test_learning_again_gives_the_same_models(learned, tmp_path):
     assert first == again
 
 
+def test_models_are_kept_whatever_datasets_and_workers_a_run_names(learned, capsys):
+    data, path, sets = learned
+    weights = sorted((data / "models").glob("*/*/weights.npz"))
+    before = [p.stat().st_mtime_ns for p in weights]
+    run = ["--set", "learn.workers=1", "--set", "learn.datasets=[fetch_sort,icub_tool]"]
+    assert main(["learn", "--config", str(path), *sets, *run]) == 0
+    assert f"0 models learned, {len(weights)} up to date and kept" in capsys.readouterr().out
+    assert [p.stat().st_mtime_ns for p in weights] == before
+
+
 def test_the_fetch_learns_from_its_random_sequences_and_holds_out_every_other_one(learned):
     """The even-numbered random sequences train (the affordance reads the robot's own experience), the
     odd-numbered score the imagery, the exploration tree trains, the test tasks are never read."""
