@@ -128,8 +128,10 @@ class PlanningConfig:
     cycles_h2: tuple[int, ...] = param((2, 4, 6, 8, 10), ge=1)  # hypothesis 2: the 6-event infants' ages
     cycles_converged: int = param(100, ge=1)  # the cap of the training to convergence, for both strategies
     # Converged: the greedy policy on the probe situations unchanged for this many cycles after the
-    # first reward (5: every start tried five times without a change; mindseye.learn.convergence).
-    patience: int = param(5, ge=1)
+    # first reward (mindseye.learn.convergence). 10: at 5 the run could stop before the reward's credit
+    # had reached a start (Q there still 0, the affordance's policy unchanged for that trivial
+    # reason); 5, 10 and 20 measured on both experiments in docs/model-notes.md.
+    patience: int = param(10, ge=1)
     curve: tuple[int, ...] = param((1, 2, 5, 10, 20, 50, 100), ge=1)  # learning-curve checkpoints of the converged run
     # The `ours` variant's training starts: every initial posture of experiment 1 (our reading of Fig. 6)
     # or only the test situations (the `paper` variant always trains from the test situations).

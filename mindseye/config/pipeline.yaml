@@ -194,7 +194,7 @@ learn:                       # offline, from the datasets only (no simulator)
     cycles: 10               # hypothesis 1 and experiment 2
     cycles_h2: [2, 4, 6, 8, 10]   # hypothesis 2: the 6-event infants' training cycles
     cycles_converged: 100    # the cap of the training to convergence (both strategies, both experiments)
-    patience: 5              # converged: the greedy policy unchanged for 5 cycles after the first reward
+    patience: 10             # converged: the greedy policy unchanged for 10 cycles after the first reward
     curve: [1, 2, 5, 10, 20, 50, 100]   # learning-curve checkpoints along the converged run
     train_starts: all        # ours: train from all four postures (Fig. 6) | tests: the two test situations
 
