@@ -9,8 +9,8 @@ explicit time. The entity paths read as a hierarchy (the parts sanitised by :fun
     <experiment>/camera                   Transform3D + Pinhole: the experiment's camera, static
     <experiment>/success/<series...>      Scalars [rate, lo, hi] on timeline 'age' (+ SeriesLines, static)
     <experiment>/curves/<series...>       Scalars [rate, lo, hi] on timeline 'cycles': the learning curves
-    <experiment>/<individual>/q           Tensor (n_neurons, n_inputs): the Q weights, static
-    <experiment>/<individual>/neurons     TextDocument: the PMC neurons' names, static
+    <experiment>/<individual>/q           Tensor (neuron, channel, height, width): Q's weights on the map, static
+    <experiment>/<individual>/neurons     TextDocument: the PMC neurons' names (and Q's weights on the units), static
     <experiment>/<individual>/<test>/
         camera                            Transform3D + Pinhole: the experiment's camera again, static
         camera/image                      Image (H, W, 3): the robot's camera frame, what V1 holds
@@ -173,7 +173,16 @@ def _test_layout(e: str, ind: str, test: str) -> rrb.Container:
         rrb.Vertical(
             rrb.BarChartView(origin=f"{t}/pmc", name="PMC"),
             rrb.Tabs(
-                rrb.TensorView(origin=f"{e}/{ind}/q", name="Q weights"),
+                rrb.TensorView(
+                    origin=f"{e}/{ind}/q",
+                    name="Q weights on the map",
+                    # one neuron's (and channel's) weights as an image of the map; the sliders pick them
+                    slice_selection=rrb.TensorSliceSelection(
+                        width=3,
+                        height=2,
+                        indices=[rr.TensorDimensionIndexSelection(0, 0), rr.TensorDimensionIndexSelection(1, 0)],
+                    ),
+                ),
                 rrb.TextDocumentView(origin=f"{e}/{ind}/neurons", name="neurons"),
             ),
             rrb.TextLogView(origin=f"{t}/action", name="actions"),
@@ -327,16 +336,27 @@ class Recording:
         self._at(step, sim_time)
         self._log(f"{t}/real_next", rr.Image(image))
 
-    def q_weights(self, experiment: str, individual: str, w: np.ndarray, labels: Sequence[str]) -> None:
-        """The individual's Q weights (n_neurons, n_inputs) as a Tensor, static at ``<experiment>/<individual>/q``."""
+    def q_weights(
+        self, experiment: str, individual: str, w: np.ndarray, labels: Sequence[str], map_shape: tuple[int, int, int]
+    ) -> None:
+        """The individual's Q weights (n_neurons, n_inputs), whose first inputs are the PC map of
+        ``map_shape`` (channels, height, width): the map's weights as a Tensor (neuron, channel, height,
+        width), static at ``<experiment>/<individual>/q``, so that the view shows one neuron's weights
+        as an image of the map; the weights of the units after the map (the Fetch's belief and colour)
+        as a table beside the neurons' names."""
         e, ind = self._experiment(experiment), self._individual(individual)
         w = np.asarray(w)
         if w.ndim != 2 or w.shape[0] != len(labels):
             raise ValueError(
                 f"Q weights have shape (n_neurons, n_inputs), one label per neuron, got {w.shape} and {len(labels)} labels"
             )
-        self._log_neurons(e, ind, labels)
-        self._log(f"{e}/{ind}/q", rr.Tensor(w, dim_names=["neuron", "input"]), static=True)
+        c, h, wd = (int(v) for v in map_shape)
+        cells = c * h * wd
+        if w.shape[1] < cells:
+            raise ValueError(f"Q weights of {w.shape[1]} inputs cannot begin with a {c}x{h}x{wd} map ({cells} inputs)")
+        self._log_neurons(e, ind, labels, w[:, cells:])
+        names = ["neuron", "channel", "height", "width"]
+        self._log(f"{e}/{ind}/q", rr.Tensor(w[:, :cells].reshape(len(labels), c, h, wd), dim_names=names), static=True)
 
     def curve(self, experiment: str, series: str, cycles: int, rate: float, lo: float, hi: float) -> None:
         """A point of a learning curve: [rate, lo, hi] at ``cycles`` (timeline ``cycles``), logged at
@@ -449,15 +469,21 @@ class Recording:
     def _log_camera(self, path: str, camera: CameraModel) -> None:
         self._log(path, *camera_archetypes(camera), static=True)
 
-    def _log_neurons(self, e: str, ind: str, labels: Sequence[str]) -> None:
+    def _log_neurons(self, e: str, ind: str, labels: Sequence[str], units: np.ndarray | None = None) -> None:
+        """The neurons' names (once), and with ``units`` (n_neurons, k) their Q weights on the units
+        after the map as more columns (the document logged again: a static log replaces the last)."""
         names = tuple(str(label) for label in labels)
         if (e, ind) in self._neurons:
             if self._neurons[e, ind] != names:
                 raise ValueError(f"{e}/{ind}: the PMC neurons were {list(self._neurons[e, ind])}, now {list(names)}")
-        else:
-            self._neurons[e, ind] = names
-            table = "\n".join(["| neuron | name |", "| ---: | --- |", *(f"| {k} | {n} |" for k, n in enumerate(names))])
-            self._log(f"{e}/{ind}/neurons", rr.TextDocument(table, media_type=rr.MediaType.MARKDOWN), static=True)
+            if units is None or not units.size:
+                return
+        self._neurons[e, ind] = names
+        k = 0 if units is None else units.shape[1]
+        head = ["neuron", "name", *(f"Q unit {j}" for j in range(k))]
+        rows = [[str(i), n, *(f"{units[i, j]:.3f}" for j in range(k))] for i, n in enumerate(names)]  # type: ignore[index]
+        lines = ["| " + " | ".join(head) + " |", "| ---: | --- |" + " ---: |" * k, *("| " + " | ".join(r) + " |" for r in rows)]
+        self._log(f"{e}/{ind}/neurons", rr.TextDocument("\n".join(lines), media_type=rr.MediaType.MARKDOWN), static=True)
 
     def _log(self, path: str, *archetypes: rr.AsComponents, static: bool = False) -> None:
         # strict: a value Rerun cannot log raises here instead of becoming a warning and a gap in the file.

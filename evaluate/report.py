@@ -153,8 +153,8 @@ def _record(
                 rec.camera(e, cameras[scene_of[e]])
         done_q: set[tuple[str, str]] = set()
         for t in traces:
-            if (t.experiment, t.individual) not in done_q:
-                rec.q_weights(t.experiment, t.individual, t.q, t.labels)
+            if (t.experiment, t.individual) not in done_q and t.steps:  # the map's shape from the test's first step
+                rec.q_weights(t.experiment, t.individual, t.q, t.labels, np.shape(t.steps[0]["pc_map"]))
                 done_q.add((t.experiment, t.individual))
             for st in t.steps:
                 rec.test_step(

@@ -53,12 +53,12 @@ def written(tmp_path_factory):
         "imagined": rng.random((2, 2, 6, 8)),
         "pmc": rng.random((2, 10)),
         "chosen": [3, 7],
-        "q": rng.random((10, 5)),
+        "q": rng.random((10, 2 * 6 * 8 + 3)),  # the map's inputs, then 3 units
     }
     path = tmp_path_factory.mktemp("rrd") / "results" / "run1.rrd"
     with Recording(path, "run1", [EXP], {EXP: [(INDIVIDUAL, TEST)]}, curves=[EXP]) as rec:
         rec.camera(EXP, data["camera"])
-        rec.q_weights(EXP, INDIVIDUAL, data["q"], LABELS)
+        rec.q_weights(EXP, INDIVIDUAL, data["q"], LABELS, (2, 6, 8))
         for step in range(2):
             image, pc_map, imagined, pmc = (data[k][step] for k in ("images", "maps", "imagined", "pmc"))
             rec.test_step(EXP, INDIVIDUAL, TEST, step, 2.5 * step, image, pc_map, imagined, pmc, data["chosen"][step], LABELS)
@@ -186,11 +186,20 @@ def test_q_weights_and_neuron_names_are_static(written):
     data, path = written
     rows = _rows(path)
     ((tensor,),) = _column(rows["/exp1/infant_03/q"], "Tensor:data").values()
-    assert (tensor["shape"], tensor["names"]) == ([10, 5], ["neuron", "input"])
-    np.testing.assert_array_equal(np.reshape(tensor["buffer"], (10, 5)), data["q"])
+    assert (tensor["shape"], tensor["names"]) == ([10, 2, 6, 8], ["neuron", "channel", "height", "width"])
+    # neuron k's weights on channel c are the map of c as the Q input lays it out (C, H, W flattened)
+    np.testing.assert_array_equal(np.reshape(tensor["buffer"], (10, 2, 6, 8)).reshape(10, -1), data["q"][:, :96])
     assert all("test_step" not in row for row in rows["/exp1/infant_03/q"])
     ((names,),) = _column(rows["/exp1/infant_03/neurons"], "TextDocument:text").values()
-    assert "| 7 | skill_7 |" in names.splitlines()
+    units = " | ".join(f"{v:.3f}" for v in data["q"][7, 96:])
+    assert f"| 7 | skill_7 | {units} |" in names.splitlines()
+    assert names.splitlines()[0] == "| neuron | name | Q unit 0 | Q unit 1 | Q unit 2 |"
+
+
+def test_q_weights_must_begin_with_the_map(tmp_path):
+    with Recording(tmp_path / "q.rrd", "run", [EXP]) as rec:
+        with pytest.raises(ValueError, match=re.escape("Q weights of 5 inputs cannot begin with a 2x6x8 map (96 inputs)")):
+            rec.q_weights(EXP, INDIVIDUAL, np.zeros((10, 5)), LABELS, (2, 6, 8))
 
 
 def test_success_series_round_trip_on_the_age_timeline(written):
