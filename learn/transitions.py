@@ -21,6 +21,7 @@ import numpy as np
 from mindseye.config.collect import PCMapConfig
 from mindseye.dataset.generic import channel_planes, map_channels
 from mindseye.dataset.reader import Dataset
+from mindseye.dataset.splits import held_out_episodes
 from mindseye.errors import DatasetError
 from mindseye.learn.world import Layout
 from mindseye.perception.camera import CameraModel
@@ -99,7 +100,7 @@ def icub_transitions(ds: Dataset, individual: int, width: int, height: int) -> T
     pc = learn_map_config(cfg.pc_map, width, height)
     layout = Layout(2, height, width)
     rows = [r for r in ds.rows if r["individual"] == individual and r["phase"] == "experience" and not r["failed"]]
-    last_repeat = max((r["repeat"] for r in rows), default=0)
+    held = held_out_episodes(ds.scene, rows)  # the last repeat (mindseye.dataset.splits)
     neuron_of = {r["episode_id"]: r["neuron"] for r in rows}
     posture_of = {r["episode_id"]: r["posture"] for r in rows}
     wanted = {r["episode_id"] for r in rows}
@@ -116,7 +117,7 @@ def icub_transitions(ds: Dataset, individual: int, width: int, height: int) -> T
                 "before": layout.pack(pc_map(ep.images[0], pc)),
                 "after": layout.pack(pc_map(ep.images[-1], pc)),
                 # with one repeat there is no repeat to hold out: everything trains, nothing is scored
-                "held_out": last_repeat > 0 and m["repeat"] == last_repeat,
+                "held_out": m["episode_id"] in held,
                 "moved": shift >= cfg.events.move_threshold,
                 "effect": detected == m["skill_event"],
                 "event": EVENTS.index(detected) if detected in EVENTS else -1,
@@ -151,11 +152,9 @@ def fetch_transitions(ds: Dataset, individual: int, width: int, height: int, spl
     rows = [r for r in ds.rows if r["individual"] == individual and r["split"] == split and not r["failed"]]
     units = object_units(rows)
     # The random sequences: the even-numbered train (the affordance, the imagery and Q learn from the
-    # robot's own experience), the odd-numbered are held out to score the imagery.
-    sequence, k = {}, -1
-    for r in sorted((r for r in rows if r["phase"] == "random"), key=lambda r: r["episode_id"]):
-        k += r["depth"] == 1
-        sequence[r["episode_id"]] = k
+    # robot's own experience), the odd-numbered are held out to score the imagery; the test tasks'
+    # episodes all are (mindseye.dataset.splits).
+    held = held_out_episodes(ds.scene, rows)
     wanted = {r["episode_id"] for r in rows}
     threshold = cfg.fetch_sort.moved_threshold
     min_pixels = cfg.fetch_sort.min_object_pixels
@@ -180,7 +179,7 @@ def fetch_transitions(ds: Dataset, individual: int, width: int, height: int, spl
                     object_map(ep.images[-1], pc),
                     np.r_[one_hot(BELIEFS.index(belief_after(action)), len(BELIEFS)), fetch_units(after_units)],
                 ),
-                "held_out": split != "train" or sequence.get(m["episode_id"], 0) % 2 == 1,
+                "held_out": m["episode_id"] in held,
                 "moved": float(np.hypot(m["object_dx"], m["object_dy"])) >= threshold,
                 "effect": effect and m["belief"] != "N/A",
                 "event": -1,

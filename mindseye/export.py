@@ -4,7 +4,8 @@ The layout is LeRobot's (``lerobot/datasets/utils.py``: ``INFO_PATH``, ``DEFAULT
 ``DEFAULT_EPISODES_PATH``, ``DEFAULT_TASKS_PATH``, ``STATS_PATH``; ``CODEBASE_VERSION = "v3.0"``)::
 
     OUT/
-        meta/info.json                              codebase_version, fps, features {dtype, shape, names}, path templates
+        meta/info.json                              codebase_version, fps, features {dtype, shape, names}, path templates,
+                                                    splits (test: the learn stage's held-out episodes)
         meta/stats.json                             per feature: min, max, mean, std, count (images per channel, in [0, 1])
         meta/tasks.parquet                          task_index and task (the pandas index, as LeRobot reads it)
         meta/episodes/chunk-000/file-000.parquet    one row per episode: tasks, length, data file, rows, stats/<feature>/<stat>
@@ -56,6 +57,7 @@ from mcap.reader import make_reader
 
 from mindseye.dataset.format import CHANNELS
 from mindseye.dataset.reader import Dataset, Episode
+from mindseye.dataset.splits import held_out_episodes
 from mindseye.errors import DatasetError
 
 __all__ = ["CODEBASE_VERSION", "IMAGE_KEY", "episode_task", "export_lerobot"]
@@ -265,6 +267,21 @@ def _own_rate(ds: Dataset) -> float:
     return float(rate) if rate > 0 else DEFAULT_FPS
 
 
+def _split_ranges(test: list[bool]) -> dict[str, str]:
+    """LeRobot's ``splits``: the episode ranges (``"a:b,c:d"``, b exclusive) of ``train`` and, when
+    some episode is held out, of ``test``."""
+    runs: dict[bool, list[str]] = {False: [], True: []}
+    start = 0
+    for k in range(1, len(test) + 1):
+        if k == len(test) or test[k] != test[start]:
+            runs[test[start]].append(f"{start}:{k}")
+            start = k
+    out = {"train": ",".join(runs[False])}
+    if runs[True]:
+        out["test"] = ",".join(runs[True])
+    return out
+
+
 def export_lerobot(
     root: Path, out: Path, fps: float | None = None, *, data_files_size_in_mb: float = DATA_FILES_SIZE_IN_MB
 ) -> Path:
@@ -298,6 +315,7 @@ def export_lerobot(
     if not rate > 0:
         raise DatasetError(f"fps {fps}: must be above 0")
     keep = {r["episode_id"] for r in rows}
+    held = held_out_episodes(ds.scene, ds.rows)
 
     tasks: dict[str, int] = {}
     episodes: list[dict[str, Any]] = []
@@ -354,7 +372,8 @@ def export_lerobot(
         "data_files_size_in_mb": data_files_size_in_mb,
         "video_files_size_in_mb": VIDEO_FILES_SIZE_IN_MB,
         "fps": int(rate) if rate == int(rate) else rate,
-        "splits": {"train": f"0:{len(episodes)}"},
+        # the learn stage's own held-out episodes as the test split (mindseye.dataset.splits)
+        "splits": _split_ranges([e["mindseye/episode_id"] in held for e in episodes]),
         "data_path": DATA_PATH,
         "video_path": None,
         "features": features,

@@ -18,6 +18,7 @@ import pytest
 from support import REPO, run_collect
 
 from mindseye.dataset import Dataset
+from mindseye.dataset.splits import held_out_episodes
 from mindseye.errors import DatasetError
 from mindseye.export import IMAGE_KEY, SIM_TIME_KEY, _aggregate, _image_stats, _stats, episode_task, export_lerobot
 
@@ -130,6 +131,15 @@ def test_info_stats_and_tables_read_with_plain_pyarrow(fetch_root, exported):
         n_frames,
     )
     assert info["fps"] == 10  # the Fetch has no frame rate of its own: a frame before and one after each action
+    # the test split: the episodes the learn stage holds out of the dataset itself (here the 8 of the test position)
+    held = held_out_episodes("fetch_sort", ds.rows)
+    test = {e["episode_index"] for e in _lerobot_episodes(exported) if e["mindseye/episode_id"] in held}
+
+    def indexes(spec: str) -> set[int]:
+        return {i for part in spec.split(",") for i in range(*map(int, part.split(":")))}
+
+    assert len(test) == 8 and indexes(info["splits"]["test"]) == test
+    assert indexes(info["splits"]["train"]) == set(range(len(rows))) - test
     assert info["data_path"] == "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
     assert info["features"][IMAGE_KEY] == {"dtype": "image", "shape": [60, 80, 3], "names": ["height", "width", "channels"]}
     assert len(info["features"]["action"]["names"]) == 7
@@ -288,6 +298,9 @@ def test_an_export_imports_back_as_a_generic_dataset_and_learns(fetch_root, expo
         source = Dataset(fetch_root).episode(meta[row["source_episode"]])
         np.testing.assert_array_equal(back.episode(row["episode_id"]).images, source.images[[0, -1]])
         assert row["action"] == episode_task(original[source.meta["episode_id"]])
+    # the export's test split came back: the learn stage holds out of the import what it held out of the source
+    held = held_out_episodes("fetch_sort", Dataset(fetch_root).rows)
+    assert {r["source_episode"] for r in back.rows if r["split"] == "test"} == {i for i, e in meta.items() if e in held}
     result = learn(LearnConfig(datasets=("back",), workers=1), seed=0, data_dir=tmp_path, strict=True)
     (card,) = result.cards["back"]
     assert card["map_channels"] == ["red", "green", "blue"] and card["metrics"]["imagery"]["transitions"] > 0
