@@ -59,6 +59,7 @@ from mindseye.dataset.format import CHANNELS
 from mindseye.dataset.reader import Dataset, Episode
 from mindseye.dataset.splits import held_out_episodes
 from mindseye.errors import DatasetError
+from mindseye.vocab import INIT, NOT_APPLICABLE
 
 __all__ = ["CODEBASE_VERSION", "IMAGE_KEY", "episode_task", "export_lerobot"]
 
@@ -82,9 +83,14 @@ Stats = dict[str, np.ndarray]  # min, max, mean, std, count
 
 
 def episode_task(row: dict[str, Any]) -> str:
-    """The task string of an episode, from its index row."""
+    """The task string of an episode, from its index row. A Fetch action names the belief it was
+    taken in (Table 2: the action before it) unless that is Init: "ML the red object" moves the
+    object only after an approach, so a task text without it would give one label to a push and
+    to a sweep through air."""
     if row["scene"] == "fetch_sort":
-        return f"{row['action']} the {row['color']} object"
+        text = f"{row['action']} the {row['color']} object"
+        belief = row.get("belief", INIT)
+        return text if belief == INIT else f"{text} after a move" if belief == NOT_APPLICABLE else f"{text} after {belief}"
     posture = row["posture"]
     start = "after another skill" if posture.startswith("after:") else f"from {posture}"
     if row["phase"] == "babbling":

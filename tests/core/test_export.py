@@ -86,7 +86,10 @@ def test_episode_tasks():
     assert episode_task({**icub, "phase": "experience", "posture": "after:12", "skill_event": "touch"}) == (
         "play the touch skill after another skill"
     )
-    assert episode_task({"scene": "fetch_sort", "action": "ML", "color": "blue"}) == "ML the blue object"
+    fetch = {"scene": "fetch_sort", "action": "ML", "color": "blue"}
+    assert episode_task({**fetch, "belief": "Init"}) == "ML the blue object"
+    assert episode_task({**fetch, "belief": "AC"}) == "ML the blue object after AC"
+    assert episode_task({**fetch, "belief": "N/A"}) == "ML the blue object after a move"
 
 
 # --- the export -----------------------------------------------------------------------------------
@@ -161,7 +164,8 @@ def test_info_stats_and_tables_read_with_plain_pyarrow(fetch_root, exported):
         np.testing.assert_array_equal(part.column(SIM_TIME_KEY).to_numpy(), source.image_time.astype(np.float32))
     tasks = pq.read_table(exported / "meta/tasks.parquet").to_pylist()
     assert [t["task_index"] for t in tasks] == list(range(info["total_tasks"]))
-    assert {t["task"] for t in tasks} == {f"{r['action']} the {r['color']} object" for r in rows}
+    assert {t["task"] for t in tasks} == {episode_task(r) for r in rows}
+    assert {t["task"] for t in tasks} >= {f"{r['action']} the {r['color']} object" for r in rows if r["belief"] == "Init"}
 
     stats = json.loads((exported / "meta/stats.json").read_text())
     state = np.stack(data.column("observation.state").to_pylist())
