@@ -342,8 +342,9 @@ class Recording:
         """The individual's Q weights (n_neurons, n_inputs), whose first inputs are the PC map of
         ``map_shape`` (channels, height, width): the map's weights as a Tensor (neuron, channel, height,
         width), static at ``<experiment>/<individual>/q``, so that the view shows one neuron's weights
-        as an image of the map; the weights of the units after the map (the Fetch's belief and colour)
-        as a table beside the neurons' names."""
+        as an image of the map; the weights of the inputs after the map (the Fetch's belief and colour
+        units in the ``paper`` variant's input, their conjunction in ``ours``) as a table beside the
+        neurons' names."""
         e, ind = self._experiment(experiment), self._individual(individual)
         w = np.asarray(w)
         if w.ndim != 2 or w.shape[0] != len(labels):
@@ -354,7 +355,7 @@ class Recording:
         cells = c * h * wd
         if w.shape[1] < cells:
             raise ValueError(f"Q weights of {w.shape[1]} inputs cannot begin with a {c}x{h}x{wd} map ({cells} inputs)")
-        self._log_neurons(e, ind, labels, w[:, cells:])
+        self._log_neurons(e, ind, labels, w[:, cells:], first=cells)
         names = ["neuron", "channel", "height", "width"]
         self._log(f"{e}/{ind}/q", rr.Tensor(w[:, :cells].reshape(len(labels), c, h, wd), dim_names=names), static=True)
 
@@ -469,9 +470,10 @@ class Recording:
     def _log_camera(self, path: str, camera: CameraModel) -> None:
         self._log(path, *camera_archetypes(camera), static=True)
 
-    def _log_neurons(self, e: str, ind: str, labels: Sequence[str], units: np.ndarray | None = None) -> None:
-        """The neurons' names (once), and with ``units`` (n_neurons, k) their Q weights on the units
-        after the map as more columns (the document logged again: a static log replaces the last)."""
+    def _log_neurons(self, e: str, ind: str, labels: Sequence[str], units: np.ndarray | None = None, first: int = 0) -> None:
+        """The neurons' names (once), and with ``units`` (n_neurons, k) their Q weights on the inputs
+        ``first``, ``first`` + 1, ... after the map as more columns (the document logged again: a
+        static log replaces the last)."""
         names = tuple(str(label) for label in labels)
         if (e, ind) in self._neurons:
             if self._neurons[e, ind] != names:
@@ -480,7 +482,7 @@ class Recording:
                 return
         self._neurons[e, ind] = names
         k = 0 if units is None else units.shape[1]
-        head = ["neuron", "name", *(f"Q unit {j}" for j in range(k))]
+        head = ["neuron", "name", *(f"Q input {first + j}" for j in range(k))]
         rows = [[str(i), n, *(f"{units[i, j]:.3f}" for j in range(k))] for i, n in enumerate(names)]  # type: ignore[index]
         lines = ["| " + " | ".join(head) + " |", "| ---: | --- |" + " ---: |" * k, *("| " + " | ".join(r) + " |" for r in rows)]
         self._log(f"{e}/{ind}/neurons", rr.TextDocument("\n".join(lines), media_type=rr.MediaType.MARKDOWN), static=True)

@@ -35,7 +35,8 @@ simulation time is kept in ``observation.sim_time``. ``fps`` defaults to the dat
 rate where it has one (the iCub's experience frames, ``collect.exploration.experience_image_rate``)
 and to 10 Hz otherwise. Tasks (:func:`episode_task`):
 iCub ``babble from large_gap``, ``refine toward touch from tool_behind_toy``, ``play the touch skill
-from small_gap`` (``... after another skill`` for a chained one); Fetch ``PL the red object``.
+from small_gap`` (``... after another skill`` for a chained one); Fetch ``PL the red object``,
+``ML the red object after AC`` (the belief it was taken in, unless Init).
 
 LeRobot has no field for a failed episode, so failed episodes (and any without a frame) are left out;
 ``meta/episodes`` keeps each one's ``episode_id`` in our ``index.parquet`` as ``mindseye/episode_id``.
@@ -89,7 +90,7 @@ def episode_task(row: dict[str, Any]) -> str:
     to a sweep through air."""
     if row["scene"] == "fetch_sort":
         text = f"{row['action']} the {row['color']} object"
-        belief = row.get("belief", INIT)
+        belief = row.get("belief") or INIT
         return text if belief == INIT else f"{text} after a move" if belief == NOT_APPLICABLE else f"{text} after {belief}"
     posture = row["posture"]
     start = "after another skill" if posture.startswith("after:") else f"from {posture}"
@@ -274,18 +275,16 @@ def _own_rate(ds: Dataset) -> float:
 
 
 def _split_ranges(test: list[bool]) -> dict[str, str]:
-    """LeRobot's ``splits``: the episode ranges (``"a:b,c:d"``, b exclusive) of ``train`` and, when
-    some episode is held out, of ``test``."""
+    """LeRobot's ``splits``: the episode ranges of ``train`` and of ``test``, each only when it has an
+    episode. A split that is not one block is several ranges, ``"a:b,c:d"`` (b exclusive), as
+    :mod:`mindseye.importer` reads them; LeRobot itself writes a single ``"a:b"``."""
     runs: dict[bool, list[str]] = {False: [], True: []}
     start = 0
     for k in range(1, len(test) + 1):
         if k == len(test) or test[k] != test[start]:
             runs[test[start]].append(f"{start}:{k}")
             start = k
-    out = {"train": ",".join(runs[False])}
-    if runs[True]:
-        out["test"] = ",".join(runs[True])
-    return out
+    return {name: ",".join(runs[held]) for name, held in (("train", False), ("test", True)) if runs[held]}
 
 
 def export_lerobot(

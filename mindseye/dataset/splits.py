@@ -2,7 +2,8 @@
 
 One rule, read by the learn stage (:mod:`mindseye.learn.transitions`) and written into an export's
 ``test`` split (:mod:`mindseye.export`), so that a dataset exported and imported back is scored on
-the transitions the learn stage holds out of the dataset itself:
+the transitions the learn stage holds out of the dataset itself (the learn stage scores the
+Fetch's test tasks apart, as its test positions; an export's one test split holds both):
 
 * ``icub_tool``: each explored infant's last experience repeat (a skill's repeats from a posture are
   near-copies of each other: the last one scores how the others carry over); with one repeat,

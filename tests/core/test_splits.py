@@ -41,3 +41,4 @@ def test_the_fetch_holds_out_its_odd_random_sequences_and_its_test_tasks():
 def test_split_ranges_name_the_runs_of_train_and_test_episodes():
     assert _split_ranges([False, False, True, True, False, True]) == {"train": "0:2,4:5", "test": "2:4,5:6"}
     assert _split_ranges([False, False]) == {"train": "0:2"}
+    assert _split_ranges([True]) == {"test": "0:1"} and _split_ranges([]) == {}

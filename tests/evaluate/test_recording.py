@@ -193,7 +193,7 @@ def test_q_weights_and_neuron_names_are_static(written):
     ((names,),) = _column(rows["/exp1/infant_03/neurons"], "TextDocument:text").values()
     units = " | ".join(f"{v:.3f}" for v in data["q"][7, 96:])
     assert f"| 7 | skill_7 | {units} |" in names.splitlines()
-    assert names.splitlines()[0] == "| neuron | name | Q unit 0 | Q unit 1 | Q unit 2 |"
+    assert names.splitlines()[0] == "| neuron | name | Q input 96 | Q input 97 | Q input 98 |"  # after the 96 map inputs
 
 
 def test_q_weights_must_begin_with_the_map(tmp_path):
