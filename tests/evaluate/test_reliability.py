@@ -5,10 +5,12 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from mcap.reader import make_reader
 from support import small_pipeline
 
 from mindseye.cli import main
@@ -69,11 +71,22 @@ def test_an_unwritable_data_dir_is_one_line_exit_1(copy, capsys):
     assert err.count("\n") == 1 and err.startswith("mindseye: ") and "Traceback" not in err
 
 
+def _a_chunk_learn_reads(data: Path) -> tuple[Path, int]:
+    """An iCub shard and the middle of a chunk holding an experience episode (learn reads those,
+    not the babbling ones: bytes flipped elsewhere would go unread, so unnoticed)."""
+    ds = Dataset(data / "icub_tool")
+    row = next(r for r in ds.rows if r["phase"] == "experience" and not r["failed"])
+    shard = data / "icub_tool" / row["file"]
+    with open(shard, "rb") as f:
+        chunks = make_reader(f).get_summary().chunk_indexes
+    chunk = next(c for c in chunks if c.message_start_time <= row["end_ns"] and c.message_end_time >= row["start_ns"])
+    return shard, chunk.chunk_start_offset + chunk.chunk_length // 2
+
+
 def test_learn_names_a_shard_with_flipped_bytes(copy, capsys):
     data, path, sets = copy
-    shard = _shard(data)
+    shard, middle = _a_chunk_learn_reads(data)
     raw = bytearray(shard.read_bytes())
-    middle = len(raw) // 2
     raw[middle : middle + 64] = bytes(b ^ 0xFF for b in raw[middle : middle + 64])
     shard.write_bytes(bytes(raw))
     shutil.rmtree(data / "models")
