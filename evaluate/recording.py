@@ -481,10 +481,11 @@ class Recording:
             if units is None or not units.size:
                 return
         self._neurons[e, ind] = names
-        k = 0 if units is None else units.shape[1]
-        head = ["neuron", "name", *(f"Q input {first + j}" for j in range(k))]
-        rows = [[str(i), n, *(f"{units[i, j]:.3f}" for j in range(k))] for i, n in enumerate(names)]  # type: ignore[index]
-        lines = ["| " + " | ".join(head) + " |", "| ---: | --- |" + " ---: |" * k, *("| " + " | ".join(r) + " |" for r in rows)]
+        units = np.zeros((len(names), 0)) if units is None else units
+        head = ["neuron", "name", *(f"Q input {first + j}" for j in range(units.shape[1]))]
+        rows = [[str(i), n, *(f"{v:.3f}" for v in units[i])] for i, n in enumerate(names)]
+        lines = ["| " + " | ".join(head) + " |", "| ---: | --- |" + " ---: |" * units.shape[1]]
+        lines += ["| " + " | ".join(r) + " |" for r in rows]
         self._log(f"{e}/{ind}/neurons", rr.TextDocument("\n".join(lines), media_type=rr.MediaType.MARKDOWN), static=True)
 
     def _log(self, path: str, *archetypes: rr.AsComponents, static: bool = False) -> None:

@@ -44,6 +44,7 @@ LeRobot has no field for a failed episode, so failed episodes (and any without a
 
 from __future__ import annotations
 
+import itertools
 import json
 import shutil
 from dataclasses import dataclass, field
@@ -91,7 +92,9 @@ def episode_task(row: dict[str, Any]) -> str:
     if row["scene"] == "fetch_sort":
         text = f"{row['action']} the {row['color']} object"
         belief = row.get("belief") or INIT
-        return text if belief == INIT else f"{text} after a move" if belief == NOT_APPLICABLE else f"{text} after {belief}"
+        if belief == INIT:
+            return text
+        return f"{text} after a move" if belief == NOT_APPLICABLE else f"{text} after {belief}"
     posture = row["posture"]
     start = "after another skill" if posture.startswith("after:") else f"from {posture}"
     if row["phase"] == "babbling":
@@ -280,10 +283,10 @@ def _split_ranges(test: list[bool]) -> dict[str, str]:
     :mod:`mindseye.importer` reads them; LeRobot itself writes a single ``"a:b"``."""
     runs: dict[bool, list[str]] = {False: [], True: []}
     start = 0
-    for k in range(1, len(test) + 1):
-        if k == len(test) or test[k] != test[start]:
-            runs[test[start]].append(f"{start}:{k}")
-            start = k
+    for held, run in itertools.groupby(test):
+        end = start + len(list(run))
+        runs[held].append(f"{start}:{end}")
+        start = end
     return {name: ",".join(runs[held]) for name, held in (("train", False), ("test", True)) if runs[held]}
 
 
