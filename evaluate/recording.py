@@ -39,8 +39,9 @@ everything else of the test, under ``<experiment>/<individual>/<test>/**``, stor
 recorded are given (``tests``; the evaluate stage writes its recording after the run, so it knows
 them), else by :meth:`Recording.close`. In each experiment's tab, one tab per individual and test:
 the camera in 3D with V1's image under the pinhole, the same image in 2D, the PC map, the imagined
-and the real next map side by side, PMC's bar chart, the Q tensor and the neurons' names, the
-actions; then the success rates and the learning curves. (Sent twice, Rerun's web viewer 0.46 kept
+and the real next map side by side, PMC's bar chart, the Q tensor (opened on the neuron and channel
+given in ``focus``, :func:`q_focus`: the largest weights, not a neuron the individual never trained)
+and the neurons' names, the actions; then the success rates and the learning curves. (Sent twice, Rerun's web viewer 0.46 kept
 the first one it read.)
 
 Rerun is switched off by ``RERUN=off`` in the environment: then nothing is written.
@@ -50,7 +51,7 @@ from __future__ import annotations
 
 import re
 import uuid
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 
@@ -72,6 +73,7 @@ __all__ = [
     "camera_archetypes",
     "entity_part",
     "map_image",
+    "q_focus",
 ]
 
 APPLICATION_ID = "mindseye"
@@ -126,8 +128,21 @@ def map_image(pc_map: np.ndarray) -> np.ndarray:
     return rgb
 
 
+def q_focus(w: np.ndarray, map_shape: tuple[int, int, int]) -> tuple[int, int]:
+    """The (neuron, channel) whose Q weights on the map (the first C x H x W of ``w``'s (n_neurons,
+    n_inputs) inputs) have the largest norm: where the Q tensor's view opens (the first on a tie;
+    (0, 0) when all are zero)."""
+    c, h, wd = (int(v) for v in map_shape)
+    m = np.asarray(w, float)[:, : c * h * wd].reshape(len(w), c, h * wd)
+    n, ch = np.unravel_index(int(np.argmax(np.einsum("ncx,ncx->nc", m, m))), (len(w), c))
+    return int(n), int(ch)
+
+
 def blueprint(
-    experiments: Sequence[str], tests: dict[str, list[tuple[str, str]]] | None = None, curves: Sequence[str] = ()
+    experiments: Sequence[str],
+    tests: dict[str, list[tuple[str, str]]] | None = None,
+    curves: Sequence[str] = (),
+    focus: Mapping[tuple[str, str], tuple[int, int]] | None = None,
 ) -> rrb.Blueprint:
     """The viewer's layout: a tab per experiment, in it a tab per (individual, test), the success
     rates and (for the experiments in ``curves``) the learning curves.
@@ -136,10 +151,12 @@ def blueprint(
         experiments: the experiments' entity path parts.
         tests: per experiment, the (individual, test) entity path parts recorded, in order.
         curves: the experiments with learning curves.
+        focus: (experiment, individual) parts -> the (neuron, channel) the Q tensor's view opens on
+            (default (0, 0)).
     """
-    tabs = []
+    tabs, focus = [], focus or {}
     for e in experiments:
-        views = [_test_layout(e, ind, test) for ind, test in (tests or {}).get(e, [])]
+        views = [_test_layout(e, ind, test, focus.get((e, ind), (0, 0))) for ind, test in (tests or {}).get(e, [])]
         if not views:  # no test recorded: the experiment's camera alone
             views = [rrb.Spatial3DView(origin=e, contents="$origin/camera/**", name="camera")]
         views.append(
@@ -157,7 +174,7 @@ def blueprint(
     return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline=TIMELINE_STEP))
 
 
-def _test_layout(e: str, ind: str, test: str) -> rrb.Container:
+def _test_layout(e: str, ind: str, test: str, focus: tuple[int, int]) -> rrb.Container:
     t = f"{e}/{ind}/{test}"
     return rrb.Horizontal(
         # Origin at the experiment, so that the world's z-up holds; only this test's camera.
@@ -180,7 +197,7 @@ def _test_layout(e: str, ind: str, test: str) -> rrb.Container:
                     slice_selection=rrb.TensorSliceSelection(
                         width=3,
                         height=2,
-                        indices=[rr.TensorDimensionIndexSelection(0, 0), rr.TensorDimensionIndexSelection(1, 0)],
+                        indices=[rr.TensorDimensionIndexSelection(0, focus[0]), rr.TensorDimensionIndexSelection(1, focus[1])],
                     ),
                 ),
                 rrb.TextDocumentView(origin=f"{e}/{ind}/neurons", name="neurons"),
@@ -224,6 +241,11 @@ class Recording:
         path: the .rrd file to write (its folder is created).
         run: the run's name, the recording's name in the viewer.
         experiments: the experiments this run records; any other is refused.
+        tests: per experiment, the (individual, test) names to be recorded: the blueprint is then sent
+            at once (else by :meth:`close`).
+        curves: the experiments with learning curves.
+        focus: (experiment, individual) names -> the (neuron, channel) their Q tensor's view opens
+            on (:func:`q_focus`; default (0, 0)).
     """
 
     def __init__(
@@ -233,6 +255,7 @@ class Recording:
         experiments: Sequence[str],
         tests: dict[str, Sequence[tuple[str, str]]] | None = None,
         curves: Sequence[str] = (),
+        focus: Mapping[tuple[str, str], tuple[int, int]] | None = None,
     ) -> None:
         self.path = Path(path)
         self._names: dict[str, str] = {}  # entity path part -> the name it came from
@@ -252,6 +275,7 @@ class Recording:
         self._stream.set_log_time_enabled(False)
         self._stream.send_recording_name(run)
         self._curves = [self._experiment(e) for e in curves]
+        self._focus = {(self._experiment(e), self._individual(i)): nc for (e, i), nc in (focus or {}).items()}
         self._sent = False
         if tests is not None:  # the layout known up front: sent first, so the viewer has it on open
             parts = {self._experiment(e): [(self._individual(i), self._part(t)) for i, t in pairs] for e, pairs in tests.items()}
@@ -422,7 +446,7 @@ class Recording:
 
     def _send_blueprint(self, tests: dict[str, list[tuple[str, str]]]) -> None:
         self._stream.send_blueprint(
-            blueprint(list(self._experiments.values()), tests, self._curves), make_active=True, make_default=True
+            blueprint(list(self._experiments.values()), tests, self._curves, self._focus), make_active=True, make_default=True
         )
         self._sent = True
 

@@ -12,7 +12,7 @@ import numpy as np
 from mindseye.config.pipeline import PipelineConfig
 from mindseye.evaluate import plots
 from mindseye.evaluate.experiments import Trace
-from mindseye.evaluate.recording import Recording
+from mindseye.evaluate.recording import Recording, q_focus
 from mindseye.evaluate.stats import Rate
 from mindseye.evaluate.summary import (
     PAPER,
@@ -147,7 +147,13 @@ def _record(
     for t in traces:  # the layout is known before anything is logged: the viewer opens on it
         if (t.individual, t.test) not in tests[t.experiment]:
             tests[t.experiment].append((t.individual, t.test))
-    with Recording(path, run, experiments, tests, sorted({p.experiment for p in curves})) as rec:
+    # Each individual's Q view opens on the largest weights of the Q logged for it (its first traced
+    # test's, below): a neuron it never trained would show none.
+    focus: dict[tuple[str, str], tuple[int, int]] = {}
+    for t in traces:
+        if t.steps and (t.experiment, t.individual) not in focus:
+            focus[(t.experiment, t.individual)] = q_focus(t.q, np.shape(t.steps[0]["pc_map"]))
+    with Recording(path, run, experiments, tests, sorted({p.experiment for p in curves}), focus) as rec:
         for e in experiments:
             if scene_of[e] in cameras:
                 rec.camera(e, cameras[scene_of[e]])
@@ -251,17 +257,21 @@ def _converged_section(figs: list[ConvergedFigures], headline: list[str]) -> lis
         "Each individual's Q trained (planning: in imagination; reactive: in the simulator, for the variants of "
         "`evaluate.reactive_converged`) until its greedy policy on the probe situations stayed the same for the configured "
         "number of cycles after the first reward (or the cap), then tested with each choice. Experiment 1 pools the "
-        "ages; *possible* is the share of those tests whose infant could have retrieved the toy.",
+        "ages; *possible* is the share of those tests whose infant could have retrieved the toy. *Chose a possible "
+        "plan*: the share of the tests whose first skill, or first two, retrieved the toy in the infant's logged "
+        "experience, and the success of those tests: what the choice left undone is the first, what the world's "
+        "motor noise undid the second.",
         "",
         "| experiment | variant | strategy | choice | situation | success [95 %] | robots at 100 % | possible "
-        "| cycles (min / median / max) | settled before the cap |",
-        "|" + " --- |" * 10,
+        "| chose a possible plan | its success [95 %] | cycles (min / median / max) | settled before the cap |",
+        "|" + " --- |" * 12,
     ]
     for f in figs:
         lo, mid, hi = f.cycles
         md.append(
             f"| {f.experiment} | {f.variant} | {f.strategy} | {f.choice} | {_SITUATION_NAMES.get(f.situation, '-')} | "
             f"{_pct(f.success)} | {_pct(f.perfect)} | {'-' if f.possible is None else f'{100 * f.possible:.0f} %'} | "
+            f"{'-' if f.planned is None else f'{100 * f.planned:.0f} %'} | {_pct(f.planned_success)} | "
             f"{lo:.0f} / {mid:.0f} / {hi:.0f} | {100 * f.converged:.0f} % |"
         )
         if f.choice == "greedy":

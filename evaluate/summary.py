@@ -9,7 +9,9 @@
 * Experiment 2, per number of training cycles: each robot's success rate over its tests, the
   fraction of robots at 100 %, and a proper and an improper robot's PMC activation at Init.
 * Trained to convergence, per variant and choice: experiment 1's success per situation pooled over
-  the ages beside "possible", experiment 2's robots at 100 % and tests, with the cycles it took.
+  the ages beside "possible" and the share of its tests that chose a plan the world allows (with
+  their success: what is left is the world's noise), experiment 2's robots at 100 % and tests,
+  with the cycles it took.
 
 Every figure but the converged ones is of one variant's softmax tests at fixed cycles
 (:func:`select`), as the paper reports them.
@@ -230,6 +232,10 @@ class ConvergedFigures:
     possible: float | None  # experiment 1: the fraction of the tests whose infant could have retrieved the toy
     cycles: tuple[float, float, float]  # min, median, max training cycles (where converged, or the cap)
     converged: float  # fraction of the individuals whose policy settled before the cap
+    # Experiment 1, the choice and the world told apart: the share of the tests whose first skills
+    # were a logged retrieval (``plan_possible``), and the success of those tests (None: not known).
+    planned: float | None = None
+    planned_success: Rate | None = None
 
 
 def converged_figures(
@@ -259,6 +265,8 @@ def converged_figures(
                 per[r["robot"]].append(r["success"])
             perfect = wilson(sum(all(v) for v in per.values()), len(per), level)
         known = [r["possible"] for r in mine if r.get("possible") is not None]
+        plans = [r for r in mine if r.get("plan_possible") is not None]
+        chosen = [r for r in plans if r["plan_possible"]]
         out.append(
             ConvergedFigures(
                 experiment,
@@ -271,6 +279,8 @@ def converged_figures(
                 float(np.mean(known)) if known else None,
                 (float(cycles.min()), float(np.median(cycles)), float(cycles.max())),
                 float(np.mean([settled.get((experiment, variant, strategy, i), False) for i in ids])) if ids else 0.0,
+                len(chosen) / len(plans) if plans else None,
+                wilson(sum(r["success"] for r in chosen), len(chosen), level) if plans else None,
             )
         )
     return out

@@ -23,7 +23,7 @@ as the evaluate stage judges a test: from the task's start to the sequence's end
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -81,6 +81,16 @@ class InfantWorld:
         from ``posture`` (pull then pull is pulling alone, which A2 covers)."""
         pulls = self.pulls()
         return any(first not in pulls and second in pulls for first, second in self.pairs.get(posture, set()))
+
+    def begins_with_retrieval(self, posture: str, skills: Sequence[int]) -> bool:
+        """Whether a sequence of skills played from ``posture`` begins with a logged retrieval: its
+        first skill retrieved the toy on its own, or its first two did together. A test whose
+        actions do is one whose plan the world allows, so its failure is the world's noise (or the
+        stop on the goal), not the choice."""
+        skills = [int(n) for n in skills]
+        return bool(skills and skills[0] in self.single.get(posture, set())) or (
+            len(skills) >= 2 and (skills[0], skills[1]) in self.pairs.get(posture, set())
+        )
 
     def possible(self, posture: str, max_steps: int) -> bool:
         """Whether any sequence of at most ``max_steps`` skills retrieved the toy from ``posture`` (the

@@ -137,6 +137,17 @@ def test_pull_then_pull_is_not_a_sequence_that_transforms_the_situation():
     assert w.then_pull_retrieves()
 
 
+def test_a_plan_begins_with_a_retrieval_when_its_first_skill_or_first_two_retrieved():
+    w = InfantWorld(
+        0, 0, ("pull", "touch", "west"), {0: "pull", 1: "touch", 2: "west"}, single={BEHIND: {0}}, pairs={FAR: {(2, 0)}}
+    )
+    assert w.begins_with_retrieval(BEHIND, [0]) and w.begins_with_retrieval(BEHIND, [0, 1, 2])
+    assert not w.begins_with_retrieval(BEHIND, [1, 0])  # pull second: not the logged retrieval
+    assert not w.begins_with_retrieval(BEHIND, [])  # no skill played
+    assert w.begins_with_retrieval(FAR, [2, 0, 1]) and not w.begins_with_retrieval(FAR, [0, 2])
+    assert not w.begins_with_retrieval(FAR, [0])  # pull alone did not retrieve from far
+
+
 def _fetch_row(episode, task, depth, color, x0, y0, x1, y1, outcome="moved_left", failed=False, robot=0):
     return {
         "episode_id": episode, "individual": robot, "split": "test", "test_task": task, "depth": depth, "color": color,

@@ -14,7 +14,7 @@ import pytest
 import rerun as rr
 from support import blueprint_views, query_matches
 
-from mindseye.evaluate.recording import Recording, entity_part, map_image
+from mindseye.evaluate.recording import Recording, entity_part, map_image, q_focus
 from mindseye.perception.camera import CameraModel, quat_to_matrix
 
 EXP, INDIVIDUAL, TEST = "exp1", "infant 03", "tool_far_from_toy"
@@ -56,7 +56,8 @@ def written(tmp_path_factory):
         "q": rng.random((10, 2 * 6 * 8 + 3)),  # the map's inputs, then 3 units
     }
     path = tmp_path_factory.mktemp("rrd") / "results" / "run1.rrd"
-    with Recording(path, "run1", [EXP], {EXP: [(INDIVIDUAL, TEST)]}, curves=[EXP]) as rec:
+    focus = {(EXP, INDIVIDUAL): (7, 1)}  # where the Q tensor's view opens
+    with Recording(path, "run1", [EXP], {EXP: [(INDIVIDUAL, TEST)]}, curves=[EXP], focus=focus) as rec:
         rec.camera(EXP, data["camera"])
         rec.q_weights(EXP, INDIVIDUAL, data["q"], LABELS, (2, 6, 8))
         for step in range(2):
@@ -194,6 +195,29 @@ def test_q_weights_and_neuron_names_are_static(written):
     units = " | ".join(f"{v:.3f}" for v in data["q"][7, 96:])
     assert f"| 7 | skill_7 | {units} |" in names.splitlines()
     assert names.splitlines()[0] == "| neuron | name | Q input 96 | Q input 97 | Q input 98 |"  # after the 96 map inputs
+
+
+def test_the_q_view_opens_on_the_neuron_and_channel_given(written):
+    _, path = written
+    (store,) = rr.chunk.RrdReader(path).blueprints()
+    selected = [
+        row["TensorSliceSelection:indices"]
+        for chunk in rr.chunk.RrdReader(path).stream(store=store)
+        for row in chunk.to_record_batch().to_pylist()
+        if row.get("TensorSliceSelection:indices") is not None
+    ]
+    assert selected == [[{"dimension": 0, "index": 7}, {"dimension": 1, "index": 1}]]
+
+
+def test_q_focus_is_the_neuron_and_channel_with_the_largest_map_weights():
+    w = np.zeros((4, 2 * 3 * 5 + 2))
+    assert q_focus(w, (2, 3, 5)) == (0, 0)  # nothing trained: the first
+    w[1, :15] = 0.5  # neuron 1, channel 0: norm 0.5 * sqrt(15) = 1.94
+    w[2, 15 + 4] = -1.5  # neuron 2, channel 1: one large negative weight, norm 1.5
+    w[3, 30:] = 9.0  # the units after the map do not count
+    assert q_focus(w, (2, 3, 5)) == (1, 0)
+    w[2, 15 + 5] = 1.5  # norm 1.5 * sqrt(2) = 2.12
+    assert q_focus(w, (2, 3, 5)) == (2, 1)
 
 
 def test_q_weights_must_begin_with_the_map(tmp_path):

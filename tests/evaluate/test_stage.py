@@ -58,6 +58,7 @@ def test_one_row_per_test_of_every_infant_strategy_situation_and_robot_task(eval
         assert set(r["neurons"]) <= set(own["neurons"])  # only its own skills are ever played
         assert r["steps"] == len(r["actions"]) <= 3 and not r["failed"]
         assert r["possible"] in (True, False)
+        assert r["plan_possible"] in (True, False) and r["plan_possible"] <= r["possible"]  # a plan needs a way
     sorting = [r for r in rows if r["experiment"] == "sorting"]
     fixed = sorted((r["variant"], r["choice"], r["task"]) for r in sorting if not r["converged"])
     assert fixed == sorted((v, h, t) for v in ("paper", "ours") for h in ("softmax", "greedy") for t in (0, 1))

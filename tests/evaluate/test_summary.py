@@ -8,6 +8,7 @@ import pytest
 from mindseye.evaluate.summary import (
     age_of_cycles,
     age_of_events,
+    converged_figures,
     cost_figures,
     judgement_agreement,
     replay_agreement,
@@ -55,6 +56,27 @@ def test_cells_pair_the_strategies_by_infant_and_split_the_hypotheses():
     assert (p.both, p.only_a, p.only_b, p.neither) == (1, 2, 1, 0)  # a = planning, b = reactive
     assert p.difference == pytest.approx(0.25)
     assert c.possible == pytest.approx(0.75)  # infants 0-2 of 4
+
+
+def test_converged_tests_split_the_choice_from_the_worlds_noise():
+    # 5 converged greedy tests from behind: 4 chose a plan the log says retrieves, 3 of those succeeded;
+    # the fifth chose another and failed. Infant 0 settled before the cap, infant 1 did not.
+    plans = [(True, True), (True, True), (True, False), (True, True), (False, False)]
+    rows = [
+        _row(i % 2, 6, 12 + i, "planning", "tool_behind_toy", ok)
+        | {"converged": True, "variant": "ours", "choice": "greedy", "plan_possible": chose}
+        for i, (chose, ok) in enumerate(plans)
+    ]
+    rows.append(_row(0, 6, 10, "planning", "tool_behind_toy", True) | {"converged": False})  # not a converged test
+    costs = [{"converged": True, "infant": i, "variant": "ours", "strategy": "planning", "settled": i == 0} for i in (0, 1)]
+    (f,) = converged_figures(rows, costs)
+    assert (f.success.successes, f.success.n) == (3, 5)
+    assert f.planned == pytest.approx(0.8)
+    assert (f.planned_success.successes, f.planned_success.n) == (3, 4)
+    assert f.cycles == (12, 14, 16) and f.converged == pytest.approx(0.5)
+    # rows without the column (a dataset evaluated before it existed, or the Fetch) say nothing
+    (g,) = converged_figures([{k: v for k, v in r.items() if k != "plan_possible"} for r in rows], costs)
+    assert g.planned is None and g.planned_success is None
 
 
 def test_possible_is_counted_once_per_infant():
