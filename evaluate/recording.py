@@ -40,9 +40,9 @@ recorded are given (``tests``; the evaluate stage writes its recording after the
 them), else by :meth:`Recording.close`. In each experiment's tab, one tab per individual and test:
 the camera in 3D with V1's image under the pinhole, the same image in 2D, the PC map, the imagined
 and the real next map side by side, PMC's bar chart, the Q tensor (opened on the neuron and channel
-given in ``focus``, :func:`q_focus`: the largest weights, not a neuron the individual never trained)
-and the neurons' names, the actions; then the success rates and the learning curves. (Sent twice, Rerun's web viewer 0.46 kept
-the first one it read.)
+``focus`` gives, (0, 0) by default; the evaluate stage gives :func:`q_focus`, the largest weights,
+not a neuron the individual never trained) and the neurons' names, the actions; then the success
+rates and the learning curves. (Sent twice, Rerun's web viewer 0.46 kept the first one it read.)
 
 Rerun is switched off by ``RERUN=off`` in the environment: then nothing is written.
 """

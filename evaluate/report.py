@@ -259,8 +259,9 @@ def _converged_section(figs: list[ConvergedFigures], headline: list[str]) -> lis
         "number of cycles after the first reward (or the cap), then tested with each choice. Experiment 1 pools the "
         "ages; *possible* is the share of those tests whose infant could have retrieved the toy. *Chose a possible "
         "plan*: the share of the tests whose first skill, or first two, retrieved the toy in the infant's logged "
-        "experience, and the success of those tests: what the choice left undone is the first, what the world's "
-        "motor noise undid the second.",
+        "experience, and the success of those tests: the shortfall of the first below *possible* is mostly the "
+        "choice's, that of the second below 100 % the world's motor noise (a second skill is chosen after the "
+        "first one's real outcome, so noise in the first can also show as a choice).",
         "",
         "| experiment | variant | strategy | choice | situation | success [95 %] | robots at 100 % | possible "
         "| chose a possible plan | its success [95 %] | cycles (min / median / max) | settled before the cap |",

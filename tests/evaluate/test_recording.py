@@ -14,7 +14,9 @@ import pytest
 import rerun as rr
 from support import blueprint_views, query_matches
 
+from mindseye.evaluate.experiments import Trace
 from mindseye.evaluate.recording import Recording, entity_part, map_image, q_focus
+from mindseye.evaluate.report import _record as write_recording
 from mindseye.perception.camera import CameraModel, quat_to_matrix
 
 EXP, INDIVIDUAL, TEST = "exp1", "infant 03", "tool_far_from_toy"
@@ -207,6 +209,27 @@ def test_the_q_view_opens_on_the_neuron_and_channel_given(written):
         if row.get("TensorSliceSelection:indices") is not None
     ]
     assert selected == [[{"dimension": 0, "index": 7}, {"dimension": 1, "index": 1}]]
+
+
+def test_the_evaluate_stage_opens_each_q_view_on_the_largest_weights_of_the_q_it_logs(tmp_path):
+    rng = np.random.default_rng(1)
+    step = {"step": 0, "sim_time": 0.0, "image": rng.integers(0, 256, (24, 32, 3), dtype=np.uint8)}
+    step |= {"pc_map": rng.random((2, 6, 8)), "imagined": rng.random((2, 6, 8)), "real_next": rng.random((2, 6, 8))}
+    step |= {"pmc": rng.random(10), "chosen": 3}
+    first, second = np.zeros((10, 96)), np.zeros((10, 96))
+    first[4, 48 + 7] = 1.0  # neuron 4, channel 1: the Q of the individual's first traced test, the one logged
+    second[2, 5] = 9.0  # a later test's Q (another strategy's) is not what the view shows
+    traces = [Trace("tool_use", "infant-007", test, LABELS, q, [step]) for test, q in (("a", first), ("b", second))]
+    path = tmp_path / "run.rrd"
+    write_recording(path, "run", traces, {"icub_tool": _camera()}, [], [])
+    (store,) = rr.chunk.RrdReader(path).blueprints()
+    selected = [
+        row["TensorSliceSelection:indices"]
+        for chunk in rr.chunk.RrdReader(path).stream(store=store)
+        for row in chunk.to_record_batch().to_pylist()
+        if row.get("TensorSliceSelection:indices") is not None
+    ]
+    assert selected == [[{"dimension": 0, "index": 4}, {"dimension": 1, "index": 1}]] * 2  # one view per test
 
 
 def test_q_focus_is_the_neuron_and_channel_with_the_largest_map_weights():

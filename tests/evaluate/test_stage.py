@@ -15,11 +15,13 @@ from mindseye.cli import main
 from mindseye.collect.sim.icub_tool import ICubToolScene
 from mindseye.config.learn import ImageryConfig
 from mindseye.dataset.reader import Dataset
+from mindseye.evaluate.experiments import SITUATIONS
 from mindseye.evaluate.view import rerun_command
 from mindseye.evaluate.worlds import ICubWorld
 from mindseye.learn.imagery import make_imagery
 from mindseye.learn.transitions import icub_transitions
 from mindseye.learn.world import PlanningWorld
+from mindseye.possible import retrievals
 
 pytestmark = pytest.mark.slow
 
@@ -58,7 +60,11 @@ def test_one_row_per_test_of_every_infant_strategy_situation_and_robot_task(eval
         assert set(r["neurons"]) <= set(own["neurons"])  # only its own skills are ever played
         assert r["steps"] == len(r["actions"]) <= 3 and not r["failed"]
         assert r["possible"] in (True, False)
-        assert r["plan_possible"] in (True, False) and r["plan_possible"] <= r["possible"]  # a plan needs a way
+    # plan_possible: the test's played skills begin with what the log shows retrieving from its posture
+    ds = Dataset(data / "icub_tool")
+    worlds = {w.infant: w for w in retrievals(ds.rows, ds.table("skills"), infants)}
+    for r in tool:
+        assert r["plan_possible"] == worlds[r["infant"]].begins_with_retrieval(SITUATIONS[r["situation"]], r["neurons"])
     sorting = [r for r in rows if r["experiment"] == "sorting"]
     fixed = sorted((r["variant"], r["choice"], r["task"]) for r in sorting if not r["converged"])
     assert fixed == sorted((v, h, t) for v in ("paper", "ours") for h in ("softmax", "greedy") for t in (0, 1))
@@ -157,6 +163,7 @@ def test_report_plots_and_a_recording_rerun_accepts(evaluated):
         "/sorting/robot-000/q",
         "/sorting/success/robots_at_100/10_cycles",
     } <= entities
+    assert "| chose a possible plan | its success [95 %] |" in report
 
 
 def test_the_same_config_gives_the_same_results_on_one_worker_without_replays_or_curves(evaluated):
