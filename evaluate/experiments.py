@@ -401,7 +401,7 @@ def run_icub(task: EvalTask) -> dict[str, Any]:
                     **head, "variant": variant, "choice": choice, "situation": situation, **result,
                     "actions": [events.get(int(a), "") for a in result["neurons"]],
                     "possible": None if w is None else bool(w.possible(posture, lc.planning.max_steps)),
-                    # the plan the world allows was chosen: its failure is the world's noise, not the choice
+                    # a plan the world allows was chosen: its failure is then mostly the world's noise
                     "plan_possible": None if w is None else w.begins_with_retrieval(posture, result["neurons"]),
                 }  # fmt: skip
 

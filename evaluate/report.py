@@ -147,21 +147,20 @@ def _record(
     for t in traces:  # the layout is known before anything is logged: the viewer opens on it
         if (t.individual, t.test) not in tests[t.experiment]:
             tests[t.experiment].append((t.individual, t.test))
-    # Each individual's Q view opens on the largest weights of the Q logged for it (its first traced
-    # test's, below): a neuron it never trained would show none.
-    focus: dict[tuple[str, str], tuple[int, int]] = {}
+    # Each individual's Q is logged from its first traced test with steps (the map's shape from its
+    # first step), and its view opens on that Q's largest weights: a neuron it never trained shows none.
+    q_of: dict[tuple[str, str], Trace] = {}
     for t in traces:
-        if t.steps and (t.experiment, t.individual) not in focus:
-            focus[(t.experiment, t.individual)] = q_focus(t.q, np.shape(t.steps[0]["pc_map"]))
+        if t.steps:
+            q_of.setdefault((t.experiment, t.individual), t)
+    focus = {key: q_focus(t.q, np.shape(t.steps[0]["pc_map"])) for key, t in q_of.items()}
     with Recording(path, run, experiments, tests, sorted({p.experiment for p in curves}), focus) as rec:
         for e in experiments:
             if scene_of[e] in cameras:
                 rec.camera(e, cameras[scene_of[e]])
-        done_q: set[tuple[str, str]] = set()
         for t in traces:
-            if (t.experiment, t.individual) not in done_q and t.steps:  # the map's shape from the test's first step
+            if q_of.get((t.experiment, t.individual)) is t:
                 rec.q_weights(t.experiment, t.individual, t.q, t.labels, np.shape(t.steps[0]["pc_map"]))
-                done_q.add((t.experiment, t.individual))
             for st in t.steps:
                 rec.test_step(
                     t.experiment, t.individual, t.test, st["step"], st["sim_time"], st["image"], st["pc_map"], st["imagined"],

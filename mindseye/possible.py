@@ -85,8 +85,9 @@ class InfantWorld:
     def begins_with_retrieval(self, posture: str, skills: Sequence[int]) -> bool:
         """Whether a sequence of skills played from ``posture`` begins with a logged retrieval: its
         first skill retrieved the toy on its own, or its first two did together. A test whose
-        actions do is one whose plan the world allows, so its failure is the world's noise (or the
-        stop on the goal), not the choice."""
+        actions do chose a plan the world allows, so its failure is mostly the world's noise (the
+        second skill is chosen after the first one's real outcome, so noise can also show as a
+        choice)."""
         skills = [int(n) for n in skills]
         return bool(skills and skills[0] in self.single.get(posture, set())) or (
             len(skills) >= 2 and (skills[0], skills[1]) in self.pairs.get(posture, set())

@@ -199,15 +199,20 @@ def test_q_weights_and_neuron_names_are_static(written):
     assert names.splitlines()[0] == "| neuron | name | Q input 96 | Q input 97 | Q input 98 |"  # after the 96 map inputs
 
 
-def test_the_q_view_opens_on_the_neuron_and_channel_given(written):
-    _, path = written
+def _slice_selections(path: Path) -> list[list[dict]]:
+    """The tensor views' slice selections (dimension, index) of the recording's one blueprint."""
     (store,) = rr.chunk.RrdReader(path).blueprints()
-    selected = [
+    return [
         row["TensorSliceSelection:indices"]
         for chunk in rr.chunk.RrdReader(path).stream(store=store)
         for row in chunk.to_record_batch().to_pylist()
         if row.get("TensorSliceSelection:indices") is not None
     ]
+
+
+def test_the_q_view_opens_on_the_neuron_and_channel_given(written):
+    _, path = written
+    selected = _slice_selections(path)
     assert selected == [[{"dimension": 0, "index": 7}, {"dimension": 1, "index": 1}]]
 
 
@@ -222,13 +227,7 @@ def test_the_evaluate_stage_opens_each_q_view_on_the_largest_weights_of_the_q_it
     traces = [Trace("tool_use", "infant-007", test, LABELS, q, [step]) for test, q in (("a", first), ("b", second))]
     path = tmp_path / "run.rrd"
     write_recording(path, "run", traces, {"icub_tool": _camera()}, [], [])
-    (store,) = rr.chunk.RrdReader(path).blueprints()
-    selected = [
-        row["TensorSliceSelection:indices"]
-        for chunk in rr.chunk.RrdReader(path).stream(store=store)
-        for row in chunk.to_record_batch().to_pylist()
-        if row.get("TensorSliceSelection:indices") is not None
-    ]
+    selected = _slice_selections(path)
     assert selected == [[{"dimension": 0, "index": 4}, {"dimension": 1, "index": 1}]] * 2  # one view per test
 
 
