@@ -68,6 +68,10 @@ class Imagery(Protocol):
 
     def imagine(self, situation: np.ndarray, action: int) -> np.ndarray: ...
 
+    def sample(self, situation: np.ndarray, action: int, rng: np.random.Generator) -> np.ndarray:
+        """One possible next situation, drawn with ``rng`` (a kind with one image per action returns it)."""
+        ...
+
     def arrays(self) -> dict[str, np.ndarray]: ...
 
     @property
@@ -150,6 +154,9 @@ class ActionImagery:
             return np.asarray(situation, float).copy()
         return self.images[action].copy()
 
+    def sample(self, situation: np.ndarray, action: int, rng: np.random.Generator) -> np.ndarray:
+        return self.imagine(situation, action)  # one unit per action: one image
+
     def arrays(self) -> dict[str, np.ndarray]:
         return {"images": self.images, "trained": self.trained}
 
@@ -221,6 +228,9 @@ class SituatedImagery:
         if k < 0 or not self.trained[k, action]:
             return np.asarray(situation, float).copy()
         return self.images[k, action].copy()
+
+    def sample(self, situation: np.ndarray, action: int, rng: np.random.Generator) -> np.ndarray:
+        return self.imagine(situation, action)  # one unit per (prototype, action): one image
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {"prototypes": self.prototypes, "images": self.images, "trained": self.trained}
@@ -307,14 +317,37 @@ class RelativeImagery:
         d = self.distances(situation, rows, moments)
         return rows[np.argsort(d, kind="stable")[: self.cfg.neighbours]]
 
+    def repeats(self, situation: np.ndarray, action: int, moments: np.ndarray | None = None) -> np.ndarray:
+        """The kept transitions of ``action`` whose situations lie within ``same_situation`` of the
+        nearest one's situation (in order): the logged repeats of the nearest situation, whose
+        outcomes differ by the world's noise. Measured from that situation, not from ``situation``:
+        two transitions equally far from a new situation are not repeats of each other."""
+        rows = np.flatnonzero(self.action == action)
+        if not rows.size:
+            return rows
+        nearest = rows[np.argmin(self.distances(situation, rows, moments))]
+        return rows[self.distances(self.before[nearest], rows, self._moments[nearest]) <= self.cfg.same_situation]
+
     def imagine(self, situation: np.ndarray, action: int) -> np.ndarray:
-        lay = self.layout
         situation = np.asarray(situation, float)
-        own = lay.map(situation)
-        q = map_moments(own)  # once: the distances and the offsets both need it
-        near = self.neighbours(situation, action, q)
+        q = map_moments(self.layout.map(situation))  # once: the distances and the offsets both need it
+        return self._carry(situation, q, self.neighbours(situation, action, q))
+
+    def sample(self, situation: np.ndarray, action: int, rng: np.random.Generator) -> np.ndarray:
+        """One of the repeats of the nearest situation (:meth:`repeats`), drawn uniformly with ``rng``
+        and carried to ``situation`` as :meth:`imagine` carries its nearest: over many draws, what the
+        action did there as often as it did it. One repeat per draw, whatever ``neighbours`` is."""
+        situation = np.asarray(situation, float)
+        q = map_moments(self.layout.map(situation))
+        rows = self.repeats(situation, action, q)
+        return self._carry(situation, q, rows[rng.integers(len(rows))][None] if rows.size else rows)
+
+    def _carry(self, situation: np.ndarray, q: np.ndarray, near: np.ndarray) -> np.ndarray:
+        """The transitions ``near``, each channel carried to ``situation`` (moments ``q``), averaged."""
+        lay = self.layout
         if not near.size:
             return situation.copy()
+        own = lay.map(situation)
         rigid = self.cfg.carry == "rigid"
         planes = np.zeros((lay.channels, lay.height, lay.width))
         for j in near:

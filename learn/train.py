@@ -79,6 +79,14 @@ def probe_situations(train: Transitions, starts: dict[str, np.ndarray]) -> np.nd
     return np.concatenate([np.stack(list(starts.values())), after]) if starts else after
 
 
+def _planning_world(
+    imagery: Imagery, reward: Callable[[np.ndarray], float], vc: LearnConfig, g: np.random.Generator
+) -> PlanningWorld:
+    """The world a variant trains in: with ``planning.imagined: sampled`` its imagined steps draw
+    from ``g`` (the training's own generator), else each is the imagery's one image."""
+    return PlanningWorld(imagery, reward, rng=g if vc.planning.imagined == "sampled" else None)
+
+
 def _cycle(world: PlanningWorld, q: LinearQ, starts: dict[str, np.ndarray], model: Model, affordance, cfg, g) -> bool:
     """One training cycle in imagination: a trial from every start; whether any reached the goal."""
     hit = False
@@ -156,13 +164,14 @@ def train_model(
         mine = starts[vc.planning.train_starts]
         run = model.runs[variant] = Run(sorted(cycles))
         for c in run.cycles:
-            t0, world = time.process_time(), PlanningWorld(imagery, reward)
             q, g = LinearQ(n_neurons, layout.q_dim(vc.q), vc.q), rng(variant, c)
+            t0, world = time.process_time(), _planning_world(imagery, reward, vc, g)
             for _ in range(c):
                 _cycle(world, q, mine, model, affordance, vc, g)
             model.q[f"{variant}_{c}"] = q.w
             run.steps[str(c)], run.seconds[str(c)] = world.steps, time.process_time() - t0
-        _train_converged(model, variant, vc, mine, PlanningWorld(imagery, reward), rng(variant, "converged"))
+        g = rng(variant, "converged")
+        _train_converged(model, variant, vc, mine, _planning_world(imagery, reward, vc, g), g)
     return model
 
 

@@ -80,15 +80,21 @@ class World(Protocol):
 
 @dataclass
 class PlanningWorld:
-    """Mental imagery: the next situation from the imagery connection, the reward from the goal."""
+    """Mental imagery: the next situation from the imagery connection, the reward from the goal.
+    With ``rng`` each step draws one of the imagery's possible next situations (``sample``), else
+    it is the imagery's one image (``imagine``)."""
 
     imagery: Imagery
     reward: Callable[[np.ndarray], float]
     steps: int = 0  # imagined actions so far (the cost of training in imagination)
+    rng: np.random.Generator | None = None
 
     def step(self, situation: np.ndarray, action: int) -> tuple[np.ndarray, float]:
         self.steps += 1
-        nxt = self.imagery.imagine(situation, action)
+        if self.rng is None:
+            nxt = self.imagery.imagine(situation, action)
+        else:
+            nxt = self.imagery.sample(situation, action, self.rng)
         return nxt, self.reward(nxt)
 
 

@@ -58,6 +58,11 @@ class ImageryConfig:
     # that shift; any other is the neighbour's next map translated. after: always the latter.
     carry: Literal["rigid", "after"] = "rigid"
     rigid_iou: float = param(0.8, gt=0.0, le=1.0)  # 0.7, 0.8 and 0.9 give the same scores to 0.003 (docs/imagery.md)
+    # relative, sampled planning: the repeats of a situation are the action's transitions whose own
+    # situations lie within this neighbour distance (cells, summed over channels) of the nearest one's;
+    # 1: at most a map cell apart, the same situation as the map resolves it (the repeats of one
+    # skill from one posture start 0 apart).
+    same_situation: float = param(1.0, ge=0.0)
     eta: float = param(2.0, gt=0.0)  # the paper's value
     winner_activation: float = param(0.25, gt=0.0, le=1.0)  # a_win: eta * a_win = 0.5, a running average
     new_situation: float = param(0.3, gt=0.0)  # situated: relative L1 distance beyond which a situation gets its own prototype
@@ -136,6 +141,11 @@ class PlanningConfig:
     # The `ours` variant's training starts: every initial posture of experiment 1 (our reading of Fig. 6)
     # or only the test situations (the `paper` variant always trains from the test situations).
     train_starts: Literal["all", "tests"] = "all"
+    # What an imagined step answers while Q trains in imagination: `nearest` (the imagery's one image,
+    # as a test's imagined goal reads it) or `sampled` (the relative imagery draws one of the logged
+    # repeats of the nearest situation at each step, so that Q learns the expected return of an action
+    # under the world's noise rather than what one recalled repeat did; other kinds have one image).
+    imagined: Literal["nearest", "sampled"] = "nearest"
 
 
 @dataclass(frozen=True)
@@ -173,7 +183,7 @@ def variant_config(cfg: LearnConfig, variant: str) -> LearnConfig:
             cfg,
             hebbian=replace(cfg.hebbian, order="logged"),
             q=replace(cfg.q, input="paper", step="fixed"),
-            planning=replace(cfg.planning, train_starts="tests"),
+            planning=replace(cfg.planning, train_starts="tests", imagined="nearest"),
         )
     if variant == "ours":
         return cfg

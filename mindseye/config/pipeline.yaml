@@ -170,6 +170,7 @@ learn:                       # offline, from the datasets only (no simulator)
     neighbours: 1            # relative: the nearest transitions averaged (1, 3, 5 measured: docs/imagery.md)
     carry: rigid             # relative: a channel the neighbour only moved shifts the situation's own map | after: its next map carried
     rigid_iou: 0.8           # relative, rigid: "only moved" = its next map is its map shifted to this IoU (occupied cells)
+    same_situation: 1.0      # relative, sampled planning: a situation's repeats lie within this many cells of the nearest
     eta: 2.0                 # the paper's value (action, situated) ...
     winner_activation: 0.25  # ... with a_win 0.25: eta * a_win = 0.5 <= 1, a running average (1: the last seen)
     new_situation: 0.3       # situated: relative L1 distance beyond which a situation gets its own prototype
@@ -197,6 +198,8 @@ learn:                       # offline, from the datasets only (no simulator)
     patience: 10             # converged: the greedy policy unchanged for 10 cycles after the first reward
     curve: [1, 2, 5, 10, 20, 50, 100]   # learning-curve checkpoints along the converged run
     train_starts: all        # ours: train from all four postures (Fig. 6) | tests: the two test situations
+    imagined: nearest        # ours: nearest (each imagined step the imagery's one image) | sampled (one of the
+                             # logged repeats of the nearest situation, drawn; measured: docs/results.md)
 
 evaluate:                    # the experiments in the simulator, with the learn stage's models (and its learning config)
   datasets: [icub_tool, fetch_sort]   # with their models under data_dir/models/<dataset>/

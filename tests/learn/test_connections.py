@@ -156,3 +156,80 @@ def test_planning_finds_the_two_step_plan_in_imagination():
         trial(world, q, cells[0], layout, np.ones(2, bool), 3, ChoiceConfig(temperature=0.1), rng)
     assert greedy(PlanningWorld(im, world.reward), q, cells[0], layout, np.ones(2, bool), 3) == (True, (0, 0))
     assert world.steps >= 30
+
+
+def test_q_trained_on_sampled_repeats_prefers_the_action_that_reaches_the_goal_every_time():
+    """Action 0 pushed the block into the goal in both of its logged repeats, action 1 in one of two
+    (its first). Recalling the nearest repeat, both always reach the goal and Q(s, 1) -> 1; drawing the
+    repeats, a failed push leaves the block where it was, so Q(s, 1) averages 1 and gamma max Q(s) =
+    0.8 to 1/2 + 0.8/2 = 0.9, and the greedy choice is action 0."""
+    from support import BLOCK_LAYOUT, block
+
+    from mindseye.learn.imagery import RelativeImagery
+
+    before = np.stack([block(2)] * 4)
+    after = np.stack([block(10), block(10), block(10), block(2)])
+    im = RelativeImagery(2, BLOCK_LAYOUT, ImageryConfig()).fit(before, np.array([0, 0, 1, 1]), after)
+    reward = lambda s: float(BLOCK_LAYOUT.map(s)[0, :, 9:].sum() > 0)  # noqa: E731 (the goal: right of column 9)
+    cfg = QConfig(input="blocks", step="normalised", alpha=0.5)
+    allowed, x = np.ones(2, bool), BLOCK_LAYOUT.q_input(block(2), cfg)
+    values = {}
+    for mode in ("nearest", "sampled"):
+        rng = np.random.default_rng(1)
+        world = PlanningWorld(im, reward, rng=None if mode == "nearest" else rng)
+        q = LinearQ(2, BLOCK_LAYOUT.q_dim(cfg), cfg)
+        trace = []
+        for _ in range(400):
+            trial(world, q, block(2), BLOCK_LAYOUT, allowed, 1, ChoiceConfig(temperature=1.0), rng)
+            trace.append(q.values(x))
+        values[mode] = np.mean(trace[100:], axis=0)
+    np.testing.assert_allclose(values["nearest"], [1.0, 1.0], atol=1e-6)
+    assert values["sampled"][0] == pytest.approx(1.0, abs=1e-6)
+    assert values["sampled"][1] == pytest.approx(0.9, abs=0.03)  # a running average of fair draws of 1 and 0.8
+    assert greedy(PlanningWorld(im, reward), q, block(2), BLOCK_LAYOUT, allowed, 1).actions == (0,)
+
+
+def test_the_paper_variant_keeps_the_papers_form_whatever_ours_is_set_to():
+    from dataclasses import replace
+
+    from mindseye.config.learn import LearnConfig, variant_config
+
+    base = LearnConfig()
+    ours = replace(base, planning=replace(base.planning, imagined="sampled", train_starts="all"))
+    assert variant_config(ours, "ours") is ours
+    paper = variant_config(ours, "paper")
+    assert (paper.planning.imagined, paper.planning.train_starts) == ("nearest", "tests")
+    assert (paper.q.input, paper.q.step, paper.hebbian.order) == ("paper", "fixed", "logged")
+    with pytest.raises(ValueError, match="unknown variant"):
+        variant_config(ours, "mine")
+
+
+def test_the_learn_stage_trains_ours_on_drawn_repeats_when_asked():
+    """train_model wires ``planning.imagined``: the two actions of the test above, trained for 30
+    cycles; ``nearest`` gives both Q 1 at the start, ``sampled`` leaves the unreliable one below."""
+    from dataclasses import replace
+
+    from support import BLOCK_LAYOUT, block
+
+    from mindseye.config.learn import LearnConfig
+    from mindseye.learn.train import train_model
+    from mindseye.learn.transitions import Transitions
+
+    n = 4
+    tr = Transitions(
+        BLOCK_LAYOUT, np.arange(n), np.array([0, 0, 1, 1]), np.stack([block(2)] * n),
+        np.stack([block(10), block(10), block(10), block(2)]), np.zeros(n, bool), np.ones(n, bool), np.ones(n, bool),
+        -np.ones(n, np.int64), np.array(["a"] * n, object), -np.ones(n, np.int64), np.array([""] * n, object), None,
+    )  # fmt: skip
+    reward = lambda s: float(BLOCK_LAYOUT.map(s)[0, :, 9:].sum() > 0)  # noqa: E731
+    starts = {"a": block(2)}
+    x = BLOCK_LAYOUT.q_input(block(2), LearnConfig().q)
+    q_at_start = {}
+    for mode in ("nearest", "sampled"):
+        cfg = replace(LearnConfig(), variants=("ours",), choice=ChoiceConfig(temperature=1.0))  # both actions tried
+        cfg = replace(cfg, planning=replace(cfg.planning, imagined=mode, max_steps=1, cycles_converged=2, curve=(1,)))
+        rng = lambda v, c: np.random.default_rng([0, len(str(c))])  # noqa: E731
+        model = train_model(tr, 2, np.ones(2, bool), {"tests": starts, "all": starts}, reward, cfg, rng, [30], BLOCK_LAYOUT.dim)
+        q_at_start[mode] = model.q["ours_30"] @ x
+    assert q_at_start["nearest"][1] > 0.99  # 1 - 2^-k after its k-th update
+    assert q_at_start["sampled"][0] > 0.99 and q_at_start["sampled"][1] < 0.95  # 0.80 here: its last draw failed

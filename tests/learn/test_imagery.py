@@ -104,3 +104,35 @@ def test_each_kind_imagines_the_same_after_a_round_trip_through_its_arrays(kind,
             np.testing.assert_array_equal(back.imagine(block(c), a), im.imagine(block(c), a))
     with pytest.raises(ValueError, match="learn again"):
         imagery_from_arrays(im.arrays(), 2, LAY, cfg)  # no kind: a model of an older mindseye
+
+
+def test_the_repeats_of_a_situation_are_drawn_as_often_as_each_was_logged():
+    # two logged repeats from column 2 (one pushed the block 8 cells, one left it), one from column 3
+    # (1 cell away: within same_situation 1.0) that pushed it, and a stay from column 12
+    before = np.stack([block(2), block(2), block(3), block(12)])
+    after = np.stack([block(10), block(2), block(11), block(12)])
+    im = RelativeImagery(1, LAY, ImageryConfig()).fit(before, np.zeros(4, int), after)
+    np.testing.assert_array_equal(im.repeats(block(2), 0), [0, 1, 2])
+    tight = RelativeImagery(1, LAY, ImageryConfig(same_situation=0.5)).fit(before, np.zeros(4, int), after)
+    np.testing.assert_array_equal(tight.repeats(block(2), 0), [0, 1])  # column 3 is a cell away
+    rng = np.random.default_rng(0)
+    draws = [tight.sample(block(2), 0, rng) for _ in range(2000)]
+    pushed = np.mean([np.array_equal(d, block(10)) for d in draws])
+    stayed = np.mean([np.array_equal(d, block(2)) for d in draws])
+    assert pushed + stayed == 1.0 and abs(pushed - 0.5) < 0.04  # 2000 fair draws: 0.5 +- 0.011 (1 sd)
+    np.testing.assert_array_equal(tight.imagine(block(2), 0), block(10))  # nearest: the first repeat, always
+    # drawn from column 1 (a cell from both repeats) they are carried there, as the nearest one is
+    assert {tuple(np.flatnonzero(tight.sample(block(1), 0, rng))) for _ in range(50)} == {
+        tuple(np.flatnonzero(block(9))),
+        tuple(np.flatnonzero(block(1))),
+    }
+    # from column 7 the nearest is column 3 (4 cells) and column 12 is 5 cells away, as column 2 is;
+    # but 12 is 9 cells from 3, so it is not one of 3's repeats: repeats are measured from the nearest
+    np.testing.assert_array_equal(im.repeats(block(7), 0), [0, 1, 2])
+    # the draws are the injected generator's: the same seed draws the same, another seed otherwise
+    seq = [
+        [int(np.flatnonzero(tight.sample(block(2), 0, g))[0]) for _ in range(60)] for g in map(np.random.default_rng, (1, 1, 2))
+    ]
+    assert seq[0] == seq[1] != seq[2]
+    never = RelativeImagery(2, LAY, ImageryConfig()).fit(before, np.zeros(4, int), after)
+    np.testing.assert_array_equal(never.sample(block(7), 1, rng), block(7))  # an action never done: no change
