@@ -33,8 +33,6 @@ __all__ = [
     "segment_cylinder_distance",
 ]
 
-_GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
-
 
 class Cylinder(NamedTuple):
     """An upright solid cylinder: axis through ``center`` (x, y), from ``z0`` up to ``z1`` [m]."""
@@ -80,29 +78,36 @@ def _point_distance(points: np.ndarray, c: Cylinder) -> np.ndarray:
 
 
 def segment_cylinder_distance(
-    a: np.ndarray, b: np.ndarray, c: Cylinder, lo: np.ndarray | None = None, hi: np.ndarray | None = None, iterations: int = 48
+    a: np.ndarray,
+    b: np.ndarray,
+    c: Cylinder,
+    lo: np.ndarray | None = None,
+    hi: np.ndarray | None = None,
+    samples: int = 33,
+    tol: float = 1e-9,
 ) -> np.ndarray:
-    """Distance (T,) from the segments a -> b (each (T, 3)) to the cylinder, by golden-section search of
-    the segment parameter in [lo, hi] (default [0, 1]; a bracket known to hold the minimum)."""
+    """Distance (T,) from the segments a -> b (each (T, 3)) to the cylinder, over the segment
+    parameter in [lo, hi] (default [0, 1]; a bracket known to hold the minimum).
+
+    The distance along a segment is convex, so the minimum lies between the neighbours of the best
+    of ``samples`` evenly spaced parameters: each round samples the bracket, all segments at once,
+    and narrows it to those neighbours ((samples - 1) / 2 times narrower), until it is narrower
+    than ``tol`` (a parameter, so at most ``tol`` times the segment's length off the minimum's place).
+    """
     a, b = np.atleast_2d(a).astype(float), np.atleast_2d(b).astype(float)
     lo = np.zeros(len(a)) if lo is None else np.asarray(lo, float)
     hi = np.ones(len(a)) if hi is None else np.asarray(hi, float)
-    ends = (lo.copy(), hi.copy())
-    x1, x2 = hi - _GOLDEN * (hi - lo), lo + _GOLDEN * (hi - lo)
-
-    def f(s: np.ndarray) -> np.ndarray:
-        return _point_distance(a + s[:, None] * (b - a), c)
-
-    f1, f2 = f(x1), f(x2)
-    for _ in range(iterations):
-        left = f1 < f2  # the minimum lies in [lo, x2]
-        hi = np.where(left, x2, hi)
-        lo = np.where(left, lo, x1)
-        x1n = np.where(left, hi - _GOLDEN * (hi - lo), x2)
-        x2n = np.where(left, x1, lo + _GOLDEN * (hi - lo))
-        x1, x2 = x1n, x2n
-        f1, f2 = f(x1), f(x2)
-    return np.minimum(np.minimum(f1, f2), np.minimum(f(ends[0]), f(ends[1])))
+    u = np.linspace(0.0, 1.0, samples)
+    d, rows = b - a, np.arange(len(a))
+    best = np.full(len(a), np.inf)
+    while True:
+        s = lo[:, None] + (hi - lo)[:, None] * u  # (T, S), the bracket's ends included
+        f = _point_distance(a[:, None, :] + s[..., None] * d[:, None, :], c)
+        j = f.argmin(axis=1)
+        best = np.minimum(best, f[rows, j])
+        if (hi - lo).max() <= tol:
+            return best
+        lo, hi = s[rows, np.maximum(j - 1, 0)], s[rows, np.minimum(j + 1, samples - 1)]
 
 
 def _cylinder_support(n: np.ndarray, c: Cylinder) -> np.ndarray:
@@ -232,7 +237,7 @@ def closest_approach(
         chunk = chunk[handle_lower[chunk] < result]
         if chunk.size == 0:
             break
-        exact = segment_cylinder_distance(a[chunk], b[chunk], c, lo[chunk], hi[chunk], iterations=32) - tool.handle_radius
+        exact = segment_cylinder_distance(a[chunk], b[chunk], c, lo[chunk], hi[chunk]) - tool.handle_radius
         result = min(result, float(exact.min()))
     order = np.argsort(blade_lower)
     for chunk in np.array_split(order, max(1, len(order) // _BATCH)):

@@ -17,7 +17,7 @@ import numpy as np
 
 from mindseye.config.collect import EventConfig, PCMapConfig
 from mindseye.perception.camera import CameraModel
-from mindseye.perception.pc_map import color_masks
+from mindseye.perception.pc_map import check_rgb, color_masks, red_mask
 
 __all__ = ["Sighting", "ToyShape", "blob_window", "fit_position", "hidden_at", "locate_toy", "toy_silhouette"]
 
@@ -47,6 +47,19 @@ def _fill(uv: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     mask = np.zeros(shape, np.uint8)
     cv2.fillConvexPoly(mask, hull, 1, lineType=cv2.LINE_8, shift=4)
     return mask.view(bool)
+
+
+def _pixel_centroid(mask: np.ndarray, value: int) -> tuple[int, np.ndarray | None]:
+    """(count, centroid (column, row) + 0.5) of the pixels of a uint8 mask (H, W) of 0 and ``value``:
+    the same numbers as counting and averaging ``np.nonzero``'s indices (the sums are exact
+    integers), a few times faster (OpenCV's row and column sums instead of the index arrays)."""
+    columns = cv2.reduce(mask, 0, cv2.REDUCE_SUM, dtype=cv2.CV_32S)[0].astype(np.int64)
+    total = int(columns.sum()) // value
+    if total == 0:
+        return 0, None
+    rows = cv2.reduce(mask, 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S)[:, 0].astype(np.int64)
+    sum_c, sum_r = int(columns @ np.arange(mask.shape[1])) // value, int(rows @ np.arange(mask.shape[0])) // value
+    return total, np.array([sum_c / total + 0.5, sum_r / total + 0.5])
 
 
 def toy_silhouette(
@@ -93,23 +106,26 @@ def locate_toy(rgb: np.ndarray, camera: CameraModel, toy: ToyShape, pc: PCMapCon
     and whatever of it is not red must be covered by the robot or the tool (occlusion-aware
     template matching, coarse to fine over a 12 cm square).
     """
+    check_rgb(rgb)
     hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
-    tool, red = color_masks(rgb, pc, hsv)
-    rows, cols = np.nonzero(red)
-    if rows.size < cfg.min_toy_pixels:
+    red8 = red_mask(hsv, pc)
+    n_red, blob = _pixel_centroid(red8, 255)
+    if n_red < cfg.min_toy_pixels:
         return None
     plane = toy.table_top + toy.half_height
-    xy = camera.backproject_to_plane(np.array([cols.mean() + 0.5, rows.mean() + 0.5]), plane)[0, :2]
-    sil = toy_silhouette(camera, xy, toy, red.shape)
-    srows, scols = np.nonzero(sil)
-    if srows.size:
-        predicted = camera.backproject_to_plane(np.array([scols.mean() + 0.5, srows.mean() + 0.5]), plane)[0, :2]
+    xy = camera.backproject_to_plane(blob, plane)[0, :2]
+    sil = toy_silhouette(camera, xy, toy, red8.shape).view(np.uint8)
+    n_sil, centre = _pixel_centroid(sil, 1)
+    if centre is not None:
+        predicted = camera.backproject_to_plane(centre, plane)[0, :2]
         xy = xy - (predicted - xy)
-    visible = rows.size / max(srows.size, 1)
+    visible = n_red / max(n_sil, 1)
     if visible >= cfg.occlusion_fraction:
         return Sighting(xy, visible)
+    tool, red = color_masks(rgb, pc, hsv)
     occluder = tool | (hsv[..., 1] < pc.min_saturation)  # the tool's green, the robot's white and grey
     # Fit inside a window around the blob: the toy cannot be seen where no part of it is.
+    rows, cols = np.nonzero(red)
     r0, r1, c0, c1 = blob_window(rows, cols)
     red, free = red[r0:r1, c0:c1], ~(red | occluder)[r0:r1, c0:c1]
     window = (r0, c0)

@@ -25,12 +25,14 @@ __all__ = [
     "TOY",
     "PCMapConfig",
     "centroid",
+    "check_rgb",
     "color_masks",
     "detect_color",
     "masks_touch",
     "object_map",
     "object_masks",
     "pc_map",
+    "red_mask",
 ]
 
 TOOL, TOY = 0, 1  # the iCub's map
@@ -40,20 +42,27 @@ OBJECT = 0  # the Fetch's map
 def color_masks(rgb: np.ndarray, cfg: PCMapConfig, hsv: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Boolean masks (H, W) of the tool's green and the toy's red pixels of an RGB uint8 image
     (``hsv``: the image already converted with ``cv2.COLOR_RGB2HSV``, to save converting twice)."""
-    _check_rgb(rgb)
+    check_rgb(rgb)
     if hsv is None:
         hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
     s, v = cfg.min_saturation, cfg.min_value
     green = cv2.inRange(hsv, (cfg.green_hue[0], s, v), (cfg.green_hue[1], 255, 255))
+    return green.astype(bool), red_mask(hsv, cfg).astype(bool)
+
+
+def red_mask(hsv: np.ndarray, cfg: PCMapConfig) -> np.ndarray:
+    """The toy's red pixels of an HSV image (``cv2.COLOR_RGB2HSV``) as a uint8 mask (H, W) of 0 and
+    255: :func:`color_masks`' red, in the form OpenCV counts fastest (``cv2.moments``)."""
+    s, v = cfg.min_saturation, cfg.min_value
     red = cv2.inRange(hsv, (0, s, v), (cfg.red_hue_max, 255, 255))
     red |= cv2.inRange(hsv, (180 - cfg.red_hue_max, s, v), (179, 255, 255))
-    return green.astype(bool), red.astype(bool)
+    return red
 
 
 def object_masks(rgb: np.ndarray, cfg: PCMapConfig, hsv: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Boolean masks (H, W) of the red and the blue pixels of an RGB uint8 image (the Fetch's
     object colours, :data:`mindseye.vocab.COLORS`); red is :func:`color_masks`' red."""
-    _check_rgb(rgb)
+    check_rgb(rgb)
     if hsv is None:
         hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
     _, red = color_masks(rgb, cfg, hsv)
@@ -78,7 +87,8 @@ def object_map(rgb: np.ndarray, cfg: PCMapConfig) -> np.ndarray:
     return _resize([red | blue], cfg)
 
 
-def _check_rgb(rgb: np.ndarray) -> None:
+def check_rgb(rgb: np.ndarray) -> None:
+    """Raise ValueError unless ``rgb`` is an (H, W, 3) uint8 image."""
     if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
         raise ValueError(f"expected an (H, W, 3) uint8 RGB image, got {rgb.shape} {rgb.dtype}")
 

@@ -83,3 +83,16 @@ def test_far_poses_are_capped_without_work(monkeypatch):
     monkeypatch.setattr(geometry, "segment_cylinder_distance", no_work)
     far = np.array([[2.0, 2.0, 2.0]])
     assert closest_approach(far, np.array([[1.0, 0, 0, 0]]), TOOL, TOY, cap=0.2) == 0.2
+
+
+def test_segment_distance_against_dense_sampling():
+    """The bracketing search against 200,001 points along each segment, and its tolerance in the
+    parameter: it never reports less than the true minimum, nor more than a dense sampling does."""
+    rng = np.random.default_rng(5)
+    a = rng.uniform(-0.08, 0.08, (60, 3)) + [0.42, -0.10, 0.60]
+    b = a + rng.normal(0.0, 0.1, (60, 3))
+    got = segment_cylinder_distance(a, b, TOY)
+    s = np.linspace(0.0, 1.0, 200_001)[:, None]
+    dense = np.array([np.linalg.norm(p - project_to_cylinder(p, TOY), axis=1).min() for p in (a[:, None] + s * (b - a)[:, None])])
+    assert (got <= dense + 1e-15).all() and (got >= dense - 1e-9).all()
+    assert (got == 0).sum() >= 3 and (got > 0.01).sum() >= 20  # crossing segments and clear ones both exercised

@@ -154,3 +154,51 @@ def test_toy_silhouettes_in_a_window_are_the_image_silhouette_cut_out():
     assert 20 < whole.sum() < 120 * 160 // 2
     part = toy_silhouette(camera, xy, toy, (40, 50), window=(30, 40))
     np.testing.assert_array_equal(part, whole[30:70, 40:90])
+
+
+def test_pixel_centroid_is_the_index_arrays_mean_to_the_bit():
+    from mindseye.perception.objects import _pixel_centroid
+
+    rng = np.random.default_rng(3)
+    for density in (0.0, 0.001, 0.05, 0.5, 1.0):
+        mask = (rng.random((240, 320)) < density).astype(np.uint8)
+        n, centre = _pixel_centroid(mask * 255, 255)
+        rows, cols = np.nonzero(mask)
+        assert n == rows.size
+        if n:  # exactly what averaging the index arrays gives, not merely close
+            assert centre[0] == cols.mean() + 0.5 and centre[1] == rows.mean() + 0.5
+        else:
+            assert centre is None
+    n, centre = _pixel_centroid(np.pad(np.ones((3, 2), np.uint8), ((5, 0), (7, 0))), 1)  # rows 5-7, columns 7-8
+    assert n == 6 and centre.tolist() == [8.0, 6.5]
+
+
+def test_locate_toy_reads_the_blob_as_the_index_arrays_do():
+    """The red blob's count and centroid (OpenCV's row and column sums) give the sighting that the
+    blob's pixel indices give, for a visible toy and for one a grey occluder hides the most of."""
+    from mindseye.config.collect import EventConfig
+    from mindseye.perception.camera import CameraModel
+    from mindseye.perception.objects import ToyShape, locate_toy, toy_silhouette
+
+    tilt = np.radians(20)
+    rotation = np.array([[1, 0, 0], [0, np.cos(tilt), -np.sin(tilt)], [0, np.sin(tilt), np.cos(tilt)]])
+    camera = CameraModel(160, 120, 60.0, np.array([0.42, -0.2, 1.0]), rotation)
+    toy, plane = ToyShape(0.03, 0.025, 0.58), 0.58 + 0.025
+    pc, ev = PCMapConfig(), EventConfig()
+    for xy, hide in ((np.array([0.42, -0.05]), 0), (np.array([0.40, -0.03]), 0), (np.array([0.43, -0.06]), 7)):
+        sil = toy_silhouette(camera, xy, toy, (120, 160))
+        img = np.full((120, 160, 3), (140, 100, 60), np.uint8)
+        img[sil] = (220, 20, 20)
+        if hide:  # a grey bar over the blob's top rows
+            top = np.nonzero(sil.any(axis=1))[0]
+            img[: top[0] + hide + 1] = np.where(sil[: top[0] + hide + 1, :, None], (107, 110, 117), img[: top[0] + hide + 1])
+        s = locate_toy(img, camera, toy, pc, ev)
+        rows, cols = np.nonzero(color_masks(img, pc)[1])
+        guess = camera.backproject_to_plane(np.array([cols.mean() + 0.5, rows.mean() + 0.5]), plane)[0, :2]
+        srows, scols = np.nonzero(toy_silhouette(camera, guess, toy, (120, 160)))
+        predicted = camera.backproject_to_plane(np.array([scols.mean() + 0.5, srows.mean() + 0.5]), plane)[0, :2]
+        assert s.visible == rows.size / srows.size
+        if s.visible >= ev.occlusion_fraction:
+            assert np.array_equal(s.xy, guess - (predicted - guess))
+        else:  # the occlusion-aware fit: near the true place
+            assert hide and np.linalg.norm(s.xy - xy) < 0.01
