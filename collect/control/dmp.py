@@ -126,19 +126,55 @@ def integrate(theta: np.ndarray, y0: np.ndarray, dt: float, cfg: DMPConfig, limi
     ts = np.arange(steps + 1) * dt
     f = forcing(ts[:-1] + dt / 2, g, y0, w, cfg)  # (steps, n)
     ad, bd = discretize(dt, cfg)
-    e, z = y0 - g, np.zeros(n)
-    pos = np.empty((steps + 1, n))
-    vel = np.empty((steps + 1, n))
-    pos[0], vel[0] = y0, 0.0
-    clipped = 0
-    for k in range(steps):
-        e, z = ad[0, 0] * e + ad[0, 1] * z + bd[0] * f[k], ad[1, 0] * e + ad[1, 1] * z + bd[1] * f[k]
-        y = e + g
-        if limits is not None:
-            out = (y < limits[:, 0]) | (y > limits[:, 1])
-            if out.any():
-                clipped += 1
-                y = np.clip(y, limits[:, 0], limits[:, 1])
-                e, z = y - g, np.where(out, 0.0, z)
-        pos[k + 1], vel[k + 1] = y, z / cfg.duration
+    pos, vel, clipped = _recurrence(ad, bd, f, y0, g, limits, cfg.duration)
     return DMPTrajectory(ts, pos, vel, canonical(ts, cfg), clipped)
+
+
+def _recurrence(
+    ad: np.ndarray, bd: np.ndarray, f: np.ndarray, y0: np.ndarray, g: np.ndarray, limits: np.ndarray | None, tau: float
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """The step-by-step recurrence of :func:`integrate`: positions (T, n), velocities (T, n) and the
+    clipped step count, for forcing terms ``f`` (T - 1, n).
+
+    It runs on Python floats, the same IEEE operations in the same order as on (n,) arrays
+    (``a00 * e + a01 * z + b0 * f``, then the clip), without an array's overhead per step. The limits
+    are checked once over the whole unclipped path; from its first step outside them (if any) the
+    rest is run again step by step with the clip, from the same state: the path up to there is the same.
+    """
+    a00, a01, a10, a11 = (float(v) for v in ad.ravel())
+    b0, b1 = float(bd[0]), float(bd[1])
+    n, gs = len(y0), g.tolist()
+    joints = range(n)
+    es, zs = [[float(v) for v in y0 - g]], [[0.0] * n]  # the state before each step
+    kept: dict[int, list[float]] = {}  # step -> its clipped positions (e + g is not always them again)
+
+    def run(k0: int, lo: list[float] | None = None, hi: list[float] | None = None) -> int:
+        e, z = es[k0], zs[k0]
+        del es[k0 + 1 :], zs[k0 + 1 :]
+        clipped = 0
+        for fk in f[k0:].tolist():
+            e, z = [a00 * e[j] + a01 * z[j] + b0 * fk[j] for j in joints], [a10 * e[j] + a11 * z[j] + b1 * fk[j] for j in joints]
+            if lo is not None and hi is not None:
+                y = [e[j] + gs[j] for j in joints]
+                out = [y[j] < lo[j] or y[j] > hi[j] for j in joints]
+                if True in out:
+                    clipped += 1
+                    y = kept[len(es)] = [lo[j] if y[j] < lo[j] else hi[j] if y[j] > hi[j] else y[j] for j in joints]
+                    e, z = [y[j] - gs[j] for j in joints], [0.0 if out[j] else z[j] for j in joints]
+            es.append(e)
+            zs.append(z)
+        return clipped
+
+    run(0)
+    clipped = 0
+    if limits is not None:
+        y = np.array(es[1:]) + g
+        bad = ((y < limits[:, 0]) | (y > limits[:, 1])).any(axis=1)
+        if bad.any():
+            clipped = run(int(bad.argmax()), limits[:, 0].tolist(), limits[:, 1].tolist())
+    e, z = np.array(es), np.array(zs)
+    pos, vel = e + g, z / tau
+    pos[0] = y0
+    for k, y in kept.items():
+        pos[k] = y
+    return pos, vel, clipped

@@ -41,7 +41,7 @@ import numpy as np
 from mindseye.collect.control.dmp import integrate, n_params
 from mindseye.collect.control.pibb import SearchDistribution, optimize
 from mindseye.collect.experiments.base import Experiment, register_experiment, shard_writer
-from mindseye.collect.sim.icub_tool import ARM_JOINTS, POSTURES, ICubToolScene, StepTrace
+from mindseye.collect.sim.icub_tool import ARM_JOINTS, POSTURES, ICubToolScene
 from mindseye.config.collect import (
     CollectConfig,
     DMPConfig,
@@ -206,7 +206,7 @@ def rollout(ctx: RolloutContext, theta: np.ndarray, image_rate: float, target: s
     t0 = scene.time
     size = last + settle_steps + 1
     times, distance = np.zeros(size), np.zeros(size)  # s, m per control step
-    trace = StepTrace.empty(size, len(ARM_JOINTS))  # written out after the rollout, in one pass
+    trace = scene.new_trace(size)  # written out after the rollout, in one pass
     images: dict[int, np.ndarray] = {}  # control step -> its camera frame
     error = ""
     k, framed = 0, -1  # the step recorded last, and the last step with a frame
@@ -232,15 +232,16 @@ def rollout(ctx: RolloutContext, theta: np.ndarray, image_rate: float, target: s
         error = str(exc)
     finally:  # also when something else went wrong: what ran is logged
         n = k + 1  # control steps recorded
-        rec.steps(times[:n], ARM_JOINTS, *trace.joints(n), trace.poses(n), images)
+        rows = trace.rows(n)
+        rec.steps(times[:n], ARM_JOINTS, *rows.joints(), rows.poses(), images)
     frames = list(images.values())
     settle_time = float(times[n - 1] - times[min(last, n - 1)])
     record = ICubRecord(
         frames,
         scene.camera_model(),
-        trace.tool_position[:n],
-        trace.tool_quaternion[:n],
-        trace.toy_position[:n],
+        rows.tool_position,
+        rows.tool_quaternion,
+        rows.toy_position,
         distance[:n],
         target or "",
         bool(error),
@@ -262,7 +263,7 @@ def rollout(ctx: RolloutContext, theta: np.ndarray, image_rate: float, target: s
             "label": judged.detected,
             "true_event": judged.true,
             "reward": judged.reward,
-            "toy_displacement": trace.toy_position[n - 1] - trace.toy_position[0],
+            "toy_displacement": rows.toy_position[n - 1] - rows.toy_position[0],
             "min_tool_toy_distance": judged.min_distance,
             "contact": judged.contact,
         },

@@ -127,6 +127,7 @@ class ArmScene:
         self.data = mujoco.MjData(self.model)
         self.arm_qpos_adr = np.array([self.model.joint(j).qposadr[0] for j in arm_joints])
         self.arm_dof_adr = np.array([self.model.joint(j).dofadr[0] for j in arm_joints])
+        self._bad_state = self.data.warning.number[_BAD_STATE]  # a view, counted in place by mj_step
         self._camera = self.model.camera(camera).id
         self._image_size = (height, width)
         self._renderer: mujoco.Renderer | None = None
@@ -134,8 +135,14 @@ class ArmScene:
         mujoco.mj_forward(self.model, self.data)  # places the (static) camera: camera_model() is valid now
 
     def step(self, n: int = 1) -> None:
-        """Advance ``n`` physics steps; raise :class:`SimulationError` on a diverged state."""
-        step_checked(self.model, self.data, n, self.name)
+        """Advance ``n`` physics steps; raise :class:`SimulationError` on a diverged state
+        (:func:`step_checked`, with the warning counters' view kept: this runs every control step)."""
+        bad, data = self._bad_state, self.data
+        bad.fill(0)
+        t0 = data.time
+        mujoco.mj_step(self.model, data, nstep=n)
+        if any(bad.tolist()) or data.time < t0:
+            raise SimulationError(f"{self.name}: non-finite state at t={t0:.3f} s (the simulation diverged)")
 
     @property
     def time(self) -> float:

@@ -25,6 +25,7 @@ import os
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -198,33 +199,56 @@ def _look_at_quat(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
     return quat
 
 
+class StepRows(NamedTuple):
+    """What a rollout logs of its first ``n`` control steps (row k: step k), read off a :class:`StepTrace`."""
+
+    arm_position: np.ndarray  # (n, 7) rad
+    arm_velocity: np.ndarray  # (n, 7) rad/s
+    arm_target: np.ndarray  # (n, 7) rad, the target the arm was driven toward to get there
+    toy_position: np.ndarray  # (n, 3) m
+    toy_quaternion: np.ndarray  # (n, 4) w, x, y, z
+    tool_position: np.ndarray  # (n, 3) m, the tool_tip frame
+    tool_quaternion: np.ndarray  # (n, 4) w, x, y, z
+
+    def joints(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The joint positions, velocities and targets."""
+        return self.arm_position, self.arm_velocity, self.arm_target
+
+    def poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """The poses of the logged frames (the ``/tf`` frames ``toy`` and ``tool_tip``)."""
+        return {"toy": (self.toy_position, self.toy_quaternion), "tool_tip": (self.tool_position, self.tool_quaternion)}
+
+
 @dataclass(frozen=True)
 class StepTrace:
-    """What a rollout logs of each control step, kept in preallocated arrays while it runs (row k:
-    step k) and written out after it (:meth:`mindseye.dataset.writer.EpisodeRecorder.steps`)."""
+    """A rollout's state at each control step, kept as whole rows of MuJoCo's arrays while it runs
+    (a few copies a step, :meth:`ICubToolScene.trace`) and read out after it (:meth:`rows`)."""
 
-    arm_position: np.ndarray  # (size, 7) rad
-    arm_velocity: np.ndarray  # (size, 7) rad/s
-    arm_target: np.ndarray  # (size, 7) rad, the target the arm was driven toward to get there
-    toy_position: np.ndarray  # (size, 3) m
-    toy_quaternion: np.ndarray  # (size, 4) w, x, y, z
-    tool_position: np.ndarray  # (size, 3) m, the tool_tip frame
-    tool_quaternion: np.ndarray  # (size, 4) w, x, y, z
+    qpos: np.ndarray  # (size, nq)
+    qvel: np.ndarray  # (size, nv)
+    arm_target: np.ndarray  # (size, 7) rad
+    tip_xpos: np.ndarray  # (size, 3) m, the tool_tip site
+    tip_xmat: np.ndarray  # (size, 9), its rotation matrix, row-major
+    arm_qpos_adr: np.ndarray
+    arm_dof_adr: np.ndarray
+    toy_qpos_adr: int
 
-    @classmethod
-    def empty(cls, size: int, joints: int) -> StepTrace:
-        return cls(*(np.zeros((size, m)) for m in (joints, joints, joints, 3, 4, 3, 4)))
-
-    def joints(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The first ``n`` steps' joint positions, velocities and targets."""
-        return self.arm_position[:n], self.arm_velocity[:n], self.arm_target[:n]
-
-    def poses(self, n: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        """The first ``n`` steps' poses of the logged frames (the ``/tf`` frames ``toy`` and ``tool_tip``)."""
-        return {
-            "toy": (self.toy_position[:n], self.toy_quaternion[:n]),
-            "tool_tip": (self.tool_position[:n], self.tool_quaternion[:n]),
-        }
+    def rows(self, n: int) -> StepRows:
+        """The first ``n`` steps: the values :meth:`ICubToolScene.arm_qpos`, ``arm_qvel``, ``toy_pose``
+        and ``tool_tip_pose`` gave at each."""
+        toy = self.toy_qpos_adr
+        quat = np.zeros((n, 4))
+        for k in range(n):
+            mujoco.mju_mat2Quat(quat[k], self.tip_xmat[k])
+        return StepRows(
+            np.ascontiguousarray(self.qpos[:n, self.arm_qpos_adr]),  # (mixed indexing may not give C order)
+            np.ascontiguousarray(self.qvel[:n, self.arm_dof_adr]),
+            self.arm_target[:n].copy(),
+            self.qpos[:n, toy : toy + 3].copy(),
+            self.qpos[:n, toy + 3 : toy + 7].copy(),
+            self.tip_xpos[:n].copy(),
+            quat,
+        )
 
 
 @register_scene("icub_tool")
@@ -243,6 +267,9 @@ class ICubToolScene(ArmScene):
         self._tip_site = self.model.site("tool_tip").id
         self._toy_geom = self.model.geom("toy").id
         self._tool_geoms = (self.model.geom("tool_tip").id, self.model.geom("tool_handle").id)
+        # Views of MuJoCo's arrays (they stay valid as long as the data): the per-step copies of :meth:`trace`.
+        d = self.data
+        self._rows = (d.qpos, d.qvel, d.site_xpos[self._tip_site], d.site_xmat[self._tip_site])
 
     # -- state -------------------------------------------------------------------------------
     def reset(self, posture: str | np.ndarray, toy_xy: tuple[float, float] | None = None) -> None:
@@ -276,17 +303,20 @@ class ICubToolScene(ArmScene):
         mujoco.mju_mat2Quat(quat, self.data.site_xmat[self._tip_site])
         return Pose(self.data.site_xpos[self._tip_site].copy(), quat)
 
+    def new_trace(self, size: int) -> StepTrace:
+        """An empty trace of ``size`` control steps for :meth:`trace`."""
+        m, n = self.model, len(self.arm_qpos_adr)
+        rows = (np.zeros((size, k)) for k in (m.nq, m.nv, n, 3, 9))
+        return StepTrace(*rows, self.arm_qpos_adr, self.arm_dof_adr, int(self.toy_qpos_adr))
+
     def trace(self, out: StepTrace, k: int, target: np.ndarray) -> None:
-        """Copy the current state into row ``k`` of ``out`` (the values :meth:`arm_qpos`,
-        :meth:`arm_qvel`, :meth:`toy_pose` and :meth:`tool_tip_pose` give, without their objects)."""
-        d, adr = self.data, self.toy_qpos_adr
-        out.arm_position[k] = d.qpos[self.arm_qpos_adr]
-        out.arm_velocity[k] = d.qvel[self.arm_dof_adr]
+        """Copy the current state into row ``k`` of ``out`` (``out.rows`` reads the logged values from it)."""
+        qpos, qvel, xpos, xmat = self._rows
+        out.qpos[k] = qpos
+        out.qvel[k] = qvel
         out.arm_target[k] = target
-        out.toy_position[k] = d.qpos[adr : adr + 3]
-        out.toy_quaternion[k] = d.qpos[adr + 3 : adr + 7]
-        out.tool_position[k] = d.site_xpos[self._tip_site]
-        mujoco.mju_mat2Quat(out.tool_quaternion[k], d.site_xmat[self._tip_site])
+        out.tip_xpos[k] = xpos
+        out.tip_xmat[k] = xmat
 
     def tip_to_toy_distance(self) -> float:
         """Horizontal distance between the tool tip's centre and the toy's axis (m)."""
@@ -313,6 +343,9 @@ class ICubToolScene(ArmScene):
         times, positions = np.zeros(last + settle_steps + 1), np.zeros((last + settle_steps + 1, 3))
         toy = self.data.qpos[self.toy_qpos_adr : self.toy_qpos_adr + 3]  # a view: the toy's position now
         target = np.asarray(targets[0], float)
+        lo, hi = self.arm_range[:, 0], self.arm_range[:, 1]
+        drive = np.clip(targets, lo, hi)  # what set_arm_target puts in ctrl, for every step at once
+        ctrl = self.data.ctrl
         k = 0
         while True:
             yield k, target
@@ -324,9 +357,10 @@ class ICubToolScene(ArmScene):
                     return
                 if k == last:
                     target = self.arm_qpos()
+                    np.clip(target, lo, hi, out=ctrl)  # held there
             else:
                 target = np.asarray(targets[k + 1], float)
-            self.set_arm_target(target)
+                ctrl[:] = drive[k + 1]
             self.step(substeps)
             k += 1
 

@@ -22,8 +22,6 @@ import numpy as np
 import orjson
 from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
-from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
-from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 from google.protobuf.timestamp_pb2 import Timestamp
 
 from mindseye.dataset.format import (
@@ -60,6 +58,91 @@ def _json_rows(array: np.ndarray, n: int) -> list[bytes]:
     if a.shape[1] == 0:
         return [b"[]"] * n
     return [b"[" + row + b"]" for row in text[2:-2].split(b"],[")]
+
+
+# --- foxglove.FrameTransforms on the wire ------------------------------------------------------------
+# A /tf message is encoded here, not through protobuf's message objects (a few microseconds a control
+# step, thousands of steps a second): the same bytes as ``FrameTransforms.SerializeToString()``
+# (``tests/collect/test_writers.py``). proto3 leaves out a double whose bits are all zero (0.0, not
+# -0.0) and a zero integer; a set submessage is written even when empty; fields go in number order.
+_VECTOR = np.dtype([(name, kind) for axis in "xyz" for name, kind in (("t" + axis, "u1"), (axis, "<f8"))])  # tag, value
+_QUATERNION = np.dtype([(name, kind) for axis in "xyzw" for name, kind in (("t" + axis, "u1"), (axis, "<f8"))])
+_DOUBLE_TAGS = (b"\x09", b"\x11", b"\x19", b"\x21")  # fields 1-4, 64-bit
+
+
+def _varint(n: int) -> bytes:
+    out = bytearray()
+    while n > 0x7F:
+        out.append(n & 0x7F | 0x80)
+        n >>= 7
+    out.append(n)
+    return bytes(out)
+
+
+def _field(tag: bytes, body: bytes) -> bytes:
+    """A length-delimited field: its tag, the body's length and the body."""
+    return tag + _varint(len(body)) + body
+
+
+def _doubles(values: np.ndarray) -> bytes:
+    """The body of a message of double fields 1, 2, ... holding ``values``, the zero ones left out."""
+    return b"".join(tag + v.tobytes() for tag, v in zip(_DOUBLE_TAGS, values) if v.view(np.uint64) != 0)
+
+
+def _pose_fields(position: np.ndarray, quaternion_wxyz: np.ndarray) -> list[bytes]:
+    """Fields 4 and 5 of a FrameTransform (translation, rotation x, y, z, w) for each of T poses
+    ((T, 3), (T, 4)): rows without a zero double in one vectorised pass, the others one by one."""
+    position = np.asarray(position, "<f8").reshape(-1, 3)
+    rotation = np.asarray(quaternion_wxyz, "<f8").reshape(-1, 4)[:, [1, 2, 3, 0]]  # foxglove orders x, y, z, w
+    full = (position.view(np.uint64) != 0).all(axis=1) & (rotation.view(np.uint64) != 0).all(axis=1)
+    vec, quat = np.zeros(len(position), _VECTOR), np.zeros(len(position), _QUATERNION)
+    for i, axis in enumerate("xyz"):
+        vec["t" + axis], vec[axis] = _DOUBLE_TAGS[i][0], position[:, i]
+    for i, axis in enumerate("xyzw"):
+        quat["t" + axis], quat[axis] = _DOUBLE_TAGS[i][0], rotation[:, i]
+    vec_bytes, quat_bytes = vec.tobytes(), quat.tobytes()
+    head_v, head_q = b"\x22" + _varint(_VECTOR.itemsize), b"\x2a" + _varint(_QUATERNION.itemsize)
+    out = []
+    for k in range(len(position)):
+        if full[k]:
+            v = vec_bytes[k * _VECTOR.itemsize : (k + 1) * _VECTOR.itemsize]
+            q = quat_bytes[k * _QUATERNION.itemsize : (k + 1) * _QUATERNION.itemsize]
+            out.append(head_v + v + head_q + q)
+        else:
+            out.append(_field(b"\x22", _doubles(position[k])) + _field(b"\x2a", _doubles(rotation[k])))
+    return out
+
+
+def _timestamp_field(ns: int) -> bytes:
+    """Field 1 of a FrameTransform: its google.protobuf.Timestamp."""
+    seconds, nanos = divmod(ns, 10**9)
+    return _field(b"\x0a", (b"\x08" + _varint(seconds) if seconds else b"") + (b"\x10" + _varint(nanos) if nanos else b""))
+
+
+def _frame_heads(names: tuple[str, ...]) -> list[bytes]:
+    """Fields 2 and 3 of each frame's FrameTransform (parent and child frame ids)."""
+    world = WORLD_FRAME.encode()
+    return [_field(b"\x12", world) + _field(b"\x1a", name.encode()) for name in names]
+
+
+def _tf_message(ns: int, heads: list[bytes], poses: list[bytes]) -> bytes:
+    """One FrameTransforms message: a transform per frame (field 1 each), all stamped ``ns``."""
+    stamp = _timestamp_field(ns)
+    return b"".join(_field(b"\x0a", stamp + head + pose) for head, pose in zip(heads, poses))
+
+
+def _raw_image(ns: int, frame_id: str, rgb: np.ndarray) -> bytes:
+    """A ``foxglove.RawImage`` rgb8 message of an image (H, W, 3), encoded here (protobuf's objects
+    copy the pixels several times, about a fifth of a millisecond a frame): the same bytes as
+    ``RawImage(...).SerializeToString()``, fields in number order, zero ones left out."""
+    h, w, _ = rgb.shape
+    pixels = memoryview(np.ascontiguousarray(rgb, dtype=np.uint8)).cast("B")
+    fixed = b"".join(tag + int(v).to_bytes(4, "little") for tag, v in ((b"\x15", w), (b"\x1d", h)) if v)
+    step = b"\x2d" + (3 * w).to_bytes(4, "little") if w else b""
+    head = _timestamp_field(ns) + fixed + _field(b"\x22", b"rgb8") + step
+    data = (b"\x32" + _varint(len(pixels))) if len(pixels) else b""
+    frame = _field(b"\x3a", frame_id.encode()) if frame_id else b""
+    return b"".join((head, data, pixels, frame))
 
 
 def _validator(kind: str):
@@ -107,17 +190,20 @@ class ShardWriter:
         self._mcap = open_mcap(library, self._tmp, chunk_size)
         self._mcap.metadata("mindseye", {"format_version": str(FORMAT_VERSION), **(metadata or {})})
         self._log: dict[str, Callable[[int, bytes], None]] = {}  # kind -> write(log_time, payload)
-        self._tf: dict[tuple[str, ...], FrameTransforms] = {}  # one reused /tf message per set of frames
         self._rows: list[dict[str, Any]] = []
         self._open: EpisodeRecorder | None = None
 
     def write_message(self, kind: str, log_time: int, data: bytes) -> None:
         """Write one serialized message on the channel of ``kind`` (:data:`CHANNELS`); episodes use
         :class:`EpisodeRecorder`, which serializes for you."""
+        self.log_of(kind)(log_time, data)
+
+    def log_of(self, kind: str) -> Callable[[int, bytes], None]:
+        """The ``write(log_time, data)`` of the channel of ``kind`` (opened on first use)."""
         log = self._log.get(kind)
         if log is None:
             log = self._log[kind] = self._mcap.channel(CHANNELS[kind].topic, CHANNELS[kind].encoding, schema_of(kind))
-        log(log_time, data)
+        return log
 
     def write_json(self, kind: str, log_time: int, payload: Mapping[str, Any]) -> None:
         data = _json_bytes(payload)
@@ -205,20 +291,10 @@ class EpisodeRecorder:
             if not ok:
                 raise RuntimeError("PNG encoding failed")
             msg = CompressedImage(frame_id=CAMERA_FRAME, data=png.tobytes(), format="png")
-            kind = "image_png"
+            msg.timestamp.FromNanoseconds(ns)
+            self.shard.write_message("image_png", ns, msg.SerializeToString())
         else:
-            h, w, _ = rgb.shape
-            msg = RawImage(
-                frame_id=CAMERA_FRAME,
-                width=w,
-                height=h,
-                encoding="rgb8",
-                step=3 * w,
-                data=np.ascontiguousarray(rgb, dtype=np.uint8).tobytes(),
-            )
-            kind = "image_raw"
-        msg.timestamp.FromNanoseconds(ns)
-        self.shard.write_message(kind, ns, msg.SerializeToString())
+            self.shard.write_message("image_raw", ns, _raw_image(ns, CAMERA_FRAME, rgb))
         self.n_images += 1
 
     def mask(self, t: float, channel: str, mask: np.ndarray) -> None:
@@ -233,23 +309,10 @@ class EpisodeRecorder:
 
     def poses(self, t: float, frames: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> None:
         """World poses of named frames at ``t``: {name: (position (3,), quaternion w, x, y, z (4,))},
-        as one ``foxglove.FrameTransforms`` message (built once per set of frames and refilled)."""
+        as one ``foxglove.FrameTransforms`` message."""
         ns = self._ns(t)
-        self.shard.write_message("tf", ns, self._tf_bytes(ns, tuple(frames), list(frames.values())))
-
-    def _tf_bytes(self, ns: int, names: tuple[str, ...], poses: list[tuple[np.ndarray, np.ndarray]]) -> bytes:
-        msg = self.shard._tf.get(names)
-        if msg is None:
-            msg = self.shard._tf[names] = FrameTransforms()
-            for name in names:
-                msg.transforms.add(parent_frame_id=WORLD_FRAME, child_frame_id=name)
-        seconds, nanos = divmod(ns, 10**9)
-        for tf, (position, quaternion_wxyz) in zip(msg.transforms, poses):
-            tf.timestamp.seconds, tf.timestamp.nanos = seconds, nanos
-            tr, rot = tf.translation, tf.rotation
-            tr.x, tr.y, tr.z = np.asarray(position).tolist()
-            rot.w, rot.x, rot.y, rot.z = np.asarray(quaternion_wxyz).tolist()  # foxglove orders x, y, z, w
-        return msg.SerializeToString()
+        poses = [_pose_fields(p, q)[0] for p, q in frames.values()]
+        self.shard.write_message("tf", ns, _tf_message(ns, _frame_heads(tuple(frames)), poses))
 
     def joint_state(
         self, t: float, names: tuple[str, ...], position: np.ndarray, velocity: np.ndarray, target: np.ndarray
@@ -290,8 +353,9 @@ class EpisodeRecorder:
         # One orjson call per array: its rows are exactly what orjson writes for each (J,) row alone.
         head = b'{"name":' + orjson.dumps(list(names)) + b',"position":'
         rows = [_json_rows(a, n) for a in (position, velocity, target)]
-        validators, write = self.shard._validators, self.shard.write_message
-        names_tf, tracks = tuple(poses), [(np.asarray(p), np.asarray(q)) for p, q in poses.values()]
+        validators = self.shard._validators
+        write_joints, write_tf = self.shard.log_of("joint_states"), self.shard.log_of("tf")
+        heads, tracks = _frame_heads(tuple(poses)), [_pose_fields(p, q) for p, q in poses.values()]
         images = images or {}
         for k in range(n):
             t_ns = int(ns[k])
@@ -299,8 +363,8 @@ class EpisodeRecorder:
             if validators is not None:
                 self.shard.write_json("joint_states", t_ns, orjson.loads(data))
             else:
-                write("joint_states", t_ns, data)
-            write("tf", t_ns, self._tf_bytes(t_ns, names_tf, [(p[k], q[k]) for p, q in tracks]))
+                write_joints(t_ns, data)
+            write_tf(t_ns, _tf_message(t_ns, heads, [track[k] for track in tracks]))
             if k in images:
                 self.image(float(times[k]), images[k])
         self.last_ns = max(self.last_ns, int(ns.max()))

@@ -116,3 +116,43 @@ def test_an_unscaled_forcing_term_does_not_depend_on_the_start():
     np.testing.assert_allclose(forcing(t, g, y0, w, unscaled), forcing(t, g, y1, w, unscaled))
     ratio = forcing(t, g, y0, w, scaled) / forcing(t, g, y0, w, unscaled)
     np.testing.assert_allclose(ratio, np.broadcast_to(g - y0, ratio.shape))
+
+
+def _array_recurrence(theta, y0, dt, cfg, limits):
+    """The recurrence on (n,) arrays, step by step: what integrate computed before it ran on floats."""
+    from mindseye.collect.control.dmp import forcing
+
+    g, w = split_params(theta, len(y0), cfg)
+    steps = int(round((cfg.duration + cfg.settle) / dt))
+    ts = np.arange(steps + 1) * dt
+    f = forcing(ts[:-1] + dt / 2, g, y0, w, cfg)
+    ad, bd = discretize(dt, cfg)
+    e, z = y0 - g, np.zeros(len(y0))
+    pos, vel = [y0], [np.zeros(len(y0))]
+    clipped = 0
+    for k in range(steps):
+        e, z = ad[0, 0] * e + ad[0, 1] * z + bd[0] * f[k], ad[1, 0] * e + ad[1, 1] * z + bd[1] * f[k]
+        y = e + g
+        out = (y < limits[:, 0]) | (y > limits[:, 1])
+        if out.any():
+            clipped += 1
+            y = np.clip(y, limits[:, 0], limits[:, 1])
+            e, z = y - g, np.where(out, 0.0, z)
+        pos.append(y)
+        vel.append(z / cfg.duration)
+    return np.array(pos), np.array(vel), clipped
+
+
+def test_the_float_recurrence_is_the_array_recurrence_to_the_bit(small_scene):
+    limits = small_scene.arm_range
+    rng = np.random.default_rng(7)
+    clipped = 0
+    for _ in range(40):
+        theta = np.r_[rng.uniform(limits[:, 0], limits[:, 1]), rng.normal(0.0, 300.0, 28)]
+        y0 = rng.uniform(limits[:, 0], limits[:, 1])
+        traj = integrate(theta, y0, 0.02, CFG, limits)
+        pos, vel, n = _array_recurrence(theta, y0, 0.02, CFG, limits)
+        assert traj.position.tobytes() == pos.tobytes() and traj.velocity.tobytes() == vel.tobytes()
+        assert traj.clipped == n
+        clipped += n > 0
+    assert clipped > 5  # clipped steps (every joint's state rewritten) are compared too

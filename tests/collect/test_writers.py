@@ -176,21 +176,24 @@ def test_rollouts_written_in_one_pass_are_byte_identical_to_step_by_step(small_s
 
 
 def test_a_step_trace_holds_what_the_scene_getters_give(small_scene):
-    from mindseye.collect.sim.icub_tool import StepTrace
-
     small_scene.reset("small_gap")
     small_scene.set_arm_target(np.array(POSTURES["large_gap"]))
     small_scene.step(40)  # moving: velocities and tool orientation change
-    trace = StepTrace.empty(3, 7)
+    trace = small_scene.new_trace(3)
     target = np.arange(7.0)
     small_scene.trace(trace, 1, target)
+    small_scene.step(5)  # the trace holds copies, not views of MuJoCo's arrays
+    rows = trace.rows(2)
+    small_scene.reset("small_gap")
+    small_scene.set_arm_target(np.array(POSTURES["large_gap"]))
+    small_scene.step(40)
     toy, tip = small_scene.toy_pose(), small_scene.tool_tip_pose()
-    np.testing.assert_array_equal(trace.arm_position[1], small_scene.arm_qpos())
-    np.testing.assert_array_equal(trace.arm_velocity[1], small_scene.arm_qvel())
-    np.testing.assert_array_equal(trace.arm_target[1], target)
-    assert np.abs(trace.arm_velocity[1]).max() > 0.01
-    for got, want in ((trace.toy_position, toy.position), (trace.toy_quaternion, toy.quaternion)):
+    np.testing.assert_array_equal(rows.arm_position[1], small_scene.arm_qpos())
+    np.testing.assert_array_equal(rows.arm_velocity[1], small_scene.arm_qvel())
+    np.testing.assert_array_equal(rows.arm_target[1], target)
+    assert np.abs(rows.arm_velocity[1]).max() > 0.01
+    for got, want in ((rows.toy_position, toy.position), (rows.toy_quaternion, toy.quaternion)):
         np.testing.assert_array_equal(got[1], want)
-    for got, want in ((trace.tool_position, tip.position), (trace.tool_quaternion, tip.quaternion)):
+    for got, want in ((rows.tool_position, tip.position), (rows.tool_quaternion, tip.quaternion)):
         np.testing.assert_array_equal(got[1], want)
-    assert not trace.arm_position[[0, 2]].any()
+    assert not rows.arm_position[0].any() and len(rows.tool_quaternion) == 2

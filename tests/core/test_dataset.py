@@ -270,3 +270,73 @@ def test_times_outside_the_episode_slot_are_refused(tmp_path):
         rec.joint_state(-1.0, JOINTS, np.zeros(3), np.zeros(3), np.zeros(3))
     rec.end("none")
     shard.close()
+
+
+def _protobuf_tf(ns, frames):
+    """The /tf message as protobuf's own objects serialize it (the reference the writer's wire encoder must match)."""
+    from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+
+    msg = FrameTransforms()
+    for name, (p, q) in frames.items():
+        tf = msg.transforms.add(parent_frame_id="world", child_frame_id=name)
+        tf.timestamp.seconds, tf.timestamp.nanos = divmod(ns, 10**9)
+        tf.translation.x, tf.translation.y, tf.translation.z = (float(v) for v in p)
+        tf.rotation.w, tf.rotation.x, tf.rotation.y, tf.rotation.z = (float(v) for v in q)
+    return msg.SerializeToString()
+
+
+def test_tf_messages_are_protobufs_own_bytes(tmp_path):
+    from mcap.reader import make_reader
+
+    rng = np.random.default_rng(5)
+    n = 60
+    special = np.array([0.0, -0.0, np.nan, np.inf, -np.inf, 5e-324, 1e300])  # proto3 leaves out +0.0 alone
+    tracks = {}
+    for name in ("toy", "tool_tip", "a_much_longer_frame_name_" * 6):  # a name past 127 bytes: two-byte lengths
+        p, q = rng.normal(size=(n, 3)), rng.normal(size=(n, 4))
+        for a in (p, q):
+            mask = rng.random(a.shape) < 0.25
+            a[mask] = rng.choice(special, mask.sum())
+        p[:3], q[:3] = 0.0, [1.0, 0.0, 0.0, 0.0]  # an empty translation, a rotation with only w
+        tracks[name] = (p, q)
+    times = np.r_[0.0, 1.0, 2.0, np.sort(rng.uniform(2, 40, n - 3))]  # whole seconds: nanos 0
+    shard = ShardWriter(tmp_path / "s.mcap", "raw")
+    rec = shard.begin_episode(123456)  # log times of many seconds: multi-byte varints
+    z = np.zeros((n, 1))
+    rec.steps(times, ("j",), z, z, z, tracks)
+    rec.poses(41.5, {name: (p[5], q[5]) for name, (p, q) in tracks.items()})
+    rec.end("none")
+    shard.close()
+    with open(tmp_path / "s.mcap", "rb") as f:
+        got = [(m.log_time, m.data) for _, c, m in make_reader(f).iter_messages() if c.topic == "/tf"]
+    want = [(int(rec.base_ns + round(t * 1e9)), {k: (p[i], q[i]) for k, (p, q) in tracks.items()}) for i, t in enumerate(times)]
+    want.append((int(rec.base_ns + round(41.5e9)), {k: (p[5], q[5]) for k, (p, q) in tracks.items()}))
+    assert len(got) == n + 1
+    for (ns, data), (ns_want, frames) in zip(got, want):
+        assert ns == ns_want and data == _protobuf_tf(ns, frames)
+
+
+def test_raw_images_are_protobufs_own_bytes(tmp_path):
+    from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
+    from mcap.reader import make_reader
+
+    rng = np.random.default_rng(6)
+    images = [rng.integers(0, 256, shape, dtype=np.uint8) for shape in ((240, 320, 3), (1, 1, 3), (3, 50, 3), (50, 3, 3))]
+    images.append(np.zeros((4, 6, 3), np.uint8))  # all-zero pixels are still written
+    images.append(images[0][:, ::2])  # not C-contiguous
+    shard = ShardWriter(tmp_path / "s.mcap", "raw")
+    rec = shard.begin_episode(7)
+    times = [0.0, 1.0, 1.25, 33.000000001, 40.5, 41.0]  # nanos 0 and not, seconds 0 and many
+    for t, rgb in zip(times, images):
+        rec.image(t, rgb)
+    rec.end("none")
+    shard.close()
+    with open(tmp_path / "s.mcap", "rb") as f:
+        got = [(m.log_time, m.data) for _, c, m in make_reader(f).iter_messages() if c.topic == "/camera/image"]
+    assert len(got) == len(images)
+    for (ns, data), rgb in zip(got, images):
+        h, w, _ = rgb.shape
+        pixels = np.ascontiguousarray(rgb).tobytes()
+        msg = RawImage(frame_id="camera", width=w, height=h, encoding="rgb8", step=3 * w, data=pixels)
+        msg.timestamp.FromNanoseconds(ns)
+        assert data == msg.SerializeToString()
