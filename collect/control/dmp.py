@@ -143,35 +143,39 @@ def _recurrence(
     """
     a00, a01, a10, a11 = (float(v) for v in ad.ravel())
     b0, b1 = float(bd[0]), float(bd[1])
+    y0 = np.ravel(y0)
     n, gs = len(y0), g.tolist()
     joints = range(n)
     es, zs = [[float(v) for v in y0 - g]], [[0.0] * n]  # the state before each step
     kept: dict[int, list[float]] = {}  # step -> its clipped positions (e + g is not always them again)
 
-    def run(k0: int, lo: list[float] | None = None, hi: list[float] | None = None) -> int:
+    def run(k0: int, limits: np.ndarray | None = None) -> int:
         e, z = es[k0], zs[k0]
         del es[k0 + 1 :], zs[k0 + 1 :]
+        lo, hi = (None, None) if limits is None else (limits[:, 0].tolist(), limits[:, 1].tolist())
         clipped = 0
         for fk in f[k0:].tolist():
             e, z = [a00 * e[j] + a01 * z[j] + b0 * fk[j] for j in joints], [a10 * e[j] + a11 * z[j] + b1 * fk[j] for j in joints]
-            if lo is not None and hi is not None:
+            if limits is not None:
                 y = [e[j] + gs[j] for j in joints]
-                out = [y[j] < lo[j] or y[j] > hi[j] for j in joints]
-                if True in out:
+                if True in [y[j] < lo[j] or y[j] > hi[j] for j in joints]:  # a rare step: as on arrays, np.clip and all
                     clipped += 1
-                    y = kept[len(es)] = [lo[j] if y[j] < lo[j] else hi[j] if y[j] > hi[j] else y[j] for j in joints]
-                    e, z = [y[j] - gs[j] for j in joints], [0.0 if out[j] else z[j] for j in joints]
+                    ya = np.array(y)
+                    out = (ya < limits[:, 0]) | (ya > limits[:, 1])
+                    ya = np.clip(ya, limits[:, 0], limits[:, 1])
+                    kept[len(es)] = ya.tolist()
+                    e, z = (ya - g).tolist(), np.where(out, 0.0, z).tolist()
             es.append(e)
             zs.append(z)
         return clipped
 
     run(0)
     clipped = 0
-    if limits is not None:
+    if limits is not None and len(es) > 1:
         y = np.array(es[1:]) + g
         bad = ((y < limits[:, 0]) | (y > limits[:, 1])).any(axis=1)
         if bad.any():
-            clipped = run(int(bad.argmax()), limits[:, 0].tolist(), limits[:, 1].tolist())
+            clipped = run(int(bad.argmax()), limits)
     e, z = np.array(es), np.array(zs)
     pos, vel = e + g, z / tau
     pos[0] = y0

@@ -122,7 +122,7 @@ def _timestamp_field(ns: int) -> bytes:
 def _frame_heads(names: tuple[str, ...]) -> list[bytes]:
     """Fields 2 and 3 of each frame's FrameTransform (parent and child frame ids)."""
     world = WORLD_FRAME.encode()
-    return [_field(b"\x12", world) + _field(b"\x1a", name.encode()) for name in names]
+    return [_field(b"\x12", world) + (_field(b"\x1a", name.encode()) if name else b"") for name in names]
 
 
 def _tf_message(ns: int, heads: list[bytes], poses: list[bytes]) -> bytes:
@@ -136,7 +136,7 @@ def _raw_image(ns: int, frame_id: str, rgb: np.ndarray) -> bytes:
     copy the pixels several times, about a fifth of a millisecond a frame): the same bytes as
     ``RawImage(...).SerializeToString()``, fields in number order, zero ones left out."""
     h, w, _ = rgb.shape
-    pixels = memoryview(np.ascontiguousarray(rgb, dtype=np.uint8)).cast("B")
+    pixels = memoryview(np.ascontiguousarray(rgb, dtype=np.uint8).reshape(-1))
     fixed = b"".join(tag + int(v).to_bytes(4, "little") for tag, v in ((b"\x15", w), (b"\x1d", h)) if v)
     step = b"\x2d" + (3 * w).to_bytes(4, "little") if w else b""
     head = _timestamp_field(ns) + fixed + _field(b"\x22", b"rgb8") + step
@@ -354,7 +354,8 @@ class EpisodeRecorder:
         head = b'{"name":' + orjson.dumps(list(names)) + b',"position":'
         rows = [_json_rows(a, n) for a in (position, velocity, target)]
         validators = self.shard._validators
-        write_joints, write_tf = self.shard.log_of("joint_states"), self.shard.log_of("tf")
+        write_joints = self.shard.log_of("joint_states")  # the loop's first message
+        write_tf = None  # opened after it, as one step at a time would (a channel's record goes where it opens)
         heads, tracks = _frame_heads(tuple(poses)), [_pose_fields(p, q) for p, q in poses.values()]
         images = images or {}
         for k in range(n):
@@ -364,6 +365,8 @@ class EpisodeRecorder:
                 self.shard.write_json("joint_states", t_ns, orjson.loads(data))
             else:
                 write_joints(t_ns, data)
+            if write_tf is None:
+                write_tf = self.shard.log_of("tf")
             write_tf(t_ns, _tf_message(t_ns, heads, [track[k] for track in tracks]))
             if k in images:
                 self.image(float(times[k]), images[k])

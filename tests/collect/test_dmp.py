@@ -70,19 +70,6 @@ def test_trajectories_are_clipped_to_the_joint_limits():
     assert free.clipped == 0
 
 
-def test_random_dmps_stay_inside_the_icub_joint_limits(small_scene):
-    limits = small_scene.arm_range
-    rng = np.random.default_rng(3)
-    clipped = 0
-    for _ in range(50):
-        theta = np.r_[rng.uniform(limits[:, 0], limits[:, 1]), rng.normal(0.0, 300.0, 28)]
-        y0 = rng.uniform(limits[:, 0], limits[:, 1])
-        traj = integrate(theta, y0, 0.02, CFG, limits)
-        assert (traj.position >= limits[:, 0]).all() and (traj.position <= limits[:, 1]).all()
-        clipped += traj.clipped > 0
-    assert clipped > 0  # the shape weights really push some of them into the limits
-
-
 def test_basis_functions_cover_the_movement():
     c, h = basis_centres(CFG)
     assert c[0] == 1.0 and c[-1] == pytest.approx(np.exp(-CFG.alpha_x))
@@ -122,6 +109,7 @@ def _array_recurrence(theta, y0, dt, cfg, limits):
     """The recurrence on (n,) arrays, step by step: what integrate computed before it ran on floats."""
     from mindseye.collect.control.dmp import forcing
 
+    y0 = np.ravel(np.asarray(y0, float))
     g, w = split_params(theta, len(y0), cfg)
     steps = int(round((cfg.duration + cfg.settle) / dt))
     ts = np.arange(steps + 1) * dt
@@ -133,7 +121,7 @@ def _array_recurrence(theta, y0, dt, cfg, limits):
     for k in range(steps):
         e, z = ad[0, 0] * e + ad[0, 1] * z + bd[0] * f[k], ad[1, 0] * e + ad[1, 1] * z + bd[1] * f[k]
         y = e + g
-        out = (y < limits[:, 0]) | (y > limits[:, 1])
+        out = np.zeros(len(y0), bool) if limits is None else (y < limits[:, 0]) | (y > limits[:, 1])
         if out.any():
             clipped += 1
             y = np.clip(y, limits[:, 0], limits[:, 1])
@@ -143,16 +131,50 @@ def _array_recurrence(theta, y0, dt, cfg, limits):
     return np.array(pos), np.array(vel), clipped
 
 
-def test_the_float_recurrence_is_the_array_recurrence_to_the_bit(small_scene):
+def test_random_dmps_stay_inside_the_icub_joint_limits_and_are_the_array_recurrence_to_the_bit(small_scene):
     limits = small_scene.arm_range
-    rng = np.random.default_rng(7)
+    rng = np.random.default_rng(3)
     clipped = 0
-    for _ in range(40):
+    for _ in range(50):
         theta = np.r_[rng.uniform(limits[:, 0], limits[:, 1]), rng.normal(0.0, 300.0, 28)]
         y0 = rng.uniform(limits[:, 0], limits[:, 1])
         traj = integrate(theta, y0, 0.02, CFG, limits)
+        assert (traj.position >= limits[:, 0]).all() and (traj.position <= limits[:, 1]).all()
         pos, vel, n = _array_recurrence(theta, y0, 0.02, CFG, limits)
         assert traj.position.tobytes() == pos.tobytes() and traj.velocity.tobytes() == vel.tobytes()
         assert traj.clipped == n
         clipped += n > 0
-    assert clipped > 5  # clipped steps (every joint's state rewritten) are compared too
+    assert clipped > 5  # the shape weights really push some of them into the limits (every joint's state rewritten)
+
+
+@pytest.mark.parametrize(
+    "case",
+    ["no limits", "nan goal", "nan weight", "signed zero at a limit", "both sides", "no steps", "one joint"],
+)
+def test_the_recurrence_edge_cases_are_the_array_recurrence_to_the_bit(case):
+    cfg, dt, n = CFG, 0.02, 3
+    limits = np.tile([-1.0, 1.0], (n, 1))
+    goal, weights, y0 = np.array([0.5, -0.2, 0.1]), np.zeros((n, cfg.n_basis)), np.zeros(n)
+    if case == "no limits":
+        limits, weights = None, np.full((n, cfg.n_basis), 900.0)
+    elif case == "nan goal":
+        goal[1] = np.nan
+        weights[0] = 900.0  # joint 0 clips while joint 1 is NaN
+    elif case == "nan weight":
+        weights[2, 1] = np.nan
+    elif case == "signed zero at a limit":
+        limits[1] = (-1.0, -0.0)  # joint 1 stays at exactly 0.0 while joint 0 clips: np.clip gives -0.0
+        goal = np.array([5.0, 0.0, 0.0])
+    elif case == "both sides":
+        weights[0], weights[1] = 2000.0, -2000.0
+    elif case == "no steps":
+        dt = 10.0  # longer than the movement: no step at all
+    elif case == "one joint":
+        n, limits, goal, weights, y0 = 1, np.array([[-0.3, 0.3]]), np.array([0.29]), np.full((1, cfg.n_basis), 900.0), 0.0
+    theta = np.r_[goal, weights.ravel()]
+    traj = integrate(theta, y0, dt, cfg, limits)
+    pos, vel, clipped = _array_recurrence(theta, y0, dt, cfg, limits)
+    assert traj.position.tobytes() == pos.tobytes() and traj.velocity.tobytes() == vel.tobytes()
+    assert traj.clipped == clipped
+    if case in ("signed zero at a limit", "both sides", "one joint"):
+        assert clipped > 0

@@ -305,13 +305,15 @@ def test_tf_messages_are_protobufs_own_bytes(tmp_path):
     z = np.zeros((n, 1))
     rec.steps(times, ("j",), z, z, z, tracks)
     rec.poses(41.5, {name: (p[5], q[5]) for name, (p, q) in tracks.items()})
+    rec.poses(41.75, {"": (np.zeros(3), np.zeros(4))})  # proto3 leaves out an empty frame name too
     rec.end("none")
     shard.close()
     with open(tmp_path / "s.mcap", "rb") as f:
         got = [(m.log_time, m.data) for _, c, m in make_reader(f).iter_messages() if c.topic == "/tf"]
     want = [(int(rec.base_ns + round(t * 1e9)), {k: (p[i], q[i]) for k, (p, q) in tracks.items()}) for i, t in enumerate(times)]
     want.append((int(rec.base_ns + round(41.5e9)), {k: (p[5], q[5]) for k, (p, q) in tracks.items()}))
-    assert len(got) == n + 1
+    want.append((int(rec.base_ns + round(41.75e9)), {"": (np.zeros(3), np.zeros(4))}))
+    assert len(got) == n + 2
     for (ns, data), (ns_want, frames) in zip(got, want):
         assert ns == ns_want and data == _protobuf_tf(ns, frames)
 
@@ -324,9 +326,10 @@ def test_raw_images_are_protobufs_own_bytes(tmp_path):
     images = [rng.integers(0, 256, shape, dtype=np.uint8) for shape in ((240, 320, 3), (1, 1, 3), (3, 50, 3), (50, 3, 3))]
     images.append(np.zeros((4, 6, 3), np.uint8))  # all-zero pixels are still written
     images.append(images[0][:, ::2])  # not C-contiguous
+    images.append(np.zeros((0, 5, 3), np.uint8))  # no pixels: no data field
     shard = ShardWriter(tmp_path / "s.mcap", "raw")
     rec = shard.begin_episode(7)
-    times = [0.0, 1.0, 1.25, 33.000000001, 40.5, 41.0]  # nanos 0 and not, seconds 0 and many
+    times = [0.0, 1.0, 1.25, 33.000000001, 40.5, 41.0, 42.0]  # nanos 0 and not, seconds 0 and many
     for t, rgb in zip(times, images):
         rec.image(t, rgb)
     rec.end("none")
@@ -340,3 +343,32 @@ def test_raw_images_are_protobufs_own_bytes(tmp_path):
         msg = RawImage(frame_id="camera", width=w, height=h, encoding="rgb8", step=3 * w, data=pixels)
         msg.timestamp.FromNanoseconds(ns)
         assert data == msg.SerializeToString()
+
+
+@pytest.mark.parametrize("library", ["foxglove_sdk", "mcap"])
+def test_steps_write_the_file_the_per_step_calls_write(tmp_path, library):
+    """Without a camera the first /tf message comes from the steps: its channel record must land
+    where the per-step calls put it (the pure-Python writer writes a record where a channel opens)."""
+    rng = np.random.default_rng(8)
+    n, names = 4, ("a", "b")
+    times = np.arange(n) * 0.02
+    joints = [rng.normal(size=(n, 2)) for _ in range(3)]
+    poses = {"toy": (rng.normal(size=(n, 3)), rng.normal(size=(n, 4)))}
+    images = {0: rng.integers(0, 256, (4, 6, 3), dtype=np.uint8), n - 1: np.zeros((4, 6, 3), np.uint8)}
+
+    def write(name, batch):
+        shard = ShardWriter(tmp_path / name, "raw", library=library)
+        rec = shard.begin_episode(0)
+        if batch:
+            rec.steps(times, names, *joints, poses, images)
+        else:
+            for k, t in enumerate(times):
+                rec.joint_state(float(t), names, *(a[k] for a in joints))
+                rec.poses(float(t), {f: (p[k], q[k]) for f, (p, q) in poses.items()})
+                if k in images:
+                    rec.image(float(t), images[k])
+        rec.end("none")
+        shard.close()
+        return (tmp_path / name).read_bytes()
+
+    assert write("batch.mcap", True) == write("steps.mcap", False)
