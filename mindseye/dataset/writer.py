@@ -63,7 +63,7 @@ def _json_rows(array: np.ndarray, n: int) -> list[bytes]:
 # --- foxglove.FrameTransforms on the wire ------------------------------------------------------------
 # A /tf message is encoded here, not through protobuf's message objects (a few microseconds a control
 # step, thousands of steps a second): the same bytes as ``FrameTransforms.SerializeToString()``
-# (``tests/collect/test_writers.py``). proto3 leaves out a double whose bits are all zero (0.0, not
+# (``tests/core/test_dataset.py``). proto3 leaves out a double whose bits are all zero (0.0, not
 # -0.0) and a zero integer; a set submessage is written even when empty; fields go in number order.
 _VECTOR = np.dtype([(name, kind) for axis in "xyz" for name, kind in (("t" + axis, "u1"), (axis, "<f8"))])  # tag, value
 _QUATERNION = np.dtype([(name, kind) for axis in "xyzw" for name, kind in (("t" + axis, "u1"), (axis, "<f8"))])

@@ -1,5 +1,5 @@
-"""The fast writing path (the Rust foxglove-sdk writer, raw images in zstd chunks, reused /tf
-messages) against the previous one (the pure-Python mcap writer, PNG images) on the same rollout."""
+"""The fast writing path (the Rust foxglove-sdk writer, raw images in zstd chunks, the messages
+encoded on the wire) against the previous one (the pure-Python mcap writer, PNG images) on the same rollout."""
 
 from __future__ import annotations
 
@@ -103,7 +103,7 @@ def test_raw_images_decode_to_the_png_images_and_everything_else_is_equal(writte
     assert raw and all(m.encoding == "rgb8" and m.step == 3 * m.width for m in raw)
 
 
-def test_reused_tf_messages_serialize_as_fresh_ones(tmp_path):
+def test_tf_messages_serialize_as_fresh_protobufs(tmp_path):
     from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
     from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
     from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
