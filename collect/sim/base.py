@@ -37,18 +37,19 @@ class Pose(NamedTuple):
     quaternion: np.ndarray  # (4,) w, x, y, z (MuJoCo order)
 
 
-def step_checked(model: mujoco.MjModel, data: mujoco.MjData, n: int, scene: str) -> None:
+def step_checked(model: mujoco.MjModel, data: mujoco.MjData, n: int, scene: str, bad: np.ndarray | None = None) -> None:
     """Advance ``n`` steps; raise :class:`SimulationError` naming ``scene`` if the state diverged.
 
     MuJoCo checks qpos, qvel and qacc every step; on a NaN/Inf or a huge value it resets the state
     itself (time included) and only counts a warning. The counters are cleared before stepping, so
-    every divergence is seen, also after :func:`set_state`, which restores no counters.
+    every divergence is seen, also after :func:`set_state`, which restores no counters. ``bad``: the
+    view ``data.warning.number[_BAD_STATE]``, kept by a caller that steps every control period.
     """
-    warnings = data.warning.number  # (mjNWARNING,) view, updated in place
-    warnings[_BAD_STATE] = 0
+    bad = data.warning.number[_BAD_STATE] if bad is None else bad  # a view, counted in place by mj_step
+    bad.fill(0)
     t0 = data.time
     mujoco.mj_step(model, data, nstep=n)
-    if warnings[_BAD_STATE].any() or data.time < t0:
+    if any(bad.tolist()) or data.time < t0:
         raise SimulationError(f"{scene}: non-finite state at t={t0:.3f} s (the simulation diverged)")
 
 
@@ -127,7 +128,7 @@ class ArmScene:
         self.data = mujoco.MjData(self.model)
         self.arm_qpos_adr = np.array([self.model.joint(j).qposadr[0] for j in arm_joints])
         self.arm_dof_adr = np.array([self.model.joint(j).dofadr[0] for j in arm_joints])
-        self._bad_state = self.data.warning.number[_BAD_STATE]  # a view, counted in place by mj_step
+        self._bad_state = self.data.warning.number[_BAD_STATE]  # kept for step_checked (every control step)
         self._camera = self.model.camera(camera).id
         self._image_size = (height, width)
         self._renderer: mujoco.Renderer | None = None
@@ -135,14 +136,8 @@ class ArmScene:
         mujoco.mj_forward(self.model, self.data)  # places the (static) camera: camera_model() is valid now
 
     def step(self, n: int = 1) -> None:
-        """Advance ``n`` physics steps; raise :class:`SimulationError` on a diverged state
-        (:func:`step_checked`, with the warning counters' view kept: this runs every control step)."""
-        bad, data = self._bad_state, self.data
-        bad.fill(0)
-        t0 = data.time
-        mujoco.mj_step(self.model, data, nstep=n)
-        if any(bad.tolist()) or data.time < t0:
-            raise SimulationError(f"{self.name}: non-finite state at t={t0:.3f} s (the simulation diverged)")
+        """Advance ``n`` physics steps; raise :class:`SimulationError` on a diverged state."""
+        step_checked(self.model, self.data, n, self.name, self._bad_state)
 
     @property
     def time(self) -> float:

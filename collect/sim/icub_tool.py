@@ -343,8 +343,7 @@ class ICubToolScene(ArmScene):
         times, positions = np.zeros(last + settle_steps + 1), np.zeros((last + settle_steps + 1, 3))
         toy = self.data.qpos[self.toy_qpos_adr : self.toy_qpos_adr + 3]  # a view: the toy's position now
         target = np.asarray(targets[0], float)
-        lo, hi = self.arm_range[:, 0], self.arm_range[:, 1]
-        drive = np.clip(targets, lo, hi)  # what set_arm_target puts in ctrl, for every step at once
+        drive = np.clip(targets, self.arm_range[:, 0], self.arm_range[:, 1])  # what set_arm_target puts in ctrl, for every step
         ctrl = self.data.ctrl
         k = 0
         while True:
@@ -357,7 +356,7 @@ class ICubToolScene(ArmScene):
                     return
                 if k == last:
                     target = self.arm_qpos()
-                    np.clip(target, lo, hi, out=ctrl)  # held there
+                    self.set_arm_target(target)  # held there
             else:
                 target = np.asarray(targets[k + 1], float)
                 ctrl[:] = drive[k + 1]
