@@ -249,22 +249,32 @@ def evaluate(cfg: PipelineConfig, *, data_dir: Path, run: str, resolved_config: 
     curves: list[dict[str, Any]] = []
     traces: list[Trace] = []
     cameras: dict[str, Any] = {}
+    # Every dataset's tasks share one pool, in the configured order: a worker that the last tasks of
+    # one dataset leave idle starts on the next dataset's instead of waiting for them.
+    plan: list[tuple[list[EvalTask], list[dict[str, Any] | None]]] = []
     for name in cfg.evaluate.datasets:
         try:
             tasks = _tasks(cfg, data_dir, name)
         except MindseyeError as exc:
             problem(f"dataset {name}", exc)
             continue
-        loaded = [(t, _load_task(saved, t)) for t in tasks]  # a task saved before (None: not, or unreadable)
-        results = [r for _, r in loaded if r is not None]
-        todo = [t for t, r in loaded if r is None]
-        log.info(
-            "evaluate %s: %d tasks on %d workers (%d done before)", name, len(todo), cfg.evaluate.workers, len(tasks) - len(todo)
-        )
-        on_error = None if strict else (lambda task, exc: problem(f"{task.dataset} individual {task.individual}", exc))
-        results += run_tasks(
-            functools.partial(_run_saving, saved), todo, cfg.evaluate.workers, f"evaluate {name}", cfg.executor, on_error
-        )
+        loaded = [_load_task(saved, t) for t in tasks]  # a task saved before (None: not, or unreadable)
+        n_todo = sum(r is None for r in loaded)
+        log.info("evaluate %s: %d tasks on %d workers (%d done before)", name, n_todo, cfg.evaluate.workers, len(tasks) - n_todo)
+        plan.append((tasks, loaded))
+    todo = [t for tasks, loaded in plan for t, r in zip(tasks, loaded) if r is None]
+    failed: set[str] = set()
+
+    def on_error(task: EvalTask, exc: BaseException) -> None:
+        failed.add(_task_stem(task))
+        problem(f"{task.dataset} individual {task.individual}", exc)
+
+    names = ", ".join(dict.fromkeys(t.dataset for t in todo))
+    job = functools.partial(_run_saving, saved)
+    ran = iter(run_tasks(job, todo, cfg.evaluate.workers, f"evaluate {names}", cfg.executor, None if strict else on_error))
+    for tasks, loaded in plan:  # each dataset's results: those saved before, then those run now, in task order
+        results = [r for r in loaded if r is not None]
+        results += [next(ran) for t, r in zip(tasks, loaded) if r is None and _task_stem(t) not in failed]
         for result in results:
             rows += result["rows"]
             costs += result["costs"]

@@ -128,18 +128,29 @@ def test_a_learn_started_again_keeps_the_models_it_finished(copy, capsys):
     assert card.stat().st_mtime_ns == before
 
 
-def test_evaluate_refuses_a_model_of_another_dataset_by_name_and_goes_on(copy, capsys):
+def test_evaluate_refuses_a_model_of_another_dataset_by_name_and_goes_on(copy, capsys, monkeypatch):
     data, path, sets = copy
     card = data / "models" / "icub_tool" / "infant-000" / "card.json"
     c = json.loads(card.read_text())
     c["index_sha256"] = "0" * 64
     card.write_text(json.dumps(c))
+    real, pools = evaluate_stage.run_tasks, []
+
+    def run_tasks(fn, tasks, *args):
+        pools.append([t.dataset for t in tasks])
+        return real(fn, tasks, *args)
+
+    monkeypatch.setattr(evaluate_stage, "run_tasks", run_tasks)
     assert main(["evaluate", "--config", path, *sets]) == 1
     err = capsys.readouterr().err
     assert f"{card.parent}: the model card names another dataset" in err
     partial = data / "results" / "default.partial"
     rows = pq.read_table(partial / "results.parquet").to_pylist()
     assert {r["experiment"] for r in rows} == {"sorting"}  # the Fetch was evaluated all the same
+    # both datasets' tasks in one pool, the iCub's first: a core its last task leaves idle takes the Fetch's
+    assert len(pools) == 1
+    assert pools[0] == ["icub_tool"] * pools[0].count("icub_tool") + ["fetch_sort"] * pools[0].count("fetch_sort")
+    assert set(pools[0]) == {"icub_tool", "fetch_sort"}
 
 
 def test_an_evaluation_killed_after_one_task_reruns_only_the_others(copy, monkeypatch):
