@@ -25,7 +25,7 @@ the steps of their tests (:class:`Trace`).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -50,13 +50,22 @@ from mindseye.learn.world import Layout, PlanningWorld, Step, trial
 from mindseye.possible import retrievals, sorting_possible
 from mindseye.vocab import ACTIONS, POSTURES, TOOL_BEHIND_TOY, TOOL_FAR_FROM_TOY
 
-__all__ = ["SITUATIONS", "EvalTask", "Trace", "imagined_skill_goal", "logged_test_tasks", "run_fetch", "run_icub"]
+__all__ = [
+    "SITUATIONS",
+    "EvalTask",
+    "Trace",
+    "imagined_skill_goal",
+    "logged_test_tasks",
+    "plan_ceiling",
+    "run_fetch",
+    "run_icub",
+]
 
 # The test situations of section 4.6, by the name the results use, and the posture each starts from.
 SITUATIONS: dict[str, str] = {"tool_behind_toy": TOOL_BEHIND_TOY, "tool_far_from_toy": TOOL_FAR_FROM_TOY}
 _STRATEGY_CODE = {"reactive": 1, "planning": 2}
 CHOICES = ("softmax", "greedy")  # the paper's test chooses by softmax; greedy is the learned policy itself
-_TRAIN, _TEST, _REPLAY, _CURVE = 1, 2, 3, 4
+_TRAIN, _TEST, _REPLAY, _CURVE, _REPLAY_PLAN = 1, 2, 3, 4, 5
 
 
 @dataclass(frozen=True)
@@ -306,6 +315,7 @@ def _replays(
     events: dict[int, str],
     mind: Mind | None = None,
     reward: Callable[[np.ndarray], float] | None = None,
+    plans: bool = False,
 ) -> list[dict[str, Any]]:
     """Every skill of the explored individual played ``task.replays`` times from every initial posture
     in the evaluate world (with the test's motor noise), judged at rest by the physics, beside what its
@@ -313,11 +323,20 @@ def _replays(
     test (the simulator now) agree on what one skill does. With a ``mind`` (the infant that owns every
     skill) each row also holds what its imagery imagines the skill does from that posture's start
     (:func:`imagined_skill_goal`), so that the imagined probability of the goal can be held against the
-    replays' rate (its calibration)."""
-    logged: dict[tuple[str, int], list[bool]] = {}
-    for r in ds.rows:
-        if r["individual"] == task.individual and r["phase"] == "experience" and not r["failed"] and r["chain_parent"] == -1:
-            logged.setdefault((r["posture"], int(r["neuron"])), []).append(bool(r["toy_in_reach"]))
+    replays' rate (its calibration).
+
+    With ``plans``, every two-skill plan that retrieved the toy in one of its logged repeats at least
+    is replayed too, from the test situations only (rows with ``second`` >= 0; a first skill that
+    leaves the toy rolling fails the plan): with the single skills' rows they give each infant's
+    noise-limited ceiling (:func:`plan_ceiling`)."""
+    logged: dict[tuple[str, int, int], list[bool]] = {}
+    mine = {r["episode_id"]: r for r in ds.rows if r["individual"] == task.individual and r["phase"] == "experience"}
+    mine = {k: r for k, r in mine.items() if not r["failed"]}
+    for r in mine.values():
+        if r["chain_parent"] == -1:
+            logged.setdefault((r["posture"], int(r["neuron"]), -1), []).append(bool(r["toy_in_reach"]))
+        elif (first := mine.get(r["chain_parent"])) is not None:
+            logged.setdefault((first["posture"], int(first["neuron"]), int(r["neuron"])), []).append(bool(r["toy_in_reach"]))
     out = []
     collect, lc = ds.config.collect, task.learn
     layout = Layout(2, lc.map_height, lc.map_width)  # the world's camera is not read here
@@ -336,11 +355,12 @@ def _replays(
                 except SimulationError:
                     at_rest = False
                 retrieved.append(bool(at_rest and player.scene.toy_in_reach()))
-            repeats = logged.get((posture, neuron), [])
+            repeats = logged.get((posture, neuron, -1), [])
             out.append(
                 {
                     "individual": task.individual,
                     "neuron": neuron,
+                    "second": -1,
                     "event": events[neuron],
                     "posture": posture,
                     "logged_repeats": len(repeats),
@@ -351,7 +371,56 @@ def _replays(
             )
             if viewer is not None and reward is not None and mind is not None and mind.allowed[neuron]:
                 out[-1] |= imagined_skill_goal(mind, recall, start, neuron, reward)
+    retrieving = sorted(k for k, v in logged.items() if plans and k[2] >= 0 and k[0] in SITUATIONS.values() and any(v))
+    for posture, first, second in retrieving:
+        p = POSTURES.index(posture)
+        rng = _rng(task, _REPLAY_PLAN, first, second, p) if task.motor_noise else None
+        player = ICubWorld(scene, collect, thetas, layout, lambda _: 0.0, rng)
+        retrieved = []
+        for _ in range(task.replays):
+            player.reset(posture)
+            try:
+                at_rest = player.play(player.noisy(np.asarray(player.skills[first], float)))
+                at_rest = at_rest and player.play(player.noisy(np.asarray(player.skills[second], float)))
+            except SimulationError:
+                at_rest = False
+            retrieved.append(bool(at_rest and player.scene.toy_in_reach()))
+        repeats = logged.get((posture, first, -1), [])  # a first skill that lost the toy had no second: a failure
+        out.append(
+            {
+                "individual": task.individual,
+                "neuron": first,
+                "second": second,
+                "event": f"{events[first]}>{events[second]}",
+                "posture": posture,
+                "logged_repeats": len(repeats),
+                "logged_retrieved": sum(logged.get((posture, first, second), [])),
+                "replays": len(retrieved),
+                "replays_retrieved": sum(retrieved),
+            }
+        )
     return out
+
+
+def plan_ceiling(skills: Iterable[int], posture: str, max_steps: int, replays: Iterable[Mapping[str, Any]]) -> float | None:
+    """The noise-limited ceiling of a test from ``posture`` of an infant that owns ``skills`` (neurons):
+    the best replay success rate (:func:`_replays`' rows) of its plans of at most ``max_steps`` skills,
+    one or two, that retrieved the toy in one of their logged repeats at least; 0 where it has none,
+    None where the posture was not replayed."""
+    mine = set(int(n) for n in skills)
+    rows = [r for r in replays if r["posture"] == posture and r["replays"]]
+    if not rows:
+        return None
+    return max(
+        (
+            r["replays_retrieved"] / r["replays"]
+            for r in rows
+            if r["logged_retrieved"] > 0
+            and int(r["neuron"]) in mine
+            and ((second := int(r.get("second", -1))) == -1 or (max_steps >= 2 and second in mine))
+        ),
+        default=0.0,
+    )
 
 
 def _icub_test(
@@ -414,7 +483,7 @@ def run_icub(task: EvalTask) -> dict[str, Any]:
             full = max(infants, key=lambda r: (r["n_events"], len(r["neurons"])), default=None)
             owner = _mind(task, f"infant-{full['infant']:03d}", ds) if full else None
             goal = icub_goal(collect, camera, owner.layout, lc.goal.fraction) if owner else None
-            out["replays"] = _replays(task, ds, scene, thetas, events, owner, goal)
+            out["replays"] = _replays(task, ds, scene, thetas, events, owner, goal, lc.planning.max_steps >= 2)
         for inf in infants:
             mind = _mind(task, f"infant-{inf['infant']:03d}", ds)
             reward = icub_goal(collect, camera, mind.layout, lc.goal.fraction)
@@ -434,6 +503,7 @@ def run_icub(task: EvalTask) -> dict[str, Any]:
                     "possible": None if w is None else bool(w.possible(posture, lc.planning.max_steps)),
                     # a plan the world allows was chosen: its failure is then mostly the world's noise
                     "plan_possible": None if w is None else w.begins_with_retrieval(posture, result["neurons"]),
+                    "ceiling": plan_ceiling(inf["neurons"], posture, lc.planning.max_steps, out["replays"]),
                 }  # fmt: skip
 
             curve_infant = task.curve and task.curve_n_events > 0 and inf["n_events"] == task.curve_n_events

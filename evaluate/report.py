@@ -15,6 +15,8 @@ from mindseye.evaluate.experiments import SITUATIONS, Trace
 from mindseye.evaluate.recording import Recording, q_focus
 from mindseye.evaluate.stats import Rate
 from mindseye.evaluate.summary import (
+    CeilingFigures,
+    ceiling_figures,
     PAPER,
     PAPER_PERFECT_ROBOTS,
     CellFigures,
@@ -50,9 +52,9 @@ def _pct(r: Rate | None) -> str:
     return f"{100 * r.rate:.0f} % [{100 * r.lo:.0f}, {100 * r.hi:.0f}] (n {r.n})"
 
 
-def _share(v: float) -> str:
-    """A fraction as a percentage; "-" for none (nan: nothing to count)."""
-    return "-" if not np.isfinite(v) else f"{100 * v:.0f} %"
+def _share(v: float | None) -> str:
+    """A fraction as a percentage; "-" for none (None: not known; nan: nothing to count)."""
+    return "-" if v is None or not np.isfinite(v) else f"{100 * v:.0f} %"
 
 
 def _paper(hyp: str, situation: str, index: int) -> str:
@@ -64,10 +66,10 @@ def _cell_table(cells: list[CellFigures], hyp: str) -> list[str]:
     mine = [c for c in cells if c.hypothesis == hyp]
     xs = sorted({c.x for c in mine})
     head = (
-        "| age | " + _HYPOTHESES[hyp][2] + " | situation | reactive | planning | camera: reactive / planning | possible | paper "
-        "| planning - reactive [95 %] | McNemar p | identical (within margin) |"
+        "| age | " + _HYPOTHESES[hyp][2] + " | situation | reactive | planning | camera: reactive / planning | possible "
+        "| ceiling | paper | planning - reactive [95 %] | McNemar p | identical (within margin) |"
     )
-    lines = [head, "|" + " --- |" * 11]
+    lines = [head, "|" + " --- |" * 12]
     for c in sorted(mine, key=lambda c: (c.situation, c.x)):
         p = c.paired
         diff = "-" if p is None or p.n == 0 else f"{100 * p.difference:+.0f} [{100 * p.lo:+.0f}, {100 * p.hi:+.0f}]"
@@ -75,7 +77,7 @@ def _cell_table(cells: list[CellFigures], hyp: str) -> list[str]:
         lines.append(
             f"| {c.age} | {c.x} | {_SITUATION_NAMES[c.situation]} | {_pct(c.rates.get('reactive'))} | "
             f"{_pct(c.rates.get('planning'))} | {cam} | "
-            f"{'-' if c.possible is None else f'{100 * c.possible:.0f} %'} | {_paper(hyp, c.situation, xs.index(c.x))} | "
+            f"{_share(c.possible)} | {_share(c.ceiling)} | {_paper(hyp, c.situation, xs.index(c.x))} | "
             f"{diff} | {'-' if p is None else f'{p.p_mcnemar:.3f}'} | {'-' if p is None else ('yes' if p.equivalent else 'no')} |"
         )
     return lines
@@ -263,22 +265,54 @@ def _converged_section(figs: list[ConvergedFigures], headline: list[str]) -> lis
         "choice's, that of the second below 100 % the world's motor noise (a second skill is chosen after the "
         "first one's real outcome, so noise in the first can also show as a choice).",
         "",
-        "| experiment | variant | strategy | choice | situation | success [95 %] | robots at 100 % | possible "
+        "| experiment | variant | strategy | choice | situation | success [95 %] | robots at 100 % | possible | ceiling "
         "| chose a possible plan | its success [95 %] | cycles (min / median / max) | settled before the cap |",
-        "|" + " --- |" * 12,
+        "|" + " --- |" * 13,
     ]
     for f in figs:
         lo, mid, hi = f.cycles
         md.append(
             f"| {f.experiment} | {f.variant} | {f.strategy} | {f.choice} | {_SITUATION_NAMES.get(f.situation, '-')} | "
-            f"{_pct(f.success)} | {_pct(f.perfect)} | {'-' if f.possible is None else f'{100 * f.possible:.0f} %'} | "
-            f"{'-' if f.planned is None else f'{100 * f.planned:.0f} %'} | {_pct(f.planned_success)} | "
+            f"{_pct(f.success)} | {_pct(f.perfect)} | {_share(f.possible)} | {_share(f.ceiling)} | "
+            f"{_share(f.planned)} | {_pct(f.planned_success)} | "
             f"{lo:.0f} / {mid:.0f} / {hi:.0f} | {100 * f.converged:.0f} % |"
         )
         if f.choice == "greedy":
             what = f.situation.replace("_", " ") if f.situation else f"robots at 100 % {_pct(f.perfect)}, tests"
             headline.append(f"{f.variant}: converged, {f.strategy}, greedy, {f.experiment}, {what} {_pct(f.success)}")
     return [*md, ""]
+
+
+def _ceiling_section(figs: list[CeilingFigures], headline: list[str]) -> list[str]:
+    """Experiment 1's converged greedy tests against their noise-limited ceiling, per number of events."""
+    if not figs:
+        return []
+    md = [
+        "### Success against the noise-limited ceiling",
+        "",
+        "Experiment 1, converged, greedy. A test's *ceiling* is the best replay success rate (`replays.parquet`: the "
+        "plan played `evaluate.replays` times with the tests' motor noise) of the plans of its infant that retrieved "
+        "the toy in the majority of their logged repeats, one skill or two, 0 where it has none: what a choice that "
+        "always took the best logged plan would expect. *Ratio*: success / ceiling; events 'all' pools the ages.",
+        "",
+        "| variant | strategy | situation | events | tests | success | ceiling | ratio |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for f in figs:
+        md.append(
+            f"| {f.variant} | {f.strategy} | {_SITUATION_NAMES[f.situation]} | {f.n_events or 'all'} | {f.tests} | "
+            f"{100 * f.success:.0f} % | {100 * f.ceiling:.0f} % | {_ratio(f.ratio)} |"
+        )
+        if f.n_events == 0 and f.strategy == "planning":
+            headline.append(
+                f"{f.variant}: converged, greedy, {_SITUATION_NAMES[f.situation]}: success {100 * f.success:.0f} % "
+                f"of a ceiling of {100 * f.ceiling:.0f} % (ratio {_ratio(f.ratio)})"
+            )
+    return [*md, ""]
+
+
+def _ratio(v: float) -> str:
+    return "-" if not np.isfinite(v) else f"{v:.2f}"
 
 
 def _curves_section(curves: Sequence[Mapping[str, Any]], cfg: PipelineConfig, folder: Path, headline: list[str]) -> list[str]:
@@ -472,6 +506,7 @@ def write_outputs(
         md += lines
         recorded[variant] = (cells, robots)
     md += _converged_section(converged_figures(rows, costs, e.level), headline)
+    md += _ceiling_section(ceiling_figures(rows), headline)
     md += _curves_section(curves, cfg, folder, headline)
     agree = replay_agreement(replays)
     if agree:

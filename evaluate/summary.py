@@ -36,6 +36,8 @@ __all__ = [
     "PAPER",
     "Calibration",
     "calibration",
+    "ceiling_figures",
+    "CeilingFigures",
     "CellFigures",
     "ConvergedFigures",
     "CurvePoint",
@@ -93,6 +95,7 @@ class CellFigures:
     camera: dict[str, Rate]  # strategy -> camera-judged success
     possible: float | None  # fraction of the cell's individuals for whom some sequence could retrieve the toy
     paired: Paired | None  # planning minus reactive, paired by individual (None unless both strategies ran)
+    ceiling: float | None = None  # mean over the cell's infants of the best logged plan's replay success (plan_ceiling)
 
 
 def tool_use_figures(
@@ -122,8 +125,10 @@ def tool_use_figures(
             )
         individuals = {r["infant"]: r["possible"] for r in mine if r["possible"] is not None}
         possible = float(np.mean(list(individuals.values()))) if individuals else None
+        ceilings = {r["infant"]: r["ceiling"] for r in mine if r.get("ceiling") is not None}
+        ceiling = float(np.mean(list(ceilings.values()))) if ceilings else None
         age = age_of_events(x) if hyp == "h1" else age_of_cycles(x, cycles_h2)
-        out.append(CellFigures(hyp, x, age, situation, rates, camera, possible, comparison))
+        out.append(CellFigures(hyp, x, age, situation, rates, camera, possible, comparison, ceiling))
     return out
 
 
@@ -196,7 +201,7 @@ def replay_agreement(replays: Iterable[Mapping[str, Any]]) -> dict[str, float]:
     both pooled (``all``); with the number of pairs of each kind."""
     logged, replayed = [], []
     for r in replays:
-        if r["logged_repeats"] and r["replays"]:
+        if r["logged_repeats"] and r["replays"] and r.get("second", -1) == -1:  # one skill alone
             logged.append(2 * r["logged_retrieved"] > r["logged_repeats"])
             replayed.append(2 * r["replays_retrieved"] > r["replays"])
     if not logged:
@@ -271,6 +276,7 @@ class ConvergedFigures:
     # were a logged retrieval (``plan_possible``), and the success of those tests (None: not known).
     planned: float | None = None
     planned_success: Rate | None = None
+    ceiling: float | None = None  # experiment 1: the mean noise-limited ceiling of the tests (plan_ceiling)
 
 
 def converged_figures(
@@ -316,8 +322,51 @@ def converged_figures(
                 float(np.mean([settled.get((experiment, variant, strategy, i), False) for i in ids])) if ids else 0.0,
                 len(chosen) / len(plans) if plans else None,
                 wilson(sum(r["success"] for r in chosen), len(chosen), level) if plans else None,
+                _mean_ceiling(mine),
             )
         )
+    return out
+
+
+def _mean_ceiling(rows: Sequence[Mapping[str, Any]]) -> float | None:
+    known = [float(r["ceiling"]) for r in rows if r.get("ceiling") is not None]
+    return float(np.mean(known)) if len(known) == len(rows) and known else None
+
+
+@dataclass(frozen=True)
+class CeilingFigures:
+    """Experiment 1's converged greedy tests of one variant and strategy, in one situation and with one
+    number of events (0: all pooled), against their noise-limited ceiling: each test's ceiling is the
+    best replay success rate of its infant's logged retrieving plans (0 where it has none), so the
+    ceiling is the success a choice that always took the best logged plan would expect."""
+
+    variant: str
+    strategy: str
+    situation: str
+    n_events: int
+    tests: int
+    success: float
+    ceiling: float
+
+    @property
+    def ratio(self) -> float:
+        return self.success / self.ceiling if self.ceiling > 0 else float("nan")
+
+
+def ceiling_figures(rows: Iterable[Mapping[str, Any]], choice: str = "greedy") -> list[CeilingFigures]:
+    """:class:`CeilingFigures` per variant, strategy, situation and number of events, and pooled over
+    the events (``n_events`` 0), of the converged ``choice`` tests whose every row has a ceiling."""
+    groups: dict[tuple[str, str, str, int], list[Mapping[str, Any]]] = defaultdict(list)
+    for r in rows:
+        if r.get("experiment") == "tool_use" and r.get("converged") and r.get("choice") == choice:
+            for n in (0, int(r["n_events"])):
+                groups[(r["variant"], r["strategy"], r["situation"], n)].append(r)
+    out = []
+    for (variant, strategy, situation, n), mine in sorted(groups.items()):
+        ceiling = _mean_ceiling(mine)
+        if ceiling is not None:
+            success = float(np.mean([bool(r["success"]) for r in mine]))
+            out.append(CeilingFigures(variant, strategy, situation, n, len(mine), success, ceiling))
     return out
 
 

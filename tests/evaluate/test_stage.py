@@ -13,14 +13,14 @@ from support import small_pipeline
 
 from mindseye.cli import main
 from mindseye.collect.sim.icub_tool import ICubToolScene
-from mindseye.config.learn import ImageryConfig
+from mindseye.config.learn import ImageryConfig, LearnConfig
 from mindseye.dataset.reader import Dataset
-from mindseye.evaluate.experiments import SITUATIONS
+from mindseye.evaluate.experiments import SITUATIONS, EvalTask, _replays, plan_ceiling
 from mindseye.evaluate.view import rerun_command
 from mindseye.evaluate.worlds import ICubWorld
 from mindseye.learn.imagery import make_imagery
 from mindseye.learn.transitions import icub_transitions
-from mindseye.learn.world import PlanningWorld
+from mindseye.learn.world import Layout, PlanningWorld
 from mindseye.possible import retrievals
 
 pytestmark = pytest.mark.slow
@@ -79,6 +79,7 @@ def test_every_skill_is_replayed_from_every_posture_beside_its_logged_repeats(ev
     replays = pq.read_table(data / "results" / "small" / "replays.parquet").to_pylist()
     ds = Dataset(data / "icub_tool")
     skills = {(s["individual"], s["neuron"]): s["event"] for s in ds.table("skills")}
+    plans, replays = [r for r in replays if r["second"] >= 0], [r for r in replays if r["second"] == -1]
     assert sorted((r["individual"], r["neuron"], r["posture"]) for r in replays) == sorted(
         (i, n, p) for (i, n) in skills for p in ("tool_behind_toy", "small_gap", "large_gap", "larger_gap")
     )
@@ -96,13 +97,67 @@ def test_every_skill_is_replayed_from_every_posture_beside_its_logged_repeats(ev
         # the imagery of the infant that owns every skill, from that posture: a probability, and the
         # single-repeat recall's 0 or 1
         assert 0.0 <= r["imagined_goal"] <= 1.0 and r["recall_goal"] in (0.0, 1.0)
+    # every two-skill plan that retrieved the toy in a logged repeat, from the test situations
+    by_id = {x["episode_id"]: x for x in ds.rows if x["phase"] == "experience" and not x["failed"]}
+    expected = {
+        (first["individual"], first["neuron"], x["neuron"], first["posture"])
+        for x in by_id.values()
+        if (first := by_id.get(x["chain_parent"])) and x["toy_in_reach"] and first["posture"] in SITUATIONS.values()
+    }
+    assert {(r["individual"], r["neuron"], r["second"], r["posture"]) for r in plans} == expected
+    assert len(plans) == len(expected) and all(r["replays"] == 5 and 0 <= r["replays_retrieved"] <= 5 for r in plans)
+    # each tool-use test's ceiling: its infant's best logged plan's replay rate
+    rows = pq.read_table(data / "results" / "small" / "results.parquet").to_pylist()
+    infants = {i["infant"]: i for i in ds.table("infants")}
+    for r in (r for r in rows if r["experiment"] == "tool_use"):
+        own = infants[r["infant"]]
+        mine = [x for x in replays + plans if x["individual"] == own["individual"]]
+        assert r["ceiling"] == plan_ceiling(own["neurons"], SITUATIONS[r["situation"]], 3, mine)
+        assert 0.0 <= r["ceiling"] <= 1.0
     report = (data / "results" / "small" / "report.md").read_text()
+    assert "### Success against the noise-limited ceiling" in report
     assert "### What one skill does: the logged experience against the simulator" in report
     assert "### The imagery's calibration" in report and (data / "results" / "small" / "reliability.png").is_file()
     assert "### Imagined against real success" in report and "| ours | tool behind toy | 2 |" in report
     assert (
         "![imagery examples](imagery_examples.png)" in report and (data / "results" / "small" / "imagery_examples.png").is_file()
     )
+
+
+def test_a_logged_two_skill_retrieval_is_replayed_as_one_plan(evaluated):
+    """A chain the log shows retrieving from a test situation is replayed as its two skills in a row,
+    the second from where the first left the arm and the toy: without motor noise every replay is
+    the same, and it is what playing the two skills once in the simulator gives."""
+    data, _, _ = evaluated
+    ds = Dataset(data / "icub_tool")
+    by_id = {x["episode_id"]: x for x in ds.rows}
+    second = next(
+        x for x in ds.rows
+        if x["phase"] == "experience" and not x["failed"] and x["chain_parent"] in by_id
+        and by_id[x["chain_parent"]]["posture"] == SITUATIONS["tool_far_from_toy"]
+    )  # fmt: skip
+    first = by_id[second["chain_parent"]]
+    second["toy_in_reach"] = True  # the log now says this plan retrieved the toy once
+    skills = [s for s in ds.table("skills") if s["individual"] == first["individual"]]
+    thetas = {int(s["neuron"]): np.asarray(s["dmp_params"], float) for s in skills}
+    events = {int(s["neuron"]): s["event"] for s in skills}
+    task = EvalTask("icub_tool", "icub_tool", data / "icub_tool", data / "models", first["individual"], 0, LearnConfig(),
+                    ("planning",), False, frozenset(), replays=2)  # fmt: skip
+    collect = ds.config.collect
+    scene = ICubToolScene(collect.icub_tool)
+    try:
+        rows = _replays(task, ds, scene, thetas, events, plans=True)
+        plan = next(
+            r for r in rows if (r["neuron"], r["second"], r["posture"]) == (first["neuron"], second["neuron"], first["posture"])
+        )
+        assert plan["logged_retrieved"] >= 1 and plan["replays"] == 2 and plan["replays_retrieved"] in (0, 2)
+        assert not [r for r in rows if r["second"] >= 0 and r["logged_retrieved"] == 0]  # only logged retrievals
+        world = ICubWorld(scene, collect, thetas, Layout(2, 4, 4), lambda _: 0.0)
+        world.reset(first["posture"])
+        once = world.play(thetas[first["neuron"]]) and world.play(thetas[second["neuron"]]) and scene.toy_in_reach()
+        assert plan["replays_retrieved"] == 2 * bool(once)
+    finally:
+        scene.close()
 
 
 def test_learning_curves_test_every_checkpoint_within_the_cap(evaluated):
@@ -186,7 +241,10 @@ def test_the_same_config_gives_the_same_results_on_one_worker_without_replays_or
     assert not (data / "results" / "again" / "replays.parquet").exists()
     with_curves = [r for r in first if r["experiment"] == "tool_use" and r["strategy"] == "reactive" and r["converged"]]
     assert with_curves
-    assert pq.read_table(data / "results" / "again" / "results.parquet").to_pylist() == [r for r in first if r not in with_curves]
+    again = pq.read_table(data / "results" / "again" / "results.parquet").to_pylist()
+    assert all(r["ceiling"] is None for r in again if r["experiment"] == "tool_use")  # no replays: no ceiling
+    unreplayed = [r | {"ceiling": None} if r["experiment"] == "tool_use" else r for r in first if r not in with_curves]
+    assert again == unreplayed
 
 
 def test_models_of_another_learn_config_are_refused(evaluated, capsys):

@@ -200,3 +200,57 @@ def test_the_calibration_is_the_brier_score_over_every_replay_and_its_reliabilit
     # bins of a fifth: 0.0 in the first, 0.5 in the third, 1.0 in the last
     assert c.bins == ((0.0, 1.0, 1), (0.5, 0.25, 4), (1.0, 1.0, 5))
     assert calibration(rows, "recall_goal") is None
+
+
+def test_replay_agreement_compares_single_skills_only():
+    one = {"logged_repeats": 3, "logged_retrieved": 3, "replays": 5, "replays_retrieved": 5, "second": -1}
+    plan = {**one, "second": 2, "replays_retrieved": 0}  # a two-skill plan: not a skill's agreement
+    a = replay_agreement([one, plan])
+    assert (a["pairs"], a["retrieving_pairs"], a["retrieving"], a["all"]) == (1, 1, 1.0, 1.0)
+
+
+def test_the_ceiling_is_the_best_replay_rate_of_the_logged_retrieving_plans():
+    from mindseye.evaluate.experiments import plan_ceiling
+
+    def replay(neuron, second, posture, logged, retrieved, n=5):
+        return {"neuron": neuron, "second": second, "posture": posture, "logged_retrieved": logged, "replays": n,
+                "replays_retrieved": retrieved}  # fmt: skip
+
+    replays = [
+        replay(1, -1, "tool_behind_toy", 1, 3),  # retrieved in one logged repeat: 3 of 5 replays
+        replay(2, -1, "tool_behind_toy", 0, 5),  # retrieves in the replays, never in the log: not a logged plan
+        replay(3, -1, "tool_behind_toy", 2, 5),  # a skill this infant does not own
+        replay(2, 1, "larger_gap", 2, 4),  # a logged two-skill retrieval: 4 of 5
+        replay(2, 3, "larger_gap", 2, 5),  # its second skill is not the infant's
+    ]
+    assert plan_ceiling([1, 2], "tool_behind_toy", 3, replays) == pytest.approx(0.6)
+    assert plan_ceiling([1, 2, 3], "tool_behind_toy", 3, replays) == 1.0  # the best of two
+    assert plan_ceiling([1, 2], "larger_gap", 3, replays) == pytest.approx(0.8)
+    assert plan_ceiling([1, 2], "larger_gap", 1, replays) == 0.0  # one step allows no two-skill plan
+    assert plan_ceiling([4], "larger_gap", 3, replays) == 0.0  # no plan of its own: 0
+    assert plan_ceiling([1, 2], "small_gap", 3, replays) is None  # not replayed: not known
+
+
+def test_ceiling_figures_pool_the_events_and_leave_out_groups_without_a_ceiling():
+    from mindseye.evaluate.summary import ceiling_figures
+
+    def test(n_events, success, ceiling, situation="tool_far_from_toy"):
+        return {
+            "experiment": "tool_use", "converged": True, "choice": "greedy", "variant": "ours", "strategy": "planning",
+            "situation": situation, "n_events": n_events, "success": success, "ceiling": ceiling,
+        }  # fmt: skip
+
+    rows = [
+        test(2, True, 0.8),
+        test(2, False, 0.4),
+        test(3, True, 1.0),
+        test(3, True, 0.0),
+        test(3, False, None, "tool_behind_toy"),
+    ]
+    rows.append({**test(2, True, 0.8), "choice": "softmax"})  # another choice: not counted
+    figs = {(f.situation, f.n_events): f for f in ceiling_figures(rows)}
+    assert set(figs) == {("tool_far_from_toy", 0), ("tool_far_from_toy", 2), ("tool_far_from_toy", 3)}
+    assert (figs[("tool_far_from_toy", 2)].success, figs[("tool_far_from_toy", 2)].ceiling) == (0.5, pytest.approx(0.6))
+    pooled = figs[("tool_far_from_toy", 0)]
+    assert pooled.tests == 4 and pooled.success == 0.75 and pooled.ceiling == pytest.approx(0.55)
+    assert pooled.ratio == pytest.approx(0.75 / 0.55)
