@@ -8,7 +8,7 @@
 * ``--web [--port N]`` serves either with Rerun's web viewer instead (:func:`serve_web`) and prints,
   as its last line on stdout, the URL to open: the viewer on port N, its ``url=`` the recording
   served over plain HTTP on 127.0.0.1, port N + 1 (Rerun 0.46's own ``rerun --serve-web FILE``, a gRPC proxy,
-  left the recording with 0 rows in a browser here); SIGINT or SIGTERM stops both servers.
+  left the recording with 0 rows in a browser here); SIGINT (exit 130) or SIGTERM (143) stops both servers.
 
 On a machine without a display (no ``DISPLAY`` or ``WAYLAND_DISPLAY``) the native viewer cannot
 open: it says so and prints the commands that can.
@@ -39,7 +39,7 @@ import rerun.blueprint as rrb
 
 from mindseye.dataset.format import INDEX_PATH
 from mindseye.dataset.reader import Dataset, Episode
-from mindseye.errors import EXIT_INTERRUPTED, ConfigError, DatasetError
+from mindseye.errors import ConfigError, DatasetError
 from mindseye.evaluate.recording import APPLICATION_ID, camera_archetypes
 
 __all__ = [
@@ -209,6 +209,9 @@ def _log_episode(stream: rr.RecordingStream, root: str, ep: Episode) -> None:
 
 
 # --- serving to a browser ------------------------------------------------------------------------
+_MAX_PORT = 65534  # the viewer's port; the recording goes on the next one
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -254,11 +257,19 @@ def _answers(url: str) -> bool:
 def serve_web(rrd: Path, port: int = 9090, ready_timeout: float = 60.0) -> int:
     """Serve ``rrd`` with Rerun's web viewer on ``port`` and the file itself on ``port + 1`` (both on
     127.0.0.1: from another machine, forward both, e.g. ``ssh -L 9090:127.0.0.1:9090 -L
-    9091:127.0.0.1:9091 host``) until SIGINT or SIGTERM; print the URL to open, last. Returns 0 when
-    stopped by a signal, the viewer's exit code if it ends by itself."""
+    9091:127.0.0.1:9091 host``) until SIGINT or SIGTERM; print the URL to open, last. Returns 128 +
+    the signal's number when stopped by one (SIGINT: 130, as every command interrupted; SIGTERM: 143),
+    the viewer's exit code if it ends by itself."""
+    if not 1 <= port <= _MAX_PORT:
+        raise ConfigError("--port", f"{port} is not a port from 1 to {_MAX_PORT} (the recording is served on port + 1)")
     rrd = Path(rrd).resolve()
-    stop = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    stop, caught = threading.Event(), []
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        caught.append(signum)
+        stop.set()
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     files: http.server.ThreadingHTTPServer | None = None
     viewer: subprocess.Popen | None = None
     try:
@@ -283,7 +294,7 @@ def serve_web(rrd: Path, port: int = 9090, ready_timeout: float = 60.0) -> int:
         deadline = time.monotonic() + ready_timeout
         while not _answers(f"http://127.0.0.1:{port}/"):
             if stop.is_set():
-                return EXIT_INTERRUPTED
+                return 128 + caught[0]
             if viewer.poll() is not None:
                 raise ConfigError("--port", f"the Rerun web viewer exited ({viewer.returncode}); is port {port} taken?")
             if time.monotonic() > deadline:
@@ -296,7 +307,7 @@ def serve_web(rrd: Path, port: int = 9090, ready_timeout: float = 60.0) -> int:
         if viewer.poll() is not None and not stop.is_set():
             print(f"mindseye view: the Rerun web viewer ended ({viewer.returncode})", file=sys.stderr)
             return viewer.returncode or 1
-        return 0
+        return 128 + caught[0] if caught else 0
     finally:
         for sig, handler_before in previous.items():
             signal.signal(sig, handler_before)

@@ -107,7 +107,12 @@ def build_parser() -> argparse.ArgumentParser:
                 "--individual", type=int, help="a dataset's individual: its first 20 episodes (default: the first one's)"
             )
             p.add_argument("--web", action="store_true", help="serve with Rerun's web viewer and print the URL to open")
-            p.add_argument("--port", type=int, default=9090, help="the web viewer's port (default: %(default)s)")
+            p.add_argument(
+                "--port",
+                type=int,
+                default=9090,
+                help="with --web: the viewer on port N, the recording on N + 1 (default: %(default)s)",
+            )
         _common(p)
         if name == "bench":
             p.add_argument("--json", metavar="FILE", help="also write the figures to FILE as JSON")

@@ -1,5 +1,5 @@
 """``mindseye view``: a dataset's episodes as a recording (read back with Rerun's reader), and the
-web viewer served on a port with the recording over plain HTTP, stopped by SIGTERM."""
+web viewer served on a port with the recording over plain HTTP, stopped by SIGINT or SIGTERM."""
 
 from __future__ import annotations
 
@@ -102,8 +102,27 @@ def test_view_web_says_in_one_line_that_its_port_is_taken(tmp_path, capsys):
     assert code == 2 and err.count("\n") == 1 and f"cannot serve the recording on port {port + 1}" in err
 
 
+@pytest.mark.parametrize("port", [0, 65535, 99999, -1])
+def test_view_web_says_in_one_line_that_a_port_is_out_of_range(tmp_path, capsys, port):
+    from mindseye.cli import main
+
+    rrd = dataset_recording(_dataset(tmp_path / "d"), tmp_path / "d.rrd")
+    code = main(["view", "--web", "--port", str(port), "--config", str(REPO / "pipeline.yaml"), str(rrd)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and f"--port: {port} is not a port from 1 to 65534" in err
+
+
+def test_view_help_names_both_ports(capsys):
+    from mindseye.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["view", "--help"])
+    assert "the recording on N + 1" in " ".join(capsys.readouterr().out.split())
+
+
 @pytest.mark.slow
-def test_view_web_serves_the_viewer_and_the_recording_and_stops_on_sigterm(tmp_path):
+@pytest.mark.parametrize(("stop", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_view_web_serves_the_viewer_and_the_recording_and_stops_on_a_signal(tmp_path, stop, code):
     rrd = dataset_recording(_dataset(tmp_path / "d"), tmp_path / "d.rrd")
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -125,8 +144,8 @@ def test_view_web_serves_the_viewer_and_the_recording_and_stops_on_sigterm(tmp_p
         with urllib.request.urlopen(url, timeout=10) as r:
             assert r.headers["Access-Control-Allow-Origin"] == "*" and r.read() == rrd.read_bytes()
         viewer = int(re.search(r"viewer pid (\d+)", lines[-2]).group(1))
-        proc.send_signal(signal.SIGTERM)
-        assert proc.wait(20) == 0
+        proc.send_signal(stop)
+        assert proc.wait(20) == code
         deadline = time.monotonic() + 10
         while time.monotonic() < deadline:  # the viewer's process group goes with it
             try:
