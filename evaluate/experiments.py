@@ -38,6 +38,7 @@ from mindseye.config.learn import LearnConfig, variant_config
 from mindseye.dataset.reader import Dataset
 from mindseye.errors import DatasetError, SimulationError
 from mindseye.evaluate.judge import fetch_sorted, toy_retrieved
+from mindseye.evaluate.summary import age_of_events
 from mindseye.evaluate.worlds import FetchWorld, ICubWorld
 from mindseye.events import icub_scene_info
 from mindseye.learn.convergence import greedy_policy, train_cycles
@@ -63,6 +64,7 @@ __all__ = [
 
 # The test situations of section 4.6, by the name the results use, and the posture each starts from.
 SITUATIONS: dict[str, str] = {"tool_behind_toy": TOOL_BEHIND_TOY, "tool_far_from_toy": TOOL_FAR_FROM_TOY}
+_SITUATION_TABS = {"tool_behind_toy": "tool behind", "tool_far_from_toy": "tool far"}  # the recording's short names
 _STRATEGY_CODE = {"reactive": 1, "planning": 2}
 CHOICES = ("softmax", "greedy")  # the paper's test chooses by softmax; greedy is the learned policy itself
 _TRAIN, _TEST, _REPLAY, _CURVE, _REPLAY_PLAN = 1, 2, 3, 4, 5
@@ -97,6 +99,8 @@ class Trace:
     labels: list[str]
     q: np.ndarray  # the tested Q weights (n_neurons, inputs)
     steps: list[dict[str, Any]] = field(default_factory=list)
+    group: str = ""  # the recording's tab of tests it goes in (experiment 1: the age; experiment 2: the robot)
+    title: str = ""  # its own tab's name (what a researcher compares: situation, strategy, individual)
 
 
 def _rng(task: EvalTask, *key: int) -> np.random.Generator:
@@ -163,8 +167,8 @@ def _mind(task: EvalTask, name: str, ds: Dataset) -> Mind:
 class _Observer:
     """Keeps a test's first PMC activation and, for a traced test, every step."""
 
-    def __init__(self, world: Any, mind: Mind, trace: Trace | None) -> None:
-        self.world, self.mind, self.trace = world, mind, trace
+    def __init__(self, world: Any, mind: Mind, trace: Trace | None, q: LinearQ | None = None) -> None:
+        self.world, self.mind, self.trace, self.q = world, mind, trace, q
         self.first: np.ndarray | None = None
         self._frame = world.frame  # the image of the situation the next step starts from
 
@@ -184,6 +188,8 @@ class _Observer:
                     "pmc": np.asarray(st.activation, float).copy(),
                     "chosen": int(st.action),
                     "reward": float(st.reward),
+                    "q_values": None if self.q is None else self.q.values(lay.q_input(st.situation, self.q.cfg)).copy(),
+                    "goal_probability": goal_probability(self.mind.imagery, st.situation, st.action, self.world.reward),
                 }
             )
         self._frame = self.world.frame
@@ -435,16 +441,18 @@ def _icub_test(
     labels: list[str] | bool,
     out: dict[str, Any],
     test: str,
+    group: str = "",
+    title: str = "",
 ) -> dict[str, Any]:
     """One experiment-1 test from ``posture``, judged at rest by the physics and the camera; traced
-    for the recording when ``labels`` are given."""
+    for the recording when ``labels`` are given (in its tab ``group``, named ``title``)."""
     scene, collect = tester.scene, tester.cfg
     start = tester.reset(posture)
     trace = None
     if labels:
-        trace = Trace("tool_use", mind.name, test, list(labels), q.w.copy())
+        trace = Trace("tool_use", mind.name, test, list(labels), q.w.copy(), group=group, title=title)
         out["traces"].append(trace)
-    actions, goal_seen, error = _test(tester, mind, q, start, vc, rng, _Observer(tester, mind, trace), variant, choice)
+    actions, goal_seen, error = _test(tester, mind, q, start, vc, rng, _Observer(tester, mind, trace, q), variant, choice)
     judged = None
     if not error:
         judged = toy_retrieved(
@@ -492,10 +500,13 @@ def run_icub(task: EvalTask) -> dict[str, Any]:
             head = {"experiment": "tool_use", "individual": task.individual, "infant": inf["infant"], "n_events": inf["n_events"]}
 
             def test(q: LinearQ, vc: LearnConfig, variant: str, choice: str, key: tuple[int, ...], traced: bool, name: str,
-                     situation: str, posture: str, mind=mind, reward=reward, labels=labels, head=head, w=w):  # fmt: skip
+                     situation: str, posture: str, mind=mind, reward=reward, labels=labels, head=head, w=w, inf=inf):  # fmt: skip
+                strategy = name.removesuffix(f"_{situation}")
+                group = f"{age_of_events(inf['n_events'])} months ({inf['n_events']} events, {len(inf['neurons'])} skills)"
+                title = f"{_SITUATION_TABS[situation]} · {strategy} · infant {inf['infant']}"
                 result = _icub_test(
                     world(mind, reward, *key, 0), mind, q, posture, vc, variant, choice, _rng(task, *key, 1),
-                    traced and labels, out, name,
+                    traced and labels, out, name, group, title,
                 )  # fmt: skip
                 return {
                     **head, "variant": variant, "choice": choice, "situation": situation, **result,
@@ -603,9 +614,11 @@ def _fetch_test(
     p0 = scene.object_pose().position
     trace = None
     if traced:
-        trace = Trace("sorting", mind.name, f"task-{t['task']:02d}-{t['color']}", list(ACTIONS), q.w.copy())
+        title = f"task {t['task']} · {t['color']} at ({t['x']:.2f}, {t['y']:.2f}) · {mind.name}"
+        trace = Trace("sorting", mind.name, f"task-{t['task']:02d}-{t['color']}", list(ACTIONS), q.w.copy(), [],
+                      mind.name, title)  # fmt: skip
         out["traces"].append(trace)
-    observer = _Observer(tester, mind, trace)
+    observer = _Observer(tester, mind, trace, q)
     actions, goal_seen, error = _test(tester, mind, q, start, vc, rng, observer, variant, choice)
     p1 = scene.object_pose().position
     judged = None

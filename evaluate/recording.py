@@ -1,4 +1,5 @@
-"""One Rerun recording (``.rrd``) per evaluate run: what each recorded individual saw, imagined and chose.
+"""One Rerun recording (``.rrd``) per evaluate run: each experiment's overview, then what each
+recorded individual saw, imagined and chose.
 
 A :class:`Recording` owns an explicit :class:`rerun.RecordingStream` saved to a file (never the
 global stream, so nothing else in the process can log into it, and no viewer is spawned). It is a
@@ -7,26 +8,27 @@ explicit time. The entity paths read as a hierarchy (the parts sanitised by :fun
 
     <experiment>                          ViewCoordinates: right-handed, z up (MuJoCo's world), static
     <experiment>/camera                   Transform3D + Pinhole: the experiment's camera, static
-    <experiment>/success/<series...>      Scalars [rate, lo, hi] on timeline 'age' (+ SeriesLines, static)
-    <experiment>/curves/<series...>       Scalars [rate, lo, hi] on timeline 'cycles': the learning curves
+    <experiment>/overview/summary         TextDocument: the run's figures for the experiment, static
+    <experiment>/overview/<figure>        EncodedImage (PNG): one of the report's plots, static
     <experiment>/<individual>/q           Tensor (neuron, channel, height, width): Q's weights on the map, static
     <experiment>/<individual>/neurons     TextDocument: the PMC neurons' names (and Q's weights on the units), static
     <experiment>/<individual>/<test>/
         camera                            Transform3D + Pinhole: the experiment's camera again, static
-        camera/image                      Image (H, W, 3): the robot's camera frame, what V1 holds
+        camera/image                      EncodedImage (PNG, lossless): the robot's camera frame, what V1 holds
+        camera/imagined                   LineStrips2D: the outline of the imagined next map's objects, over the frame
+        camera/real                       LineStrips2D: the outline of the real next map's objects, over the frame
         pc_map                            Image: the PC map the model sees (tool green, toy red; grey)
         imagined                          Image: the imagery connection's prediction of the next map
         real_next                         Image: the map observed after the action
         pmc                               BarChart (n_neurons,): PMC's activation
-        action                            TextLog: the chosen neuron and its name
+        choice                            TextDocument: the chosen neuron, its activation, every neuron's
+                                          PMC activation and Q value, the imagined and the real outcome
 
 Per-test data is on two timelines: ``test_step`` (sequence, the step within the test) and
-``sim_time`` (duration [s], the simulator's clock when known). The success series are on their own
-sequence timeline ``age`` (an age in months or a number of training cycles), the learning curves on
-``cycles`` (the training cycles of a checkpoint; the converged points, a series of their own, at
-the median cycles the runs took), so select that timeline in the viewer's time panel to see them.
-``log_time`` is switched off: the wall clock of the logging says nothing about the experiment and
-would only be one more timeline to pick from.
+``sim_time`` (duration [s], the simulator's clock when known). Everything of an overview is
+static, so its views show their data whichever timeline the time panel is on. ``log_time`` is
+switched off: the wall clock of the logging says nothing about the experiment and would only be
+one more timeline to pick from.
 
 **Why the camera image lives under a per-test copy of the pinhole.** ``test_step`` starts again at
 0 in every test, so one shared ``<experiment>/camera/image`` would hold the frames of every test at
@@ -37,12 +39,16 @@ everything else of the test, under ``<experiment>/<individual>/<test>/**``, stor
 
 **The blueprint** is sent once, made active and default: at the start when the tests to be
 recorded are given (``tests``; the evaluate stage writes its recording after the run, so it knows
-them), else by :meth:`Recording.close`. In each experiment's tab, one tab per individual and test:
-the camera in 3D with V1's image under the pinhole, the same image in 2D, the PC map, the imagined
-and the real next map side by side, PMC's bar chart, the Q tensor (opened on the neuron and channel
-``focus`` gives, (0, 0) by default; the evaluate stage gives :func:`q_focus`, the largest weights,
-not a neuron the individual never trained) and the neurons' names, the actions; then the success
-rates and the learning curves. (Sent twice, Rerun's web viewer 0.46 kept the first one it read.)
+them), else by :meth:`Recording.close`. A tab per experiment; in it the overview first (the
+summary and the report's plots), then a tab per group of tests (:class:`RecordedTest`: the evaluate
+stage groups experiment 1's by age and the Fetch's by robot), in it a tab per test named by what a
+researcher compares (situation, strategy, individual). A test's tab: the camera frame with the
+imagined (yellow) and the real (cyan) next objects outlined over it, the PC map, the imagined and
+the real next map (zoomed on where the objects are, :func:`map_bounds`), the choice as text, PMC's
+bar chart, the Q tensor (opened on the neuron and channel ``focus`` gives, (0, 0) by default; the
+evaluate stage gives :func:`q_focus`, the largest weights, not a neuron the individual never
+trained) and the neurons' names, and the camera in 3D. (Sent twice, Rerun's web viewer 0.46 kept
+the first one it read.)
 
 Rerun is switched off by ``RERUN=off`` in the environment: then nothing is written.
 """
@@ -52,9 +58,11 @@ from __future__ import annotations
 import re
 import uuid
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 
+import cv2
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
@@ -64,39 +72,51 @@ from mindseye.perception.pc_map import TOOL, TOY
 
 __all__ = [
     "APPLICATION_ID",
-    "TIMELINE_AGE",
-    "TIMELINE_CYCLES",
+    "OUTLINE_LEVEL",
     "TIMELINE_SIM",
     "TIMELINE_STEP",
     "Recording",
+    "RecordedTest",
     "blueprint",
     "camera_archetypes",
+    "choice_text",
     "entity_part",
+    "map_bounds",
     "map_image",
+    "outline",
+    "png_image",
     "q_focus",
 ]
 
 APPLICATION_ID = "mindseye"
-TIMELINE_CYCLES = "cycles"  # sequence: the training cycles of a learning curve's point
 TIMELINE_STEP = "test_step"  # sequence: the step within a test
 TIMELINE_SIM = "sim_time"  # duration [s]: the simulator's clock
-TIMELINE_AGE = "age"  # sequence: the x of the success series (age in months, or training cycles)
+# A map cell at or above this value is outlined over the camera frame: for the real map a quarter of
+# the cell filled, for the imagined one (an expected occupancy) a quarter of the probability.
+OUTLINE_LEVEL = 0.25
+_IMAGINED_COLOUR, _REAL_COLOUR = (255, 215, 0), (0, 230, 255)  # yellow, cyan: both read on the scenes' colours
+_IMAGINED_WIDTH, _REAL_WIDTH = 5.0, 2.0  # the toy's outline [px]: the real one drawn thin over the imagined one
+_BOUNDS_MARGIN = 3  # map cells around the objects a zoomed map view keeps
 
 # Characters an entity path part may hold unescaped; anything else becomes "_" so that paths stay
 # readable and need no escaping in blueprint queries or on the `rerun` command line.
 _UNSAFE = re.compile(r"[^A-Za-z0-9_.-]")
 # Names the layout uses itself, one level below an experiment and below an individual.
-_RESERVED_INDIVIDUALS = frozenset({"camera", "success", "curves"})
+_RESERVED_INDIVIDUALS = frozenset({"camera", "overview"})
 _RESERVED_TESTS = frozenset({"q", "neurons"})
-_TOL = 1e-9  # rounding allowed in a success interval's order
-# Success series colours (Tableau 10), one per series in the order they appear in an experiment.
-_PALETTE = np.array(
-    [
-        (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
-        (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
-    ],
-    dtype=np.uint8,
-)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class RecordedTest:
+    """One recorded test as the blueprint shows it: in the tab ``group`` (default: its individual),
+    named ``title`` (default: ``individual/test``), its map views zoomed on ``bounds`` (map cells
+    ``(x0, x1, y0, y1)``, :func:`map_bounds`; None: the whole map)."""
+
+    individual: str
+    test: str
+    group: str = ""
+    title: str = ""
+    bounds: tuple[float, float, float, float] | None = None
 
 
 def entity_part(name: str) -> str:
@@ -138,58 +158,156 @@ def q_focus(w: np.ndarray, map_shape: tuple[int, int, int]) -> tuple[int, int]:
     return int(n), int(ch)
 
 
+def png_image(rgb: np.ndarray) -> rr.EncodedImage:
+    """An (H, W, 3) uint8 RGB frame as a lossless PNG for Rerun: the pixels decode as they were, in
+    a fraction of the raw bytes for a rendered scene."""
+    ok, png = cv2.imencode(".png", np.ascontiguousarray(np.asarray(rgb)[..., ::-1]))
+    if not ok:
+        raise ValueError(f"an image of shape {np.shape(rgb)} cannot be encoded as PNG")
+    return rr.EncodedImage(contents=png.tobytes(), media_type="image/png")
+
+
+def map_bounds(maps: Sequence[np.ndarray], level: float = OUTLINE_LEVEL) -> tuple[float, float, float, float] | None:
+    """Where the objects are in a test's maps (each (C, h, w)): the box ``(x0, x1, y0, y1)`` in map
+    cells around every cell at or above ``level`` in any of them, :data:`_BOUNDS_MARGIN` cells wider on
+    each side and at least a quarter of the map wide and high (so that a one-cell object is seen
+    with its surroundings), within the map; None where no cell is that full."""
+    if not maps:
+        return None
+    h, w = np.shape(maps[0])[1:]
+    full = np.zeros((h, w), bool)
+    for m in maps:
+        full |= (np.asarray(m, float) >= level).any(axis=0)
+    rows, cols = np.nonzero(full)
+    if not rows.size:
+        return None
+
+    def span(lo: int, hi: int, size: int) -> tuple[float, float]:
+        lo, hi = lo - _BOUNDS_MARGIN, hi + 1 + _BOUNDS_MARGIN
+        short = max(0, -(-size // 4) - (hi - lo))  # at least a quarter of the map
+        lo, hi = lo - short // 2, hi + short - short // 2
+        shift = max(0, -lo) - max(0, hi - size)  # within the map
+        return float(max(0, lo + shift)), float(min(size, hi + shift))
+
+    return (*span(int(cols.min()), int(cols.max()), w), *span(int(rows.min()), int(rows.max()), h))
+
+
+def outline(plane: np.ndarray, width: int, height: int, level: float = OUTLINE_LEVEL) -> np.ndarray:
+    """The outline of the cells of one map channel (h, w) at or above ``level``, in the pixels of a
+    ``width`` x ``height`` camera frame the map was made from (the map is the whole frame resized, so
+    cell (r, c) covers x in [c w', (c + 1) w'), y in [r h', (r + 1) h')): one segment per cell edge
+    between a full cell and an empty one (or the map's border), as an (n, 2, 2) array of strips."""
+    full = np.pad(np.asarray(plane, float) >= level, 1)
+    inner = full[1:-1, 1:-1]
+    segments = []
+    for (dr, dc), (a, b) in {
+        (-1, 0): ((0, 0), (1, 0)),  # the edge above the cell: from its top-left to its top-right corner
+        (1, 0): ((0, 1), (1, 1)),
+        (0, -1): ((0, 0), (0, 1)),
+        (0, 1): ((1, 0), (1, 1)),
+    }.items():
+        r, c = np.nonzero(inner & ~full[1 + dr : full.shape[0] - 1 + dr, 1 + dc : full.shape[1] - 1 + dc])
+        segments.append(np.stack([np.c_[c + a[0], r + a[1]], np.c_[c + b[0], r + b[1]]], axis=1))
+    h, w = inner.shape
+    return np.concatenate(segments).astype(float) * np.array([width / w, height / h])
+
+
+def choice_text(
+    step: int,
+    labels: Sequence[str],
+    pmc: np.ndarray,
+    chosen: int,
+    q_values: np.ndarray | None = None,
+    goal_probability: float | None = None,
+    reward: float | None = None,
+) -> str:
+    """One step's choice as Markdown that a normal-sized panel shows: the chosen neuron and its
+    activation, what the imagery expected (the probability of the goal) and what happened (the
+    reward), then every neuron's PMC activation (as a bar), its Q value, and the chosen one marked."""
+    pmc = np.asarray(pmc, float)
+    lines = [f"### step {step}: {labels[chosen]}", ""]
+    detail = f"neuron {chosen}, PMC activation {pmc[chosen]:.3f}"
+    if q_values is not None:
+        q = float(np.asarray(q_values, float)[chosen])
+        detail += f" = affordance {pmc[chosen] - q:.3f} + Q {q:.3f}"
+    lines.append(detail)
+    if goal_probability is not None:
+        lines += ["", f"imagined: the goal with probability {goal_probability:.2f}"]
+    if reward is not None:
+        lines += ["", f"real: {'the goal reached' if reward >= 1.0 else 'no goal'} (reward {reward:g})"]
+    finite = pmc[np.isfinite(pmc)]
+    top = float(np.abs(finite).max()) if finite.size else 0.0
+    lines += ["", "| | neuron | PMC | Q | |", "| --- | --- | ---: | ---: | --- |"]
+    for k, name in enumerate(labels):
+        bar = "\u2588" * int(round(10 * max(pmc[k], 0.0) / top)) if top > 0 and np.isfinite(pmc[k]) else ""
+        q = "-" if q_values is None else f"{float(q_values[k]):.3f}"
+        mark = "\u25b6" if k == chosen else ""
+        lines.append(f"| {mark} | {name} | {pmc[k]:.3f} | {q} | {bar} |")
+    return "\n".join(lines)
+
+
 def blueprint(
     experiments: Sequence[str],
-    tests: dict[str, list[tuple[str, str]]] | None = None,
-    curves: Sequence[str] = (),
+    tests: Mapping[str, Sequence[RecordedTest]] | None = None,
+    overviews: Mapping[str, Sequence[str]] | None = None,
     focus: Mapping[tuple[str, str], tuple[int, int]] | None = None,
 ) -> rrb.Blueprint:
-    """The viewer's layout: a tab per experiment, in it a tab per (individual, test), the success
-    rates and (for the experiments in ``curves``) the learning curves.
+    """The viewer's layout: a tab per experiment, in it its overview first, then a tab per group of
+    tests, in it a tab per test (:class:`RecordedTest`).
 
     Args:
         experiments: the experiments' entity path parts.
-        tests: per experiment, the (individual, test) entity path parts recorded, in order.
-        curves: the experiments with learning curves.
+        tests: per experiment, its recorded tests' views (parts), in the order their tabs go.
+        overviews: per experiment, the entity path parts of its overview's figures (under
+            ``<experiment>/overview``); an overview tab is there for every experiment that has a
+            summary or a figure.
         focus: (experiment, individual) parts -> the (neuron, channel) the Q tensor's view opens on
             (default (0, 0)).
     """
-    tabs, focus = [], focus or {}
+    tabs, focus, overviews = [], focus or {}, overviews or {}
     for e in experiments:
-        views = [_test_layout(e, ind, test, focus.get((e, ind), (0, 0))) for ind, test in (tests or {}).get(e, [])]
-        if not views:  # no test recorded: the experiment's camera alone
-            views = [rrb.Spatial3DView(origin=e, contents="$origin/camera/**", name="camera")]
-        views.append(
-            rrb.TimeSeriesView(
-                origin=f"{e}/success", name="success rate (timeline 'age')", axis_y=rrb.ScalarAxis(range=(0.0, 1.0))
-            )
-        )
-        if e in curves:
-            views.append(
-                rrb.TimeSeriesView(
-                    origin=f"{e}/curves", name="learning curves (timeline 'cycles')", axis_y=rrb.ScalarAxis(range=(0.0, 1.0))
-                )
-            )
-        tabs.append(rrb.Tabs(*views, name=e))
-    return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline=TIMELINE_STEP))
+        summary = rrb.TextDocumentView(origin=f"{e}/overview/summary", name="summary")
+        figures = [rrb.Spatial2DView(origin=f"{e}/overview/{f}", name=f.replace("_", " ")) for f in overviews.get(e, ())]
+        overview: rrb.Container | rrb.View = summary
+        if figures:
+            grid = rrb.Grid(*figures, grid_columns=min(2, len(figures)))
+            overview = rrb.Horizontal(summary, grid, column_shares=[2, 3], name="overview")
+        views: list[rrb.Container | rrb.View] = [overview]
+        groups: dict[str, list[rrb.Container]] = {}
+        for t in (tests or {}).get(e, ()):
+            groups.setdefault(t.group or t.individual, []).append(_test_layout(e, t, focus.get((e, t.individual), (0, 0))))
+        for group, layouts in groups.items():
+            views.append(rrb.Tabs(*layouts, name=group))
+        if not groups:  # no test recorded: the experiment's camera too
+            views.append(rrb.Spatial3DView(origin=e, contents="$origin/camera/**", name="camera"))
+        tabs.append(rrb.Tabs(*views, name=e, active_tab=0))
+    # The blueprint and selection panels folded away: the views get the width of a 1400-pixel screen.
+    return rrb.Blueprint(
+        rrb.Tabs(*tabs, active_tab=0),
+        rrb.TimePanel(timeline=TIMELINE_STEP, state="collapsed"),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+    )
 
 
-def _test_layout(e: str, ind: str, test: str, focus: tuple[int, int]) -> rrb.Container:
+def _test_layout(e: str, view: RecordedTest, focus: tuple[int, int]) -> rrb.Container:
+    ind, test = view.individual, view.test
     t = f"{e}/{ind}/{test}"
+    zoom = None if view.bounds is None else rrb.VisualBounds2D(x_range=view.bounds[:2], y_range=view.bounds[2:])
     return rrb.Horizontal(
-        # Origin at the experiment, so that the world's z-up holds; only this test's camera.
-        rrb.Spatial3DView(origin=e, contents=f"$origin/{ind}/{test}/camera/**", name="camera (V1 under the pinhole)"),
         rrb.Vertical(
-            rrb.Spatial2DView(origin=f"{t}/camera", name="V1 (the camera image)"),
-            rrb.Spatial2DView(origin=f"{t}/pc_map", name="PC map"),
+            rrb.Spatial2DView(origin=f"{t}/camera", name="camera: imagined (yellow) and real (cyan) next objects"),
             rrb.Horizontal(
-                rrb.Spatial2DView(origin=f"{t}/imagined", name="imagined next map"),
-                rrb.Spatial2DView(origin=f"{t}/real_next", name="real next map"),
+                rrb.Spatial2DView(origin=f"{t}/pc_map", name="PC map", visual_bounds=zoom),
+                rrb.Spatial2DView(origin=f"{t}/imagined", name="imagined next", visual_bounds=zoom),
+                rrb.Spatial2DView(origin=f"{t}/real_next", name="real next", visual_bounds=zoom),
             ),
+            row_shares=[3, 2],
         ),
         rrb.Vertical(
-            rrb.BarChartView(origin=f"{t}/pmc", name="PMC"),
+            rrb.TextDocumentView(origin=f"{t}/choice", name="the choice"),
             rrb.Tabs(
+                rrb.BarChartView(origin=f"{t}/pmc", name="PMC", plot_legend=rrb.PlotLegend(visible=False)),
                 rrb.TensorView(
                     origin=f"{e}/{ind}/q",
                     name="Q weights on the map",
@@ -201,11 +319,13 @@ def _test_layout(e: str, ind: str, test: str, focus: tuple[int, int]) -> rrb.Con
                     ),
                 ),
                 rrb.TextDocumentView(origin=f"{e}/{ind}/neurons", name="neurons"),
+                # Origin at the experiment, so that the world's z-up holds; only this test's camera.
+                rrb.Spatial3DView(origin=e, contents=f"$origin/{ind}/{test}/camera/**", name="camera in 3D"),
             ),
-            rrb.TextLogView(origin=f"{t}/action", name="actions"),
+            row_shares=[3, 2],
         ),
-        column_shares=[2, 2, 1],
-        name=f"{ind}/{test}",
+        column_shares=[3, 2],
+        name=view.title or f"{ind}/{test}",
     )
 
 
@@ -234,16 +354,18 @@ class Recording:
 
     The layout is drawn in the module docstring. Every method sets the time it logs at itself
     (Rerun's time is per thread and per stream), so calls need no order beyond: :meth:`camera` of an
-    experiment before the first camera image of its tests. Use it as a context manager, or call
-    :meth:`close`: the file's footer is written then.
+    experiment before the first camera image of its tests, and a step's :meth:`test_step` before its
+    :meth:`real_next`. Use it as a context manager, or call :meth:`close`: the file's footer is
+    written then.
 
     Args:
         path: the .rrd file to write (its folder is created).
         run: the run's name, the recording's name in the viewer.
         experiments: the experiments this run records; any other is refused.
-        tests: per experiment, the (individual, test) names to be recorded: the blueprint is then sent
-            at once (else by :meth:`close`).
-        curves: the experiments with learning curves.
+        tests: per experiment, the tests to be recorded (:class:`RecordedTest`, or (individual, test)
+            names): the blueprint is then sent at once (else by :meth:`close`).
+        overviews: per experiment, the names of the figures its :meth:`overview` will log (needed
+            with ``tests``, as the blueprint goes first).
         focus: (experiment, individual) names -> the (neuron, channel) their Q tensor's view opens
             on (:func:`q_focus`; default (0, 0)).
     """
@@ -253,8 +375,8 @@ class Recording:
         path: Path,
         run: str,
         experiments: Sequence[str],
-        tests: dict[str, Sequence[tuple[str, str]]] | None = None,
-        curves: Sequence[str] = (),
+        tests: Mapping[str, Sequence[RecordedTest | tuple[str, str]]] | None = None,
+        overviews: Mapping[str, Sequence[str]] | None = None,
         focus: Mapping[tuple[str, str], tuple[int, int]] | None = None,
     ) -> None:
         self.path = Path(path)
@@ -263,9 +385,9 @@ class Recording:
         if not self._experiments:
             raise ValueError("a recording needs at least one experiment")
         self._cameras: dict[str, CameraModel] = {}  # experiment part -> its camera
-        self._tests: dict[str, list[tuple[str, str]]] = {e: [] for e in self._experiments.values()}
+        self._tests: dict[str, list[RecordedTest]] = {e: [] for e in self._experiments.values()}
         self._neurons: dict[tuple[str, str], tuple[str, ...]] = {}  # (experiment, individual) parts -> names
-        self._series: dict[str, int] = {}  # success entity path -> its number in its experiment
+        self._choices: dict[str, tuple[int, dict]] = {}  # test path -> its last step and choice_text's arguments
         self._closed = False
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -274,12 +396,14 @@ class Recording:
         self._stream.save(self.path)  # before anything is logged
         self._stream.set_log_time_enabled(False)
         self._stream.send_recording_name(run)
-        self._curves = [self._experiment(e) for e in curves]
+        self._figures = {self._experiment(e): [self._part(f) for f in names] for e, names in (overviews or {}).items()}
         self._focus = {(self._experiment(e), self._individual(i)): nc for (e, i), nc in (focus or {}).items()}
         self._sent = False
         if tests is not None:  # the layout known up front: sent first, so the viewer has it on open
-            parts = {self._experiment(e): [(self._individual(i), self._part(t)) for i, t in pairs] for e, pairs in tests.items()}
-            self._send_blueprint(parts)
+            for e, views in tests.items():
+                for v in views:
+                    self._view(e, v if isinstance(v, RecordedTest) else RecordedTest(*v))
+            self._send_blueprint()
         for e in self._experiments.values():
             self._log(e, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
 
@@ -290,8 +414,22 @@ class Recording:
         e = self._experiment(experiment)
         self._cameras[e] = camera
         self._log_camera(f"{e}/camera", camera)
-        for ind, test in self._tests[e]:  # tests recorded before the camera was known
-            self._log_camera(f"{e}/{ind}/{test}/camera", camera)
+        for v in self._tests[e]:  # tests recorded before the camera was known
+            self._log_camera(f"{e}/{v.individual}/{v.test}/camera", camera)
+
+    def overview(self, experiment: str, summary: str, figures: Mapping[str, Path] | None = None) -> None:
+        """The experiment's overview, static: ``summary`` (Markdown) and the ``figures`` (name -> a PNG
+        file, e.g. the report's plots), each its own view of the overview tab."""
+        e = self._experiment(experiment)
+        self._log(f"{e}/overview/summary", rr.TextDocument(summary, media_type=rr.MediaType.MARKDOWN), static=True)
+        declared = self._figures.setdefault(e, [])
+        for name, png in (figures or {}).items():
+            part = self._part(name)
+            if part not in declared:
+                if self._sent:
+                    raise ValueError(f"{experiment}: the figure {name!r} was not declared in overviews (the layout is sent)")
+                declared.append(part)
+            self._log(f"{e}/overview/{part}", rr.EncodedImage(path=Path(png)), static=True)
 
     def test_step(
         self,
@@ -306,6 +444,8 @@ class Recording:
         pmc: np.ndarray,
         chosen: int,
         labels: Sequence[str],
+        q_values: np.ndarray | None = None,
+        goal_probability: float | None = None,
     ) -> None:
         """One step of a test: what the individual saw, imagined and chose.
 
@@ -314,19 +454,25 @@ class Recording:
             sim_time: the simulator's time [s] (timeline ``sim_time``), None if unknown.
             image: (H, W, 3) uint8, the robot's camera frame (V1), None if not rendered; logged at
                 ``<experiment>/<individual>/<test>/camera/image``, under the test's copy of the
-                experiment's pinhole (see the module docstring for why), so :meth:`camera` must come first.
+                experiment's pinhole (see the module docstring for why), so :meth:`camera` must
+                come first; the imagined map's objects are outlined over it (:func:`outline`).
             pc_map: (C, h, w) in [0, 1], the PC map the model sees (see :func:`map_image`).
             imagined: (C, h, w), the imagery connection's prediction of the next map for the chosen
                 action, None for a strategy that does not imagine.
             pmc: (n_neurons,), PMC's activation.
             chosen: the chosen PMC neuron.
             labels: (n_neurons,) the neurons' names, fixed per individual.
+            q_values: (n_neurons,) Q's values of the situation (the activation's part that is not the
+                affordance), None if not known.
+            goal_probability: the imagery's probability that the chosen action reaches the goal.
         """
         pmc = np.asarray(pmc, dtype=float)
         if pmc.ndim != 1 or len(labels) != len(pmc):
             raise ValueError(f"pmc has shape (n_neurons,) and one label per neuron, got {pmc.shape} and {len(labels)} labels")
         if not 0 <= chosen < len(pmc):
             raise ValueError(f"chosen neuron {chosen} is not one of the {len(pmc)} PMC neurons")
+        if q_values is not None and np.shape(q_values) != pmc.shape:
+            raise ValueError(f"q_values has shape {np.shape(q_values)}, pmc {pmc.shape}")
         pc = map_image(pc_map)
         if imagined is not None and np.shape(imagined) != np.shape(pc_map):
             raise ValueError(f"the imagined map has shape {np.shape(imagined)}, the PC map {np.shape(pc_map)}")
@@ -337,28 +483,47 @@ class Recording:
 
         self._at(step, sim_time)
         if image is not None:
-            self._log(f"{t}/camera/image", rr.Image(image))
+            self._log(f"{t}/camera/image", png_image(image))
         self._log(f"{t}/pc_map", rr.Image(pc))
         if imagined is not None:
             self._log(f"{t}/imagined", rr.Image(map_image(imagined)))
+            self._log_outline(f"{t}/camera/imagined", e, imagined, _IMAGINED_COLOUR, _IMAGINED_WIDTH)
         self._log(f"{t}/pmc", rr.BarChart(pmc))
-        self._log(f"{t}/action", rr.TextLog(f"step {step}: {labels[chosen]} (neuron {chosen}, activation {pmc[chosen]:.3g})"))
+        args = {"labels": tuple(labels), "pmc": pmc, "chosen": int(chosen), "q_values": q_values}
+        args["goal_probability"] = goal_probability
+        self._choices[t] = (int(step), args)
+        self._log(f"{t}/choice", rr.TextDocument(choice_text(step, **args), media_type=rr.MediaType.MARKDOWN))
 
     def real_next(
-        self, experiment: str, individual: str, test: str, step: int, sim_time: float | None, pc_map: np.ndarray
+        self,
+        experiment: str,
+        individual: str,
+        test: str,
+        step: int,
+        sim_time: float | None,
+        pc_map: np.ndarray,
+        reward: float | None = None,
     ) -> None:
-        """The real next map, observed after the action chosen at ``step``, beside the imagined one.
+        """The real next map, observed after the action chosen at ``step``, beside the imagined one,
+        its objects outlined over the camera frame; with ``reward`` the step's choice text gains
+        what happened.
 
         Args:
             step: the step whose action led to this map, i.e. that of the imagined map it is
                 compared with (so both show at the same ``test_step``).
             sim_time: when it was observed [s], None if unknown.
             pc_map: (C, h, w) in [0, 1].
+            reward: the reward the individual's goal gave the real next map.
         """
-        _, _, t = self._test(experiment, individual, test)
+        e, _, t = self._test(experiment, individual, test)
         image = map_image(pc_map)
         self._at(step, sim_time)
         self._log(f"{t}/real_next", rr.Image(image))
+        self._log_outline(f"{t}/camera/real", e, pc_map, _REAL_COLOUR, _REAL_WIDTH)
+        last = self._choices.get(t)
+        if reward is not None and last is not None and last[0] == int(step):
+            text = choice_text(step, **last[1], reward=float(reward))
+            self._log(f"{t}/choice", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN))
 
     def q_weights(
         self, experiment: str, individual: str, w: np.ndarray, labels: Sequence[str], map_shape: tuple[int, int, int]
@@ -383,47 +548,6 @@ class Recording:
         names = ["neuron", "channel", "height", "width"]
         self._log(f"{e}/{ind}/q", rr.Tensor(w[:, :cells].reshape(len(labels), c, h, wd), dim_names=names), static=True)
 
-    def curve(self, experiment: str, series: str, cycles: int, rate: float, lo: float, hi: float) -> None:
-        """A point of a learning curve: [rate, lo, hi] at ``cycles`` (timeline ``cycles``), logged at
-        ``<experiment>/curves/<series>``; the arguments as :meth:`success` takes them."""
-        self._series_point(experiment, "curves", TIMELINE_CYCLES, series, cycles, rate, lo, hi)
-
-    def success(self, experiment: str, series: str, x: int, rate: float, lo: float, hi: float) -> None:
-        """A point of a success-rate series with its interval: [rate, lo, hi] at ``age`` = x.
-
-        Args:
-            series: "/"-separated, e.g. ``"h1/planning/tool_far_from_toy"``; logged at
-                ``<experiment>/success/h1/planning/tool_far_from_toy``.
-            x: the age in months, or the number of training cycles (timeline ``age``).
-            rate, lo, hi: the success rate and its interval, 0 <= lo <= rate <= hi <= 1 up to rounding
-                (a Wilson bound computes 0 as 7e-18), or all three nan (no trials: a gap in the plot).
-        """
-        self._series_point(experiment, "success", TIMELINE_AGE, series, x, rate, lo, hi)
-
-    def _series_point(
-        self, experiment: str, kind: str, timeline: str, series: str, x: int, rate: float, lo: float, hi: float
-    ) -> None:
-        e = self._experiment(experiment)
-        values = np.array([rate, lo, hi], dtype=float)
-        ordered = -_TOL <= lo <= rate + _TOL and rate - _TOL <= hi <= 1.0 + _TOL  # False if any is nan
-        if not (ordered or np.isnan(values).all()):
-            raise ValueError(f"{kind} {series!r} at {x}: need 0 <= lo <= rate <= hi <= 1, got {lo}, {rate}, {hi}")
-        path = "/".join([e, kind, *(self._part(p) for p in series.split("/"))])
-        if path not in self._series:
-            self._series[path] = sum(p.startswith(f"{e}/{kind}/") for p in self._series)
-            colour = _PALETTE[self._series[path] % len(_PALETTE)]
-            faint = np.append(colour, 96).astype(np.uint8)
-            self._log(
-                path,
-                rr.SeriesLines(
-                    names=[series, f"{series} lo", f"{series} hi"], colors=[colour, faint, faint], widths=[2.0, 1.0, 1.0]
-                ),
-                static=True,
-            )
-        self._stream.reset_time()
-        self._stream.set_time(timeline, sequence=int(x))
-        self._log(path, rr.Scalars(values))
-
     def close(self) -> None:
         """Send the final blueprint, flush, and close the file (its footer is written). Idempotent."""
         if self._closed:
@@ -431,7 +555,7 @@ class Recording:
         self._closed = True
         try:
             if not self._sent:
-                self._send_blueprint(self._tests)
+                self._send_blueprint()
             self._stream.flush()
         finally:
             self._stream.disconnect()  # finalises the file sink: its footer is written
@@ -444,11 +568,51 @@ class Recording:
 
     # -- helpers -------------------------------------------------------------------------------
 
-    def _send_blueprint(self, tests: dict[str, list[tuple[str, str]]]) -> None:
+    def _send_blueprint(self) -> None:
         self._stream.send_blueprint(
-            blueprint(list(self._experiments.values()), tests, self._curves, self._focus), make_active=True, make_default=True
+            blueprint(list(self._experiments.values()), self._tests, self._figures, self._focus),
+            make_active=True,
+            make_default=True,
         )
         self._sent = True
+
+    def _view(self, experiment: str, view: RecordedTest) -> RecordedTest:
+        """Register a test's view (names as given, made parts); the same test twice keeps the first."""
+        e = self._experiment(experiment)
+        part = RecordedTest(self._individual(view.individual), self._test_part(view.test), view.group, view.title, view.bounds)
+        known = next((v for v in self._tests[e] if (v.individual, v.test) == (part.individual, part.test)), None)
+        if known is not None:
+            return known
+        if self._sent:
+            raise ValueError(
+                f"{experiment}: the test {view.individual}/{view.test} was not given to the recording (its layout is sent)"
+            )
+        self._tests[e].append(part)
+        if e in self._cameras:
+            self._log_camera(f"{e}/{part.individual}/{part.test}/camera", self._cameras[e])
+        return part
+
+    def _test_part(self, test: str) -> str:
+        name = self._part(test)
+        if name in _RESERVED_TESTS:
+            raise ValueError(f"a test cannot be named {test!r} (the layout uses <experiment>/<individual>/{name})")
+        return name
+
+    def _log_outline(self, path: str, e: str, pc_map: np.ndarray, colour: tuple[int, int, int], width: float) -> None:
+        """The objects of a map outlined over the experiment's camera frame (nothing without a camera),
+        ``width`` pixels wide for the toy (the last channel), half that for the tool."""
+        camera = self._cameras.get(e)
+        if camera is None:
+            return
+        planes = np.asarray(pc_map, float)
+        strips = [outline(p, camera.width, camera.height) for p in planes]
+        radii = np.concatenate([np.full(len(s), width / 2 if k == len(planes) - 1 else width / 4) for k, s in enumerate(strips)])
+        self._log(
+            path,
+            rr.LineStrips2D(
+                np.concatenate(strips) if strips else np.zeros((0, 2, 2)), colors=colour, radii=radii, draw_order=10.0
+            ),
+        )
 
     def _part(self, name: str) -> str:
         part = entity_part(name)
@@ -471,14 +635,9 @@ class Recording:
 
     def _test(self, experiment: str, individual: str, test: str) -> tuple[str, str, str]:
         """The parts of experiment and individual, and the test's entity path; a new test gets its camera."""
-        e, ind, name = self._experiment(experiment), self._individual(individual), self._part(test)
-        if name in _RESERVED_TESTS:
-            raise ValueError(f"a test cannot be named {test!r} (the layout uses <experiment>/<individual>/{name})")
-        if (ind, name) not in self._tests[e]:
-            self._tests[e].append((ind, name))
-            if e in self._cameras:
-                self._log_camera(f"{e}/{ind}/{name}/camera", self._cameras[e])
-        return e, ind, f"{e}/{ind}/{name}"
+        e = self._experiment(experiment)
+        v = self._view(experiment, RecordedTest(individual, test))
+        return e, v.individual, f"{e}/{v.individual}/{v.test}"
 
     def _check_image(self, e: str, image: np.ndarray) -> np.ndarray:
         image = np.asarray(image)

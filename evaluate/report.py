@@ -12,18 +12,17 @@ import numpy as np
 from mindseye.config.pipeline import PipelineConfig
 from mindseye.evaluate import plots
 from mindseye.evaluate.experiments import SITUATIONS, Trace
-from mindseye.evaluate.recording import Recording, q_focus
+from mindseye.evaluate.recording import RecordedTest, Recording, map_bounds, q_focus
 from mindseye.evaluate.stats import Rate
 from mindseye.evaluate.summary import (
-    CeilingFigures,
-    ceiling_figures,
     PAPER,
     PAPER_PERFECT_ROBOTS,
+    CeilingFigures,
     CellFigures,
     ConvergedFigures,
-    CurvePoint,
     RobotFigures,
     calibration,
+    ceiling_figures,
     converged_figures,
     cost_figures,
     cost_to_level,
@@ -83,6 +82,23 @@ def _cell_table(cells: list[CellFigures], hyp: str) -> list[str]:
     return lines
 
 
+def _compact_cells(cells: list[CellFigures], hyp: str) -> list[str]:
+    """The cells' success by strategy beside possible, the ceiling and the paper's value, narrow
+    enough for the recording's overview panel (the report's table has the comparison too)."""
+    mine = sorted((c for c in cells if c.hypothesis == hyp), key=lambda c: (c.situation, c.x))
+    xs = sorted({c.x for c in mine})
+    lines = [f"| age | {_HYPOTHESES[hyp][2]} | situation | reactive | planning | possible | ceiling | paper |"]
+    lines.append("|" + " --- |" * 8)
+    for c in mine:
+        reactive, planning = (c.rates.get(s) for s in ("reactive", "planning"))
+        lines.append(
+            f"| {c.age} | {c.x} | {_SITUATION_NAMES[c.situation]} | {_share(reactive and reactive.rate)} | "
+            f"{_share(planning and planning.rate)} | {_share(c.possible)} | {_share(c.ceiling)} | "
+            f"{_paper(hyp, c.situation, xs.index(c.x))} |"
+        )
+    return lines
+
+
 def _development_plot(cells: list[CellFigures], hyp: str, folder: Path, variant: str) -> str:
     mine = [c for c in cells if c.hypothesis == hyp]
     if not mine:
@@ -106,9 +122,7 @@ def _development_plot(cells: list[CellFigures], hyp: str, folder: Path, variant:
     return png
 
 
-def _robot_section(figs: list[RobotFigures], folder: Path, variant: str) -> tuple[list[str], list[str]]:
-    if not figs:
-        return [], []
+def _robot_table(figs: Sequence[RobotFigures]) -> list[str]:
     lines = [
         "| training cycles | robots | at 100 % [95 %] | paper | tests succeeded [95 %] | camera's judgement "
         "| possible: tasks (robots with every task possible) |",
@@ -122,6 +136,13 @@ def _robot_section(figs: list[RobotFigures], folder: Path, variant: str) -> tupl
             f"| {f.cycles} | {len(f.rates)} | {_pct(f.perfect)} | about {100 * PAPER_PERFECT_ROBOTS:.0f} % | "
             f"{_pct(f.tests)} | {100 * cam:.0f} % | {possible} |"
         )
+    return lines
+
+
+def _robot_section(figs: list[RobotFigures], folder: Path, variant: str) -> tuple[list[str], list[str]]:
+    if not figs:
+        return [], []
+    lines = _robot_table(figs)
     pngs = [f"robot_rates_{variant}.png"]
     plots.robot_rates({f"{f.cycles} cycles": list(f.rates.values()) for f in figs}, folder / pngs[0], PAPER_PERFECT_ROBOTS)
     f = figs[0]  # the paper's setting (10 cycles), Fig. 12
@@ -137,19 +158,79 @@ def _robot_section(figs: list[RobotFigures], folder: Path, variant: str) -> tupl
     return lines, pngs
 
 
+# The report's plots each experiment's overview shows, in this order ({v}: every variant, in the config's order).
+_OVERVIEW_FIGURES = {
+    "tool_use": ("fig7_skills_{v}.png", "fig8_cycles_{v}.png", "learning_curves.png", "reliability.png", "imagery_examples.png"),
+    "sorting": ("robot_rates_{v}.png", "fig12_pmc_{v}.png", "learning_curves.png"),
+}
+_OVERVIEW_TITLES = {"tool_use": "Experiment 1: tool use (iCub)", "sorting": "Experiment 2: object classification (Fetch)"}
+
+
+def _overview_figures(folder: Path, experiment: str, variant: str) -> dict[str, Path]:
+    """The report's plots of ``experiment`` (those of one ``variant``) written in ``folder``: figure
+    name -> its PNG."""
+    out = {}
+    for pattern in _OVERVIEW_FIGURES[experiment]:
+        png = folder / pattern.format(v=variant)
+        if png.is_file():
+            out[png.stem] = png
+    return out
+
+
+def _overview_text(experiment: str, headline: Sequence[str], cells: Sequence[CellFigures], robots, variant: str) -> str:
+    """The overview's summary: the success table of ``variant`` (the paper's form: softmax tests at
+    fixed cycles), then the run's headline lines of the experiment."""
+    mine = [h for h in headline if ("sorting" in h) == (experiment == "sorting")]
+    md = [f"## {_OVERVIEW_TITLES[experiment]}, variant `{variant}`", ""]
+    if experiment == "tool_use":
+        for hyp in ("h1", "h2"):
+            if any(c.hypothesis == hyp for c in cells):
+                md += [f"### {_HYPOTHESES[hyp][0]}", "", *_compact_cells(list(cells), hyp), ""]
+    elif robots:
+        md += [*_robot_table(robots), ""]
+    md += ["### The run's figures", "", *(f"- {h}" for h in mine), ""]
+    md += ["The whole report, with every table: `report.md` beside this recording."]
+    return "\n".join(md)
+
+
+def _test_views(traces: Sequence[Trace]) -> dict[str, list[RecordedTest]]:
+    """The recorded tests' views per experiment, in their tabs' order: by group (experiment 1's ages in
+    increasing order), then by title (situation, strategy, individual)."""
+
+    def age(group: str) -> tuple[int, str]:
+        head = group.split(" ", 1)[0]
+        return (int(head), group) if head.isdigit() else (0, group)
+
+    out: dict[str, list[RecordedTest]] = {}
+    seen: set[tuple[str, str, str]] = set()
+    ordered = sorted(traces, key=lambda t: (t.experiment, age(t.group or t.individual), t.title or t.test, t.individual))
+    for t in ordered:
+        if (t.experiment, t.individual, t.test) in seen:
+            continue
+        seen.add((t.experiment, t.individual, t.test))
+        maps = [m for st in t.steps for m in (st["pc_map"], st["imagined"], st["real_next"]) if m is not None]
+        out.setdefault(t.experiment, []).append(RecordedTest(t.individual, t.test, t.group, t.title, map_bounds(maps)))
+    return out
+
+
 def _record(
-    path: Path, run: str, traces: Sequence[Trace], cameras: Mapping[str, Any], cells, robots, curves: Sequence[CurvePoint] = ()
+    path: Path,
+    run: str,
+    traces: Sequence[Trace],
+    cameras: Mapping[str, Any],
+    cells,
+    robots,
+    folder: Path | None = None,
+    headline: Sequence[str] = (),
+    variant: str = "",
 ) -> None:
     found = {t.experiment for t in traces} | ({"tool_use"} if cells else set()) | ({"sorting"} if robots else set())
-    found |= {p.experiment for p in curves}
     experiments = [e for e in ("tool_use", "sorting") if e in found]  # the paper's order: experiment 1 first
     scene_of = {"tool_use": "icub_tool", "sorting": "fetch_sort"}
     if not experiments:
         return  # nothing was evaluated: no recording
-    tests: dict[str, list[tuple[str, str]]] = {e: [] for e in experiments}
-    for t in traces:  # the layout is known before anything is logged: the viewer opens on it
-        if (t.individual, t.test) not in tests[t.experiment]:
-            tests[t.experiment].append((t.individual, t.test))
+    views = _test_views(traces)  # the layout is known before anything is logged: the viewer opens on it
+    figures = {e: _overview_figures(folder, e, variant) if folder is not None else {} for e in experiments}
     # Each individual's Q is logged from its first traced test with steps (the map's shape from its
     # first step), and its view opens on that Q's largest weights: a neuron it never trained shows none.
     q_of: dict[tuple[str, str], Trace] = {}
@@ -157,27 +238,21 @@ def _record(
         if t.steps:
             q_of.setdefault((t.experiment, t.individual), t)
     focus = {key: q_focus(t.q, np.shape(t.steps[0]["pc_map"])) for key, t in q_of.items()}
-    with Recording(path, run, experiments, tests, sorted({p.experiment for p in curves}), focus) as rec:
+    overviews = {e: list(f) for e, f in figures.items()}
+    with Recording(path, run, experiments, {e: views.get(e, []) for e in experiments}, overviews, focus) as rec:
         for e in experiments:
             if scene_of[e] in cameras:
                 rec.camera(e, cameras[scene_of[e]])
+            rec.overview(e, _overview_text(e, headline, cells, robots, variant), figures[e])
         for t in traces:
             if q_of.get((t.experiment, t.individual)) is t:
                 rec.q_weights(t.experiment, t.individual, t.q, t.labels, np.shape(t.steps[0]["pc_map"]))
             for st in t.steps:
                 rec.test_step(
                     t.experiment, t.individual, t.test, st["step"], st["sim_time"], st["image"], st["pc_map"], st["imagined"],
-                    st["pmc"], st["chosen"], t.labels,
+                    st["pmc"], st["chosen"], t.labels, st.get("q_values"), st.get("goal_probability"),
                 )  # fmt: skip
-                rec.real_next(t.experiment, t.individual, t.test, st["step"], st["sim_time"], st["real_next"])
-        for c in cells:
-            for s, r in c.rates.items():
-                rec.success("tool_use", f"{c.hypothesis}/{s}/{c.situation}", c.age, r.rate, r.lo, r.hi)
-        for f in robots:
-            rec.success("sorting", f"robots_at_100/{f.cycles}_cycles", f.cycles, f.perfect.rate, f.perfect.lo, f.perfect.hi)
-        for p in curves:  # the converged point is a series of its own, at the median cycles it took
-            series = f"{p.variant}/{p.strategy}/{p.situation or 'all'}" + ("/converged" if p.converged else "")
-            rec.curve(p.experiment, series, round(p.cycles), p.success.rate, p.success.lo, p.success.hi)
+                rec.real_next(t.experiment, t.individual, t.test, st["step"], st["sim_time"], st["real_next"], st.get("reward"))
 
 
 def _variant_sections(
@@ -550,6 +625,8 @@ def write_outputs(
             ]
     md += ["## Resolved configuration", "", "```yaml", resolved_config.rstrip(), "```", ""]
     (folder / "report.md").write_text("\n".join(md))
-    first = recorded[cfg.learn.variants[0]] if cfg.learn.variants else ([], [])
-    _record(folder / "recording.rrd", run, traces, cameras, *first, curve_figures(curves, e.level))
+    # The overviews show one variant's figures: ours (the project's model) where it ran, else the first.
+    shown = "ours" if "ours" in cfg.learn.variants else (cfg.learn.variants[0] if cfg.learn.variants else "")
+    first = recorded.get(shown, ([], []))
+    _record(folder / "recording.rrd", run, traces, cameras, *first, folder, headline, shown)
     return headline

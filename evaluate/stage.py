@@ -169,7 +169,7 @@ def _run(task: EvalTask) -> dict[str, Any]:
 
 
 # --- one task's outcome on disk: a killed evaluation, started again, keeps the tasks it finished ---
-_TRACE_ARRAYS = ("image", "pc_map", "imagined", "real_next", "pmc")
+_TRACE_ARRAYS = ("image", "pc_map", "imagined", "real_next", "pmc", "q_values")
 
 
 def _task_stem(task: EvalTask) -> str:
@@ -186,10 +186,19 @@ def _save_task(folder: Path, task: EvalTask, result: dict[str, Any]) -> None:
         steps = []
         for j, st in enumerate(t.steps):
             for k in _TRACE_ARRAYS:
-                arrays[f"{i}/{j}/{k}"] = np.asarray(st[k])
+                if st.get(k) is not None:  # (a test without a camera frame, Q values not known)
+                    arrays[f"{i}/{j}/{k}"] = np.asarray(st[k])
             steps.append({k: v for k, v in st.items() if k not in _TRACE_ARRAYS})
         traces.append(
-            {"experiment": t.experiment, "individual": t.individual, "test": t.test, "labels": t.labels, "steps": steps}
+            {
+                "experiment": t.experiment,
+                "individual": t.individual,
+                "test": t.test,
+                "labels": t.labels,
+                "steps": steps,
+                "group": t.group,
+                "title": t.title,
+            }  # fmt: skip
         )
     cam = result["camera"]
     meta = {
@@ -226,8 +235,19 @@ def _load_task(folder: Path, task: EvalTask) -> dict[str, Any] | None:
         return None
     traces = []
     for i, t in enumerate(meta["traces"]):
-        steps = [{**st, **{k: arrays[f"{i}/{j}/{k}"] for k in _TRACE_ARRAYS}} for j, st in enumerate(t["steps"])]
-        traces.append(Trace(t["experiment"], t["individual"], t["test"], t["labels"], arrays[f"{i}/q"], steps))
+        steps = [{**st, **{k: arrays.get(f"{i}/{j}/{k}") for k in _TRACE_ARRAYS}} for j, st in enumerate(t["steps"])]
+        traces.append(
+            Trace(
+                t["experiment"],
+                t["individual"],
+                t["test"],
+                t["labels"],
+                arrays[f"{i}/q"],
+                steps,
+                t.get("group", ""),
+                t.get("title", ""),
+            )  # fmt: skip
+        )
     c = meta["camera"]
     camera = CameraModel(c["width"], c["height"], c["fovy"], np.array(c["position"]), np.array(c["rotation"]))
     out = {"rows": meta["rows"], "costs": meta["costs"], "replays": meta["replays"], "curves": meta["curves"]}

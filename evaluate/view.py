@@ -3,7 +3,7 @@
 * ``mindseye view [RRD]`` opens an evaluate recording (default: the newest ``recording.rrd`` under
   ``data_dir/results/``) in the native viewer.
 * ``mindseye view DATASET [--episode ID ... | --individual N]`` first logs the chosen episodes of a
-  dataset (:func:`dataset_recording`; by default the first individual's first 20) to
+  dataset (:func:`dataset_recording`; by default :func:`default_episodes` of the first individual) to
   ``data_dir/views/<dataset>.rrd`` and opens that.
 * ``--web [--port N]`` serves either with Rerun's web viewer instead (:func:`serve_web`) and prints,
   as its last line on stdout, the URL to open: the viewer on port N, its ``url=`` the recording
@@ -29,6 +29,7 @@ import time
 import urllib.parse
 import urllib.request
 import uuid
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -40,10 +41,11 @@ import rerun.blueprint as rrb
 from mindseye.dataset.format import INDEX_PATH
 from mindseye.dataset.reader import Dataset, Episode
 from mindseye.errors import ConfigError, DatasetError
-from mindseye.evaluate.recording import APPLICATION_ID, camera_archetypes
+from mindseye.evaluate.recording import APPLICATION_ID, camera_archetypes, png_image
 
 __all__ = [
     "DEFAULT_EPISODES",
+    "default_episodes",
     "TIMELINE_TIME",
     "dataset_recording",
     "latest_recording",
@@ -52,7 +54,15 @@ __all__ = [
     "view",
 ]
 
-DEFAULT_EPISODES = 20  # a dataset view's default: the first individual's first episodes, so it opens in seconds
+DEFAULT_EPISODES = 30  # a dataset view's default episodes at most (default_episodes), so that it opens in seconds
+# Markers for the tracked frames in 3D (half-size [m], colour): the bodies' shapes are the scene's, not the dataset's.
+_MARKERS = {
+    "toy": (0.03, (220, 40, 40)),
+    "tool_tip": (0.02, (40, 180, 60)),
+    "object": (0.03, (220, 40, 40)),
+    "gripper": (0.02, (160, 160, 160)),
+}
+_COLOURS = {"red": (220, 40, 40), "blue": (40, 90, 220)}
 TIMELINE_TIME = "time"  # duration: seconds from the episode's start
 
 
@@ -83,7 +93,43 @@ def _chosen(ds: Dataset, episodes: Sequence[int], individual: int | None) -> lis
     who = individuals[0] if individual is None else individual
     if who not in individuals:
         raise ConfigError("--individual", f"{ds.root}: no individual {who} (it has {', '.join(map(str, individuals))})")
-    return [r["episode_id"] for r in ok if r["individual"] == who][:DEFAULT_EPISODES]
+    return default_episodes([r for r in ok if r["individual"] == who])
+
+
+def default_episodes(rows: Sequence[dict[str, Any]], limit: int = DEFAULT_EPISODES) -> list[int]:
+    """A dataset view's default episodes of one individual's index ``rows``, so that it shows what
+    happened: the first episode of every (phase, outcome) in the order they first occur; an iCub
+    skill's PI^BB refinement (the first sample of every few updates of the target event refined
+    most, at most 6); every Fetch action on every colour (an episode that moved the object where
+    there is one). At most ``limit``, those of the first kinds first."""
+    picked: dict[int, None] = {}
+    firsts: dict[tuple[Any, Any], int] = {}
+    for r in rows:
+        firsts.setdefault((r.get("phase"), r.get("outcome")), r["episode_id"])
+    picked |= dict.fromkeys(firsts.values())
+    refined = [r for r in rows if r.get("phase") == "pibb" and r.get("pibb_sample") == 0]
+    if refined:
+        target = Counter(r.get("target_event") for r in refined).most_common(1)[0][0]
+        updates = [r for r in refined if r.get("target_event") == target]
+        picked |= dict.fromkeys(r["episode_id"] for r in updates[:: max(1, len(updates) // 6)][:6])
+    actions: dict[tuple[Any, Any], dict[str, Any]] = {}
+    for r in rows:
+        if r.get("action") and r.get("color"):
+            best = actions.setdefault((r["action"], r["color"]), r)
+            if best.get("outcome") == "not_moved" and r.get("outcome") not in (None, "not_moved"):
+                actions[(r["action"], r["color"])] = r
+    picked |= dict.fromkeys(r["episode_id"] for _, r in sorted(actions.items()))
+    return list(picked)[:limit]
+
+
+def _title(meta: dict[str, Any]) -> str:
+    """An episode's tab name: what it was (phase, the skill's event or the action, colour), how it
+    came out, and its id."""
+    parts = [meta.get("phase"), meta.get("target_event") or meta.get("skill_event") or meta.get("action"), meta.get("color")]
+    if meta.get("pibb_update") is not None:
+        parts.append(f"update {meta['pibb_update']}")
+    parts.append(meta.get("outcome"))
+    return " · ".join(str(p) for p in parts if p not in (None, "")) + f" · #{meta['episode_id']}"
 
 
 def _info(ep: Episode) -> str:
@@ -102,20 +148,29 @@ def _info(ep: Episode) -> str:
     return "\n".join(lines)
 
 
-def _eye(camera) -> rrb.EyeControls3D | None:
-    """A 3D eye a little behind and above the robot's camera, looking where it looks: the frustum, its
-    image and the tracked frames in view (the default eye frames the small frame axes alone)."""
+def _eye(camera, target: np.ndarray | None = None) -> rrb.EyeControls3D | None:
+    """A 3D eye a little behind and above the robot's camera, looking at ``target`` (the tracked
+    bodies' mean position) or where the camera looks: the frustum, its image and the tracks in view
+    (the default eye frames the small frame axes alone)."""
     if camera is None:
         return None
     position, forward = np.asarray(camera.position, float), -np.asarray(camera.rotation, float)[:, 2]
-    return rrb.EyeControls3D(
-        position=position - 0.6 * forward + np.array([0.0, 0.0, 0.2]), look_target=position + 0.8 * forward, eye_up=[0, 0, 1]
-    )
+    look = position + 0.8 * forward if target is None else np.asarray(target, float)
+    return rrb.EyeControls3D(position=position - 0.6 * forward + np.array([0.0, 0.0, 0.2]), look_target=look, eye_up=[0, 0, 1])
+
+
+def _tracked_centre(ep: Episode) -> np.ndarray | None:
+    tracks = [t.position for frame, t in ep.poses.items() if frame != "camera" and len(t.position)]
+    return np.concatenate(tracks).mean(axis=0) if tracks else None
 
 
 def _episode_layout(root: str, ep: Episode) -> rrb.Container:
     spatial = (
-        [rrb.Spatial3DView(origin=root, name="world: camera and tracked frames", eye_controls=_eye(ep.camera))]
+        [
+            rrb.Spatial3DView(
+                origin=root, name="world: camera, bodies and tracks", eye_controls=_eye(ep.camera, _tracked_centre(ep))
+            )
+        ]
         if ep.camera or ep.poses
         else []
     )
@@ -123,13 +178,19 @@ def _episode_layout(root: str, ep: Episode) -> rrb.Container:
         *spatial,
         rrb.Vertical(
             rrb.Spatial2DView(origin=f"{root}/camera", name="camera"),
-            *([rrb.TimeSeriesView(origin=f"{root}/joints", name="joint states")] if ep.joints else []),
+            *(
+                [rrb.TimeSeriesView(origin=f"{root}/joints", name="joint states", plot_legend=rrb.PlotLegend(visible=False))]
+                if ep.joints
+                else []
+            ),  # fmt: skip
         ),
         rrb.Vertical(
             rrb.TextDocumentView(origin=f"{root}/info", name="index row, action and outcome"),
             rrb.TextLogView(origin=f"{root}/events", name="labels"),
+            row_shares=[4, 1],
         ),
-        name=root,
+        column_shares=[2, 2, 2],
+        name=_title(ep.meta),
     )
 
 
@@ -138,8 +199,8 @@ def dataset_recording(dataset: Path, out: Path, episodes: Sequence[int] = (), in
     images under the logged calibration's pinhole and pose, the joint states (position and target) as
     series, the tracked frames of ``/tf`` as transforms, the index row with the action and outcome,
     and the labels at the episode's end; on the duration timeline ``time`` (seconds from the
-    episode's start). Chosen: ``episodes`` by id, else the first :data:`DEFAULT_EPISODES` of
-    ``individual`` (default: the first individual). Returns ``out``."""
+    episode's start). Chosen: ``episodes`` by id, else :func:`default_episodes` of ``individual``
+    (default: the first individual). Returns ``out``."""
     ds = Dataset(dataset)
     ids = _chosen(ds, episodes, individual)
     out = Path(out)
@@ -154,7 +215,12 @@ def dataset_recording(dataset: Path, out: Path, episodes: Sequence[int] = (), in
         read = {ep.meta["episode_id"]: ep for ep in ds.episodes(lambda r: r["episode_id"] in wanted)}
         roots = [(f"episode-{k}", read[k]) for k in ids]
         stream.send_blueprint(
-            rrb.Blueprint(rrb.Tabs(*(_episode_layout(r, ep) for r, ep in roots)), rrb.TimePanel(timeline=TIMELINE_TIME)),
+            rrb.Blueprint(
+                rrb.Tabs(*(_episode_layout(r, ep) for r, ep in roots)),
+                rrb.TimePanel(timeline=TIMELINE_TIME, state="collapsed"),
+                rrb.BlueprintPanel(state="collapsed"),
+                rrb.SelectionPanel(state="collapsed"),
+            ),
             make_active=True,
             make_default=True,
         )
@@ -178,7 +244,7 @@ def _log_episode(stream: rr.RecordingStream, root: str, ep: Episode) -> None:
     stream.log(f"{root}/info", rr.TextDocument(_info(ep), media_type=rr.MediaType.MARKDOWN), static=True)
     for t, image in zip(ep.image_time, ep.images):
         at(t)
-        stream.log(f"{root}/camera/image", rr.Image(image))
+        stream.log(f"{root}/camera/image", png_image(image))
     for name, frames in ep.masks.items():
         for t, mask in frames:
             at(t)
@@ -201,7 +267,16 @@ def _log_episode(stream: rr.RecordingStream, root: str, ep: Episode) -> None:
             indexes=[rr.TimeColumn(TIMELINE_TIME, duration=track.time)],
             columns=rr.Transform3D.columns(translation=track.position, quaternion=xyzw),
         )
-        stream.log(f"{root}/tf/{frame}", rr.TransformAxes3D(0.05), static=True)
+        size, colour = _MARKERS.get(frame, (0.02, (200, 200, 200)))
+        if frame == "object":
+            colour = _COLOURS.get(str(ep.meta.get("color")), colour)
+        stream.log(
+            f"{root}/tf/{frame}",
+            rr.TransformAxes3D(0.05),
+            rr.Boxes3D(half_sizes=[[size] * 3], colors=[colour], labels=[frame]),
+            static=True,
+        )
+        stream.log(f"{root}/tracks/{frame}", rr.LineStrips3D([track.position], colors=[colour], radii=0.003), static=True)
     end = float(ep.image_time[-1]) if len(ep.image_time) else 0.0
     labels = ", ".join(f"{k} {ep.meta[k]}" for k in ("outcome", "detected_event", "true_event") if ep.meta.get(k))
     at(end)

@@ -104,7 +104,10 @@ def build_parser() -> argparse.ArgumentParser:
                 "--episode", dest="episodes", action="append", type=int, default=[], help="a dataset's episode id (repeatable)"
             )
             p.add_argument(
-                "--individual", type=int, help="a dataset's individual: its first 20 episodes (default: the first one's)"
+                "--individual",
+                type=int,
+                help="a dataset's individual: an episode per phase and outcome, a skill's refinement, each action "
+                "(default: the first)",
             )
             p.add_argument("--web", action="store_true", help="serve with Rerun's web viewer and print the URL to open")
             p.add_argument(

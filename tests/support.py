@@ -116,6 +116,22 @@ def blueprint_views(path, store) -> list[tuple[str, str, list[str]]]:
     return sorted(out)
 
 
+def blueprint_containers(path, store) -> list[dict]:
+    """The containers of one blueprint store of an .rrd: per container its entity and its
+    ``ContainerBlueprint`` fields (``container_kind``, ``display_name``, ...), from Rerun's own reader."""
+    from collections import defaultdict
+
+    import rerun as rr
+
+    fields: dict[str, dict] = defaultdict(dict)
+    for chunk in rr.chunk.RrdReader(path).stream(store=store):
+        for row in chunk.to_record_batch().to_pylist():
+            for key, value in row.items():
+                if value is not None and key.startswith("ContainerBlueprint:"):
+                    fields[chunk.entity_path][key.removeprefix("ContainerBlueprint:")] = value
+    return [{"entity": e, **f} for e, f in fields.items() if "container_kind" in f]
+
+
 def query_matches(query: str, entity: str) -> bool:
     """Whether a view content query (``a/b/**`` or an exact path, no leading slash) includes ``entity``."""
     entity = entity.lstrip("/")

@@ -9,21 +9,30 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 import rerun as rr
-from support import blueprint_views, query_matches
+from support import blueprint_containers, blueprint_views, query_matches
 
 from mindseye.evaluate.experiments import Trace
-from mindseye.evaluate.recording import Recording, entity_part, map_image, q_focus
+from mindseye.evaluate.recording import (
+    RecordedTest,
+    Recording,
+    choice_text,
+    entity_part,
+    map_bounds,
+    map_image,
+    outline,
+    q_focus,
+)
 from mindseye.evaluate.report import _record as write_recording
 from mindseye.perception.camera import CameraModel, quat_to_matrix
 
 EXP, INDIVIDUAL, TEST = "exp1", "infant 03", "tool_far_from_toy"
 TEST_PATH = "/exp1/infant_03/tool_far_from_toy"  # "infant 03" sanitised
 LABELS = [f"skill_{k}" for k in range(10)]
-SUCCESS = [(6, 0.25, 0.10, 0.45), (9, 0.50, 0.30, 0.70), (12, 0.75, 0.55, 0.90)]  # (age, rate, lo, hi)
-CURVE = [(1, 0.1, 0.0, 0.3), (10, 0.6, 0.4, 0.8), (100, 0.9, 0.7, 1.0)]  # (cycles, rate, lo, hi)
+SUMMARY = "## Experiment 1\n\n- success 75 %"
 
 # Rerun reports an archetype it cannot build as a warning and logs it empty: here that fails the test.
 pytestmark = pytest.mark.filterwarnings("error")
@@ -57,19 +66,27 @@ def written(tmp_path_factory):
         "chosen": [3, 7],
         "q": rng.random((10, 2 * 6 * 8 + 3)),  # the map's inputs, then 3 units
     }
-    path = tmp_path_factory.mktemp("rrd") / "results" / "run1.rrd"
+    folder = tmp_path_factory.mktemp("rrd")
+    figure = folder / "fig7.png"
+    data["figure"] = rng.integers(0, 256, size=(12, 20, 3), dtype=np.uint8)
+    cv2.imwrite(str(figure), data["figure"])
+    data["q_values"] = rng.random((2, 10))
+    path = folder / "results" / "run1.rrd"
     focus = {(EXP, INDIVIDUAL): (7, 1)}  # where the Q tensor's view opens
-    with Recording(path, "run1", [EXP], {EXP: [(INDIVIDUAL, TEST)]}, curves=[EXP], focus=focus) as rec:
+    view = RecordedTest(
+        INDIVIDUAL, TEST, "18 months (4 events, 4 skills)", "tool far · planning · infant 3", (1.0, 7.0, 0.0, 5.0)
+    )
+    with Recording(path, "run1", [EXP], {EXP: [view]}, {EXP: ["fig7"]}, focus) as rec:
         rec.camera(EXP, data["camera"])
+        rec.overview(EXP, SUMMARY, {"fig7": figure})
         rec.q_weights(EXP, INDIVIDUAL, data["q"], LABELS, (2, 6, 8))
         for step in range(2):
             image, pc_map, imagined, pmc = (data[k][step] for k in ("images", "maps", "imagined", "pmc"))
-            rec.test_step(EXP, INDIVIDUAL, TEST, step, 2.5 * step, image, pc_map, imagined, pmc, data["chosen"][step], LABELS)
-            rec.real_next(EXP, INDIVIDUAL, TEST, step, 2.5 * step + 1.0, data["maps"][step + 1])
-        for age, rate, lo, hi in SUCCESS:
-            rec.success(EXP, "h1/planning/tool_far_from_toy", age, rate, lo, hi)
-        for cycles, rate, lo, hi in CURVE:
-            rec.curve(EXP, "ours/planning/all", cycles, rate, lo, hi)
+            rec.test_step(
+                EXP, INDIVIDUAL, TEST, step, 2.5 * step, image, pc_map, imagined, pmc, data["chosen"][step], LABELS,
+                data["q_values"][step], 0.25 * (step + 1),
+            )  # fmt: skip
+            rec.real_next(EXP, INDIVIDUAL, TEST, step, 2.5 * step + 1.0, data["maps"][step + 1], float(step))
         # Our own stream: nothing was made the global or the thread's default recording.
         assert rr.get_global_data_recording() is None and rr.get_thread_local_data_recording() is None
     return data, path
@@ -112,14 +129,14 @@ def test_one_recording_of_the_run(written):
 def test_camera_images_round_trip_under_the_tests_pinhole(written):
     data, path = written
     rows = _rows(path)
-    images = _column(rows[f"{TEST_PATH}/camera/image"], "Image:buffer", "test_step")
-    formats = _column(rows[f"{TEST_PATH}/camera/image"], "Image:format", "test_step")
+    images = _column(rows[f"{TEST_PATH}/camera/image"], "EncodedImage:blob", "test_step")
+    media = _column(rows[f"{TEST_PATH}/camera/image"], "EncodedImage:media_type", "test_step")
     assert sorted(images) == [0, 1]
     for step in (0, 1):
-        (fmt,) = formats[step]
-        assert (fmt["width"], fmt["height"]) == (32, 24)
-        (buffer,) = images[step]
-        np.testing.assert_array_equal(np.array(buffer, dtype=np.uint8).reshape(24, 32, 3), data["images"][step])
+        assert media[step] == ["image/png"]  # lossless: the frame's pixels as they were
+        (blob,) = images[step]
+        decoded = cv2.imdecode(np.array(blob, dtype=np.uint8), cv2.IMREAD_COLOR)[..., ::-1]
+        np.testing.assert_array_equal(decoded, data["images"][step])
     assert "Pinhole:image_from_camera" in rows[f"{TEST_PATH}/camera"][0]  # the parent of the image is a pinhole
 
 
@@ -170,19 +187,65 @@ def test_pc_maps_are_logged_as_coloured_channels(written):
             assert not rgb[..., 2].any()
 
 
-def test_pmc_bar_charts_and_actions_round_trip(written):
+def test_pmc_bar_charts_and_the_choice_round_trip(written):
     data, path = written
     rows = _rows(path)
     charts = _column(rows[f"{TEST_PATH}/pmc"], "BarChart:values", "test_step")
-    actions = _column(rows[f"{TEST_PATH}/action"], "TextLog:text", "test_step")
+    choices = _column(rows[f"{TEST_PATH}/choice"], "TextDocument:text", "test_step")  # the last at each step
     for step in (0, 1):
         (chart,) = charts[step]
         assert chart["shape"] == [10]
         np.testing.assert_array_equal(chart["buffer"], data["pmc"][step])
-        chosen = data["chosen"][step]
-        assert actions[step] == [f"step {step}: {LABELS[chosen]} (neuron {chosen}, activation {data['pmc'][step][chosen]:.3g})"]
+        chosen, pmc, q = data["chosen"][step], data["pmc"][step], data["q_values"][step]
+        (text,) = choices[step]
+        assert text == choice_text(step, LABELS, pmc, chosen, q, 0.25 * (step + 1), float(step))
+        assert f"### step {step}: {LABELS[chosen]}" in text
+        assert f"PMC activation {pmc[chosen]:.3f} = affordance {pmc[chosen] - q[chosen]:.3f} + Q {q[chosen]:.3f}" in text
+        assert f"imagined: the goal with probability {0.25 * (step + 1):.2f}" in text
+        assert ("real: the goal reached (reward 1)" if step else "real: no goal (reward 0)") in text
     sim_times = {row["test_step"]: row["sim_time"].total_seconds() for row in rows[f"{TEST_PATH}/pmc"]}
     assert sim_times == {0: 0.0, 1: 2.5}
+
+
+def test_the_choice_text_names_every_neuron_with_its_bar_and_marks_the_chosen():
+    pmc, q = np.array([0.5, 2.0, -1.0]), np.array([0.25, 1.5, 0.0])
+    text = choice_text(0, ["0:pull", "1:push", "2:-"], pmc, 1, q)
+    rows = [line for line in text.splitlines() if line.startswith("| ") and "neuron" not in line and "---" not in line]
+    assert rows == [
+        "|  | 0:pull | 0.500 | 0.250 | " + "\u2588" * 2 + " |",  # 10 blocks for the largest activation, 2.5 -> 2
+        "| \u25b6 | 1:push | 2.000 | 1.500 | " + "\u2588" * 10 + " |",
+        "|  | 2:- | -1.000 | 0.000 |  |",  # a negative activation has no bar
+    ]
+    assert "imagined" not in text and "real" not in text  # neither was given
+    assert "PMC activation 2.000 = affordance 0.500 + Q 1.500" in text
+
+
+def test_outlines_run_along_the_full_cells_in_the_frames_pixels():
+    plane = np.zeros((3, 4))
+    plane[1, 1] = 0.3  # one cell, above the level
+    plane[1, 2] = 0.2  # below it
+    segments = outline(plane, 40, 30)  # a cell is 10 x 10 pixels
+    assert sorted(map(tuple, segments.reshape(-1, 4).tolist())) == sorted(
+        [(10, 10, 20, 10), (10, 20, 20, 20), (10, 10, 10, 20), (20, 10, 20, 20)]
+    )
+    plane[1, 2] = 1.0  # two cells side by side: their shared edge is not drawn
+    segments = outline(plane, 40, 30).reshape(-1, 4).tolist()
+    assert len(segments) == 6 and [20, 10, 20, 20] not in segments
+    assert outline(np.zeros((3, 4)), 40, 30).shape == (0, 2, 2)
+    edge = np.zeros((3, 4))
+    edge[0, 0] = 1.0  # at the map's corner: its border edges are drawn too
+    assert len(outline(edge, 40, 30)) == 4
+
+
+def test_map_bounds_frame_the_objects_with_a_margin_within_the_map():
+    m = np.zeros((1, 24, 32))
+    m[0, 10, 20] = 1.0
+    assert map_bounds([m]) == (17.0, 25.0, 7.0, 14.0)  # 3 cells each side; 17-24 is 7 wide < 8, widened to a quarter
+    m2 = np.zeros((1, 24, 32))
+    m2[0, 0, 31] = 0.5  # at the corner: shifted back inside the map
+    x0, x1, y0, y1 = map_bounds([m, m2])
+    assert (x0, x1) == (14.0, 32.0) and (y0, y1) == (0.0, 17.0)  # 17-35 and -3-14, each shifted by 3
+    assert map_bounds([np.zeros((2, 6, 8))]) is None and map_bounds([]) is None
 
 
 def test_q_weights_and_neuron_names_are_static(written):
@@ -248,45 +311,36 @@ def test_q_weights_must_begin_with_the_map(tmp_path):
             rec.q_weights(EXP, INDIVIDUAL, np.zeros((10, 5)), LABELS, (2, 6, 8))
 
 
-def test_success_series_round_trip_on_the_age_timeline(written):
-    _, path = written
-    rows = _rows(path)["/exp1/success/h1/planning/tool_far_from_toy"]
-    scalars = _column(rows, "Scalars:scalars", "age")
-    assert scalars == {age: [rate, lo, hi] for age, rate, lo, hi in SUCCESS}
-    assert all("test_step" not in row and "sim_time" not in row for row in rows if row.get("Scalars:scalars"))
-    names = _column(rows, "SeriesLines:names")
-    assert names == {
-        None: ["h1/planning/tool_far_from_toy", "h1/planning/tool_far_from_toy lo", "h1/planning/tool_far_from_toy hi"]
-    }
-
-
-def test_one_blueprint_lays_out_the_test_and_its_views_show_what_was_logged(written):
+def test_one_blueprint_lays_out_the_overview_and_the_test_and_its_views_show_what_was_logged(written):
     _, path = written
     (store,) = rr.chunk.RrdReader(path).blueprints()  # one blueprint: the viewer opens on it
     views = blueprint_views(path, store)
     t = TEST_PATH.lstrip("/")  # blueprints store view origins without the leading slash
     assert {(kind, origin) for kind, origin, _ in views} == {
+        ("TextDocument", "exp1/overview/summary"),
+        ("2D", "exp1/overview/fig7"),
         ("3D", "exp1"),
         ("2D", f"{t}/camera"),
         ("2D", f"{t}/pc_map"),
         ("2D", f"{t}/imagined"),
         ("2D", f"{t}/real_next"),
+        ("TextDocument", f"{t}/choice"),
         ("BarChart", f"{t}/pmc"),
         ("Tensor", "exp1/infant_03/q"),
         ("TextDocument", "exp1/infant_03/neurons"),
-        ("TextLog", f"{t}/action"),
-        ("TimeSeries", "exp1/success"),
-        ("TimeSeries", "exp1/curves"),
     }
     rows = _rows(path)
-    images = [e for e, r in rows.items() if any(row.get("Image:buffer") is not None and "test_step" in row for row in r)]
+    images = [e for e, r in rows.items() if any(row.get("Image:buffer") or row.get("EncodedImage:blob") for row in r)]
     for kind, origin, queries in views:
         shown = [e for e in rows if any(query_matches(q, e) for q in queries)]
         assert shown, f"the {kind} view at {origin} shows no logged entity"
-        if kind == "2D":  # every image view has an image under it at some step
+        if kind == "2D":  # every image view has an image under it
             assert any(e in images for e in shown), f"the 2D view at {origin} has no image"
     (camera3d,) = [q for kind, _, q in views if kind == "3D"]
     assert any(query_matches(q, f"{TEST_PATH}/camera/image") for q in camera3d)  # V1 under the pinhole, in 3D
+    # the tabs: the experiment, its overview first, the test's group, the test named by what it compares
+    names = {c.get("display_name", [None])[0] for c in blueprint_containers(path, store)}
+    assert {"exp1", "overview", "18 months (4 events, 4 skills)", "tool far · planning · infant 3"} <= names
     printed = subprocess.run([_rerun(), "rrd", "print", str(path)], capture_output=True, text=True, timeout=60)
     assert printed.returncode == 0, printed.stderr
     activated = re.findall(
@@ -295,23 +349,25 @@ def test_one_blueprint_lays_out_the_test_and_its_views_show_what_was_logged(writ
     assert activated == [store.recording_id]
 
 
-def test_learning_curves_round_trip_on_the_cycles_timeline(written):
-    _, path = written
-    scalars = _column(_rows(path)["/exp1/curves/ours/planning/all"], "Scalars:scalars", "cycles")
-    assert scalars == {c: [r, lo, hi] for c, r, lo, hi in CURVE}
+def test_the_overview_is_static_its_figure_the_png_as_written(written):
+    data, path = written
+    rows = _rows(path)
+    for entity in ("/exp1/overview/summary", "/exp1/overview/fig7"):
+        assert rows[entity] and all("test_step" not in r and "sim_time" not in r for r in rows[entity])  # static
+    assert _column(rows["/exp1/overview/summary"], "TextDocument:text") == {None: [SUMMARY]}
+    ((blob,),) = _column(rows["/exp1/overview/fig7"], "EncodedImage:blob").values()
+    np.testing.assert_array_equal(cv2.imdecode(np.array(blob, dtype=np.uint8), cv2.IMREAD_COLOR), data["figure"])
 
 
-def test_success_takes_a_wilson_zero_and_an_empty_cell(tmp_path):
-    """Wilson's lower bound of 0 successes in 37 is 7e-18, above the rate 0; no trials is nan, nan, nan."""
-    path = tmp_path / "s.rrd"
-    with Recording(path, "run", [EXP]) as rec:
-        rec.success(EXP, "h1/reactive/x", 6, 0.0, 6.938893903907228e-18, 0.094)
-        rec.success(EXP, "h1/reactive/x", 9, np.nan, np.nan, np.nan)
-        with pytest.raises(ValueError, match=re.escape("success 'h1/reactive/x' at 12: need 0 <= lo <= rate <= hi <= 1")):
-            rec.success(EXP, "h1/reactive/x", 12, 0.5, np.nan, 0.7)
-    scalars = _column(_rows(path)["/exp1/success/h1/reactive/x"], "Scalars:scalars", "age")
-    assert scalars[6] == [0.0, 6.938893903907228e-18, 0.094]
-    assert np.isnan(scalars[9]).all() and sorted(scalars) == [6, 9]
+def test_the_objects_are_outlined_over_the_camera_frame(written):
+    data, path = written
+    rows = _rows(path)
+    camera = data["camera"]
+    for entity, maps in (("imagined", data["imagined"]), ("real", data["maps"][1:])):
+        strips = _column(rows[f"{TEST_PATH}/camera/{entity}"], "LineStrips2D:strips", "test_step")
+        for step in (0, 1):
+            expected = np.concatenate([outline(p, camera.width, camera.height) for p in maps[step]])
+            np.testing.assert_allclose(np.array(strips[step], float), expected)
 
 
 def test_map_image_greys_a_single_channel_and_refuses_other_shapes():
@@ -339,7 +395,7 @@ def test_misuse_is_refused(tmp_path):
     image, pc, pmc = rng.integers(0, 256, (24, 32, 3), dtype=np.uint8), rng.random((2, 6, 8)), rng.random(10)
     with Recording(tmp_path / "r.rrd", "run", [EXP]) as rec:
         with pytest.raises(ValueError, match=re.escape("experiment 'exp2' is not one of this recording's: exp1")):
-            rec.success("exp2", "s", 1, 0.5, 0.4, 0.6)
+            rec.overview("exp2", "text")
         with pytest.raises(ValueError, match=re.escape("Recording.camera('exp1', ...) must come before the experiment's first")):
             rec.test_step(EXP, "a", TEST, 0, None, image, pc, None, pmc, 0, LABELS)
         rec.camera(EXP, _camera())
@@ -352,9 +408,16 @@ def test_misuse_is_refused(tmp_path):
             rec.test_step(EXP, "a b", TEST, 1, None, image, pc, None, pmc, 0, LABELS[::-1])
         with pytest.raises(ValueError, match=re.escape("chosen neuron 10 is not one of the 10 PMC neurons")):
             rec.test_step(EXP, "a b", TEST, 1, None, image, pc, None, pmc, 10, LABELS)
+        with pytest.raises(ValueError, match=re.escape("q_values has shape (3,), pmc (10,)")):
+            rec.test_step(EXP, "a b", TEST, 1, None, image, pc, None, pmc, 0, LABELS, np.zeros(3))
         with pytest.raises(ValueError, match=re.escape("an individual cannot be named 'camera'")):
             rec.real_next(EXP, "camera", TEST, 0, None, pc)
-        with pytest.raises(ValueError, match=re.escape("need 0 <= lo <= rate <= hi <= 1, got 0.6, 0.5, 0.7")):
-            rec.success(EXP, "s", 1, 0.5, 0.6, 0.7)
+        with pytest.raises(ValueError, match=re.escape("an individual cannot be named 'overview'")):
+            rec.real_next(EXP, "overview", TEST, 0, None, pc)
     with pytest.raises(ValueError, match=re.escape(f"the recording {tmp_path / 'r.rrd'} is closed")):
-        rec.success(EXP, "s", 1, 0.5, 0.4, 0.6)
+        rec.overview(EXP, "text")
+    with Recording(tmp_path / "s.rrd", "run", [EXP], {EXP: [("a", TEST)]}) as rec:  # the layout sent at once
+        with pytest.raises(ValueError, match=re.escape("exp1: the test b/tool_far_from_toy was not given to the recording")):
+            rec.real_next(EXP, "b", TEST, 0, None, pc)
+        with pytest.raises(ValueError, match=re.escape("exp1: the figure 'fig' was not declared in overviews")):
+            rec.overview(EXP, "text", {"fig": tmp_path / "fig.png"})

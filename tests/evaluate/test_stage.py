@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
 import rerun as rr
-from support import small_pipeline
+from support import blueprint_containers, blueprint_views, query_matches, small_pipeline
 
 from mindseye.cli import main
 from mindseye.collect.sim.icub_tool import ICubToolScene
@@ -214,17 +215,44 @@ def test_report_plots_and_a_recording_rerun_accepts(evaluated):
     done = subprocess.run([rerun_command(), "rrd", "verify", str(out / "recording.rrd")], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     entities = {chunk.entity_path for chunk in rr.chunk.RrdReader(out / "recording.rrd").stream()}
+    parts = ("camera/image", "camera/imagined", "camera/real", "pc_map", "imagined", "real_next", "pmc", "choice")
     for strategy in ("reactive", "planning"):
         for situation in ("tool_behind_toy", "tool_far_from_toy"):
             test = f"/tool_use/infant-000/{strategy}_{situation}"
-            assert {f"{test}/{part}" for part in ("camera/image", "pc_map", "imagined", "real_next", "pmc")} <= entities
-            assert f"/tool_use/success/h1/{strategy}/{situation}" in entities
-    assert {
-        "/sorting/robot-000/task-00-red/camera/image",
-        "/sorting/robot-000/q",
-        "/sorting/success/robots_at_100/10_cycles",
-    } <= entities
+            assert {f"{test}/{part}" for part in parts} <= entities
+    assert {"/sorting/robot-000/task-00-red/camera/image", "/sorting/robot-000/q"} <= entities
+    for figure in ("fig7_skills_ours", "fig7_skills_paper", "learning_curves", "reliability", "imagery_examples"):
+        assert f"/tool_use/overview/{figure}" in entities
+    assert {"/tool_use/overview/summary", "/sorting/overview/summary", "/sorting/overview/robot_rates_ours"} <= entities
     assert "| chose a possible plan | its success [95 %] |" in report
+
+
+def test_the_recording_opens_on_overviews_with_their_data_and_names_the_tests_tabs(evaluated):
+    """Every overview view shows static data (so whatever timeline is active), every other view data
+    on the timeline the blueprint opens on; the tests' tabs are grouped by age (experiment 1) and
+    robot (experiment 2) and named by situation, strategy and individual."""
+    data, _, _ = evaluated
+    path = data / "results" / "small" / "recording.rrd"
+    (store,) = rr.chunk.RrdReader(path).blueprints()
+    rows: dict[str, list[dict]] = {}
+    for chunk in rr.chunk.RrdReader(path).stream():
+        rows.setdefault(chunk.entity_path.lstrip("/"), []).extend(chunk.to_record_batch().to_pylist())
+    views = blueprint_views(path, store)
+    overview = [v for v in views if "/overview/" in v[1]]
+    assert {o for _, o, _ in overview} >= {"tool_use/overview/summary", "sorting/overview/summary"}
+    for kind, origin, queries in views:
+        shown = [e for e in rows if any(query_matches(q, e) for q in queries)]
+        assert shown, f"the {kind} view at {origin} shows nothing"
+        static = any("test_step" not in r and "sim_time" not in r for e in shown for r in rows[e])
+        on_step = any("test_step" in r for e in shown for r in rows[e])
+        assert static if "/overview/" in origin else (static or on_step), f"the {kind} view at {origin} opens empty"
+    names = [c["display_name"][0] for c in blueprint_containers(path, store) if c.get("display_name")]
+    assert names.index("overview") < min(names.index(n) for n in names if "months" in n or n.startswith("robot-"))
+    tests = [n for n in names if "infant" in n and "·" in n]
+    assert tests and all(any(s in n for s in ("tool behind", "tool far")) for n in tests)
+    assert all(any(s in n for s in ("planning", "reactive")) for n in tests)
+    assert any(re.fullmatch(r"\d+ months \(\d events, \d+ skills\)", n) for n in names)  # the age groups
+    assert any(n.startswith("robot-") for n in names) and any(n.startswith("task ") for n in names)
 
 
 def test_the_same_config_gives_the_same_results_on_one_worker_without_replays_or_curves(evaluated):

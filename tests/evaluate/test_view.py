@@ -41,7 +41,7 @@ def _dataset(root: Path) -> Path:
             rec.poses(t, {"object": (np.array([0.5, 0.1 * step, 0.4]), np.array([1.0, 0.0, 0.0, 0.0]))})
         rec.image(0.0, rng.integers(0, 255, (24, 32, 3), dtype=np.uint8))
         rec.image(1.5, rng.integers(0, 255, (24, 32, 3), dtype=np.uint8))
-        rec.end("moved_left")
+        rec.end("moved_left" if k == 0 else "not_moved")
     write_info(root, "fetch_sort", "png")
     write_index(root, shard.close(), "fetch_sort")
     return root
@@ -71,8 +71,8 @@ def test_a_dataset_opens_on_its_episodes_frames_on_a_seconds_timeline(tmp_path):
         shown = [e for e in rows if any(query_matches(q, e) for q in queries)]
         assert shown, f"the {kind} view at {origin} shows nothing"
         if kind in ("2D", "3D"):
-            assert any(row.get("Image:buffer") is not None for e in shown for row in rows[e])
-    images = [r for r in rows["/episode-0/camera/image"] if r.get("Image:buffer") is not None]
+            assert any(row.get("EncodedImage:blob") is not None for e in shown for row in rows[e])
+    images = [r for r in rows["/episode-0/camera/image"] if r.get("EncodedImage:blob") is not None]
     assert sorted(r["time"] for r in images) == [timedelta(0), timedelta(seconds=1.5)]  # seconds, not dates
     assert any(r.get("Pinhole:image_from_camera") is not None for r in rows["/episode-0/camera"])
     target = [r["Scalars:scalars"] for r in rows["/episode-0/joints/target/shoulder"] if r.get("Scalars:scalars")]
@@ -80,6 +80,31 @@ def test_a_dataset_opens_on_its_episodes_frames_on_a_seconds_timeline(tmp_path):
     assert len([r for r in rows["/episode-0/tf/object"] if r.get("Transform3D:translation") is not None]) == 4
     result = subprocess.run([str(Path(sys.executable).parent / "rerun"), "rrd", "verify", str(path)], capture_output=True)
     assert result.returncode == 0, result.stderr
+
+
+def test_the_default_episodes_show_every_phase_and_outcome_a_refinement_and_every_action():
+    from mindseye.evaluate.view import default_episodes
+
+    def row(i, phase, outcome, **more):
+        return {"episode_id": i, "phase": phase, "outcome": outcome, **more}
+
+    icub = [row(0, "babbling", "none"), row(1, "babbling", "none"), row(2, "babbling", "touch")]
+    icub += [row(10 + u, "pibb", "pull", pibb_sample=0, pibb_update=u, target_event="pull") for u in range(12)]
+    icub += [row(30, "pibb", "touch", pibb_sample=0, pibb_update=0, target_event="touch"), row(31, "pibb", "pull", pibb_sample=1)]
+    icub += [row(40, "experience", "none"), row(41, "experience", "lost")]
+    # one of each (phase, outcome) in order, then every second update of the most refined target, 6 of them
+    assert default_episodes(icub) == [0, 2, 10, 30, 40, 41, 12, 14, 16, 18, 20]
+    assert default_episodes(icub, limit=3) == [0, 2, 10]
+    fetch = [
+        row(0, "exhaustive", "not_moved", action="PL", color="red"),
+        row(1, "exhaustive", "moved_left", action="PL", color="red"),
+    ]
+    fetch += [
+        row(2, "exhaustive", "not_moved", action="PL", color="blue"),
+        row(3, "random", "not_moved", action="ML", color="red"),
+    ]
+    # (PL, red): the episode that moved the object is the one of its pair; (PL, blue) and (ML, red) their only ones
+    assert default_episodes(fetch) == [0, 1, 3, 2]
 
 
 def test_view_refuses_an_unknown_episode(tmp_path):
