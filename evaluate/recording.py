@@ -20,6 +20,7 @@ explicit time. The entity paths read as a hierarchy (the parts sanitised by :fun
         pc_map                            Image: the PC map the model sees (tool green, toy red; grey)
         imagined                          Image: the imagery connection's prediction of the next map
         real_next                         Image: the map observed after the action
+        maps                              Image: the three side by side, cropped to where the objects are
         pmc                               BarChart (n_neurons,): PMC's activation
         choice                            TextDocument: the chosen neuron, its activation, every neuron's
                                           PMC activation and Q value, the imagined and the real outcome
@@ -42,13 +43,15 @@ recorded are given (``tests``; the evaluate stage writes its recording after the
 them), else by :meth:`Recording.close`. A tab per experiment; in it the overview first (the
 summary and the report's plots), then a tab per group of tests (:class:`RecordedTest`: the evaluate
 stage groups experiment 1's by age and the Fetch's by robot), in it a tab per test named by what a
-researcher compares (situation, strategy, individual). A test's tab: the camera frame with the
-imagined (yellow) and the real (cyan) next objects outlined over it, the PC map, the imagined and
-the real next map (zoomed on where the objects are, :func:`map_bounds`), the choice as text, PMC's
-bar chart, the Q tensor (opened on the neuron and channel ``focus`` gives, (0, 0) by default; the
-evaluate stage gives :func:`q_focus`, the largest weights, not a neuron the individual never
-trained) and the neurons' names, and the camera in 3D. (Sent twice, Rerun's web viewer 0.46 kept
-the first one it read.)
+researcher compares (situation, strategy, individual) and a tab per individual with its Q. A test's
+tab: the camera frame with the imagined (yellow) and the real (cyan) next objects outlined over it,
+the PC map, the imagined and the real next map as one image cropped to where the objects are
+(:func:`map_bounds`, :func:`maps_strip`), and the choice as text. An individual's Q tab: the Q
+tensor (opened on the neuron and channel ``focus`` gives, (0, 0) by default; the evaluate stage
+gives :func:`q_focus`, the largest weights, not a neuron the individual never trained) beside the
+neurons' names. The web viewer reads the whole blueprint before it shows anything, so a test's tab
+has three views (measured in :func:`_test_layout`). PMC's bar chart is logged but not laid out: its
+values are in the choice's text. (Sent twice, Rerun's web viewer 0.46 kept the first one it read.)
 
 Rerun is switched off by ``RERUN=off`` in the environment: then nothing is written.
 """
@@ -83,6 +86,7 @@ __all__ = [
     "entity_part",
     "map_bounds",
     "map_image",
+    "maps_strip",
     "outline",
     "png_image",
     "q_focus",
@@ -156,6 +160,17 @@ def q_focus(w: np.ndarray, map_shape: tuple[int, int, int]) -> tuple[int, int]:
     m = np.asarray(w, float)[:, : c * h * wd].reshape(len(w), c, h * wd)
     n, ch = np.unravel_index(int(np.argmax(np.einsum("ncx,ncx->nc", m, m))), (len(w), c))
     return int(n), int(ch)
+
+
+def maps_strip(maps: Sequence[np.ndarray], bounds: tuple[float, float, float, float] | None = None) -> np.ndarray:
+    """Maps (each (C, h, w)) side by side as one image (:func:`map_image` of each), cropped to
+    ``bounds`` (map cells ``(x0, x1, y0, y1)``, :func:`map_bounds`) and parted by a grey column."""
+    images = [map_image(m) for m in maps]
+    if bounds is not None:
+        x0, x1, y0, y1 = (int(round(v)) for v in bounds)
+        images = [im[y0:y1, x0:x1] for im in images]
+    gap = np.full(images[0].shape[:1] + (1,) + images[0].shape[2:], 96, np.uint8)
+    return np.concatenate([x for im in images for x in (im, gap)][:-1], axis=1)
 
 
 def png_image(rgb: np.ndarray) -> rr.EncodedImage:
@@ -274,10 +289,15 @@ def blueprint(
             overview = rrb.Horizontal(summary, grid, column_shares=[2, 3], name="overview")
         views: list[rrb.Container | rrb.View] = [overview]
         groups: dict[str, list[rrb.Container]] = {}
+        individuals: dict[str, list[str]] = {}  # group -> its individuals, in order
         for t in (tests or {}).get(e, ()):
-            groups.setdefault(t.group or t.individual, []).append(_test_layout(e, t, focus.get((e, t.individual), (0, 0))))
+            groups.setdefault(t.group or t.individual, []).append(_test_layout(e, t))
+            mine = individuals.setdefault(t.group or t.individual, [])
+            if t.individual not in mine:
+                mine.append(t.individual)
         for group, layouts in groups.items():
-            views.append(rrb.Tabs(*layouts, name=group))
+            qs = [_q_layout(e, ind, focus.get((e, ind), (0, 0))) for ind in individuals[group]]
+            views.append(rrb.Tabs(*layouts, *qs, name=group))
         if not groups:  # no test recorded: the experiment's camera too
             views.append(rrb.Spatial3DView(origin=e, contents="$origin/camera/**", name="camera"))
         tabs.append(rrb.Tabs(*views, name=e, active_tab=0))
@@ -290,42 +310,40 @@ def blueprint(
     )
 
 
-def _test_layout(e: str, view: RecordedTest, focus: tuple[int, int]) -> rrb.Container:
-    ind, test = view.individual, view.test
-    t = f"{e}/{ind}/{test}"
-    zoom = None if view.bounds is None else rrb.VisualBounds2D(x_range=view.bounds[:2], y_range=view.bounds[2:])
+def _test_layout(e: str, view: RecordedTest) -> rrb.Container:
+    """One test's tab, in three views: the blueprint holds every view of every test and the viewer
+    reads all of it before it shows anything (at 50 tests, a layout of 11 views each took 55 s of
+    the web viewer's load here, 6 views 45 s). PMC's bars and the neurons' names are in the choice's
+    text; the three maps are one image (:meth:`Recording.real_next`); Q is a tab per individual."""
+    t = f"{e}/{view.individual}/{view.test}"
     return rrb.Horizontal(
         rrb.Vertical(
             rrb.Spatial2DView(origin=f"{t}/camera", name="camera: imagined (yellow) and real (cyan) next objects"),
-            rrb.Horizontal(
-                rrb.Spatial2DView(origin=f"{t}/pc_map", name="PC map", visual_bounds=zoom),
-                rrb.Spatial2DView(origin=f"{t}/imagined", name="imagined next", visual_bounds=zoom),
-                rrb.Spatial2DView(origin=f"{t}/real_next", name="real next", visual_bounds=zoom),
-            ),
+            rrb.Spatial2DView(origin=f"{t}/maps", name="PC map | imagined next | real next"),
             row_shares=[3, 2],
         ),
-        rrb.Vertical(
-            rrb.TextDocumentView(origin=f"{t}/choice", name="the choice"),
-            rrb.Tabs(
-                rrb.BarChartView(origin=f"{t}/pmc", name="PMC", plot_legend=rrb.PlotLegend(visible=False)),
-                rrb.TensorView(
-                    origin=f"{e}/{ind}/q",
-                    name="Q weights on the map",
-                    # one neuron's (and channel's) weights as an image of the map; the sliders pick them
-                    slice_selection=rrb.TensorSliceSelection(
-                        width=3,
-                        height=2,
-                        indices=[rr.TensorDimensionIndexSelection(0, focus[0]), rr.TensorDimensionIndexSelection(1, focus[1])],
-                    ),
-                ),
-                rrb.TextDocumentView(origin=f"{e}/{ind}/neurons", name="neurons"),
-                # Origin at the experiment, so that the world's z-up holds; only this test's camera.
-                rrb.Spatial3DView(origin=e, contents=f"$origin/{ind}/{test}/camera/**", name="camera in 3D"),
-            ),
-            row_shares=[3, 2],
-        ),
+        rrb.TextDocumentView(origin=f"{t}/choice", name="the choice"),
         column_shares=[3, 2],
-        name=view.title or f"{ind}/{test}",
+        name=view.title or f"{view.individual}/{view.test}",
+    )
+
+
+def _q_layout(e: str, ind: str, focus: tuple[int, int]) -> rrb.Container:
+    """An individual's Q weights on the map (the view opens on ``focus``: neuron, channel) beside the
+    neurons' names and their weights on the inputs after the map."""
+    return rrb.Horizontal(
+        rrb.TensorView(
+            origin=f"{e}/{ind}/q",
+            name="Q weights on the map",
+            # one neuron's (and channel's) weights as an image of the map; the sliders pick them
+            slice_selection=rrb.TensorSliceSelection(
+                width=3,
+                height=2,
+                indices=[rr.TensorDimensionIndexSelection(0, focus[0]), rr.TensorDimensionIndexSelection(1, focus[1])],
+            ),
+        ),
+        rrb.TextDocumentView(origin=f"{e}/{ind}/neurons", name="neurons"),
+        name=f"{ind}: Q weights",
     )
 
 
@@ -387,7 +405,8 @@ class Recording:
         self._cameras: dict[str, CameraModel] = {}  # experiment part -> its camera
         self._tests: dict[str, list[RecordedTest]] = {e: [] for e in self._experiments.values()}
         self._neurons: dict[tuple[str, str], tuple[str, ...]] = {}  # (experiment, individual) parts -> names
-        self._choices: dict[str, tuple[int, dict]] = {}  # test path -> its last step and choice_text's arguments
+        # test path -> its last step, choice_text's arguments, its PC map and imagined map
+        self._choices: dict[str, tuple[int, dict, np.ndarray, np.ndarray]] = {}
         self._closed = False
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -491,7 +510,8 @@ class Recording:
         self._log(f"{t}/pmc", rr.BarChart(pmc))
         args = {"labels": tuple(labels), "pmc": pmc, "chosen": int(chosen), "q_values": q_values}
         args["goal_probability"] = goal_probability
-        self._choices[t] = (int(step), args)
+        shown = np.zeros_like(np.asarray(pc_map, float)) if imagined is None else np.asarray(imagined, float)
+        self._choices[t] = (int(step), args, np.asarray(pc_map, float), shown)
         self._log(f"{t}/choice", rr.TextDocument(choice_text(step, **args), media_type=rr.MediaType.MARKDOWN))
 
     def real_next(
@@ -515,15 +535,18 @@ class Recording:
             pc_map: (C, h, w) in [0, 1].
             reward: the reward the individual's goal gave the real next map.
         """
-        e, _, t = self._test(experiment, individual, test)
+        e, ind, t = self._test(experiment, individual, test)
         image = map_image(pc_map)
         self._at(step, sim_time)
         self._log(f"{t}/real_next", rr.Image(image))
         self._log_outline(f"{t}/camera/real", e, pc_map, _REAL_COLOUR, _REAL_WIDTH)
         last = self._choices.get(t)
-        if reward is not None and last is not None and last[0] == int(step):
-            text = choice_text(step, **last[1], reward=float(reward))
-            self._log(f"{t}/choice", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN))
+        if last is not None and last[0] == int(step):
+            if reward is not None:
+                text = choice_text(step, **last[1], reward=float(reward))
+                self._log(f"{t}/choice", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN))
+            bounds = next(v.bounds for v in self._tests[e] if (v.individual, v.test) == (ind, t.rsplit("/", 1)[1]))
+            self._log(f"{t}/maps", rr.Image(maps_strip([last[2], last[3], np.asarray(pc_map, float)], bounds)))
 
     def q_weights(
         self, experiment: str, individual: str, w: np.ndarray, labels: Sequence[str], map_shape: tuple[int, int, int]

@@ -291,7 +291,7 @@ def test_the_evaluate_stage_opens_each_q_view_on_the_largest_weights_of_the_q_it
     path = tmp_path / "run.rrd"
     write_recording(path, "run", traces, {"icub_tool": _camera()}, [], [])
     selected = _slice_selections(path)
-    assert selected == [[{"dimension": 0, "index": 4}, {"dimension": 1, "index": 1}]] * 2  # one view per test
+    assert selected == [[{"dimension": 0, "index": 4}, {"dimension": 1, "index": 1}]]  # one view per individual
 
 
 def test_q_focus_is_the_neuron_and_channel_with_the_largest_map_weights():
@@ -319,13 +319,9 @@ def test_one_blueprint_lays_out_the_overview_and_the_test_and_its_views_show_wha
     assert {(kind, origin) for kind, origin, _ in views} == {
         ("TextDocument", "exp1/overview/summary"),
         ("2D", "exp1/overview/fig7"),
-        ("3D", "exp1"),
         ("2D", f"{t}/camera"),
-        ("2D", f"{t}/pc_map"),
-        ("2D", f"{t}/imagined"),
-        ("2D", f"{t}/real_next"),
+        ("2D", f"{t}/maps"),
         ("TextDocument", f"{t}/choice"),
-        ("BarChart", f"{t}/pmc"),
         ("Tensor", "exp1/infant_03/q"),
         ("TextDocument", "exp1/infant_03/neurons"),
     }
@@ -336,11 +332,10 @@ def test_one_blueprint_lays_out_the_overview_and_the_test_and_its_views_show_wha
         assert shown, f"the {kind} view at {origin} shows no logged entity"
         if kind == "2D":  # every image view has an image under it
             assert any(e in images for e in shown), f"the 2D view at {origin} has no image"
-    (camera3d,) = [q for kind, _, q in views if kind == "3D"]
-    assert any(query_matches(q, f"{TEST_PATH}/camera/image") for q in camera3d)  # V1 under the pinhole, in 3D
     # the tabs: the experiment, its overview first, the test's group, the test named by what it compares
     names = {c.get("display_name", [None])[0] for c in blueprint_containers(path, store)}
     assert {"exp1", "overview", "18 months (4 events, 4 skills)", "tool far · planning · infant 3"} <= names
+    assert "infant_03: Q weights" in names  # the individual's Q, a tab of its group
     printed = subprocess.run([_rerun(), "rrd", "print", str(path)], capture_output=True, text=True, timeout=60)
     assert printed.returncode == 0, printed.stderr
     activated = re.findall(
@@ -357,6 +352,24 @@ def test_the_overview_is_static_its_figure_the_png_as_written(written):
     assert _column(rows["/exp1/overview/summary"], "TextDocument:text") == {None: [SUMMARY]}
     ((blob,),) = _column(rows["/exp1/overview/fig7"], "EncodedImage:blob").values()
     np.testing.assert_array_equal(cv2.imdecode(np.array(blob, dtype=np.uint8), cv2.IMREAD_COLOR), data["figure"])
+
+
+def test_the_three_maps_are_one_image_cropped_to_the_tests_bounds(written):
+    data, path = written
+    rows = _rows(path)
+    strips = _column(rows[f"{TEST_PATH}/maps"], "Image:buffer", "test_step")
+    formats = _column(rows[f"{TEST_PATH}/maps"], "Image:format", "test_step")
+    for step in (0, 1):
+        ((fmt,),) = [formats[step]]
+        (buffer,) = strips[step]
+        got = np.array(buffer, np.uint8).reshape(fmt["height"], fmt["width"], 3)
+        # bounds (1, 7, 0, 5): columns 1-6 and rows 0-4 of each 6x8 map, then a grey column between
+        maps = (data["maps"][step], data["imagined"][step], data["maps"][step + 1])
+        expected = [map_image(m)[0:5, 1:7] for m in maps]
+        np.testing.assert_array_equal(got[:, 0:6], expected[0])
+        np.testing.assert_array_equal(got[:, 7:13], expected[1])
+        np.testing.assert_array_equal(got[:, 14:20], expected[2])
+        assert (got[:, [6, 13]] == 96).all() and got.shape == (5, 20, 3)
 
 
 def test_the_objects_are_outlined_over_the_camera_frame(written):

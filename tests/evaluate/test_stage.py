@@ -221,7 +221,7 @@ def test_report_plots_and_a_recording_rerun_accepts(evaluated):
             test = f"/tool_use/infant-000/{strategy}_{situation}"
             assert {f"{test}/{part}" for part in parts} <= entities
     assert {"/sorting/robot-000/task-00-red/camera/image", "/sorting/robot-000/q"} <= entities
-    for figure in ("fig7_skills_ours", "fig7_skills_paper", "learning_curves", "reliability", "imagery_examples"):
+    for figure in ("fig7_skills_ours", "learning_curves", "reliability", "imagery_examples"):  # ours: the project's model
         assert f"/tool_use/overview/{figure}" in entities
     assert {"/tool_use/overview/summary", "/sorting/overview/summary", "/sorting/overview/robot_rates_ours"} <= entities
     assert "| chose a possible plan | its success [95 %] |" in report
