@@ -25,7 +25,7 @@ the steps of their tests (:class:`Trace`).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -352,15 +352,7 @@ def _replays(
         start = viewer.reset(posture) if viewer is not None else None  # the start as the mind sees it; moves nothing
         for neuron in sorted(events):
             rng = _rng(task, _REPLAY, neuron, p) if task.motor_noise else None
-            player = ICubWorld(scene, collect, thetas, layout, lambda _: 0.0, rng)
-            retrieved = []
-            for _ in range(task.replays):
-                player.reset(posture)
-                try:
-                    at_rest = player.play(player.noisy(np.asarray(player.skills[neuron], float)))
-                except SimulationError:
-                    at_rest = False
-                retrieved.append(bool(at_rest and player.scene.toy_in_reach()))
+            retrieved = _replay(ICubWorld(scene, collect, thetas, layout, lambda _: 0.0, rng), posture, (neuron,), task.replays)
             repeats = logged.get((posture, neuron, -1), [])
             out.append(
                 {
@@ -382,15 +374,7 @@ def _replays(
         p = POSTURES.index(posture)
         rng = _rng(task, _REPLAY_PLAN, first, second, p) if task.motor_noise else None
         player = ICubWorld(scene, collect, thetas, layout, lambda _: 0.0, rng)
-        retrieved = []
-        for _ in range(task.replays):
-            player.reset(posture)
-            try:
-                at_rest = player.play(player.noisy(np.asarray(player.skills[first], float)))
-                at_rest = at_rest and player.play(player.noisy(np.asarray(player.skills[second], float)))
-            except SimulationError:
-                at_rest = False
-            retrieved.append(bool(at_rest and player.scene.toy_in_reach()))
+        retrieved = _replay(player, posture, (first, second), task.replays)
         repeats = logged.get((posture, first, -1), [])  # a first skill that lost the toy had no second: a failure
         out.append(
             {
@@ -405,6 +389,21 @@ def _replays(
                 "replays_retrieved": sum(retrieved),
             }
         )
+    return out
+
+
+def _replay(player: ICubWorld, posture: str, skills: Sequence[int], n: int) -> list[bool]:
+    """``n`` plays of ``skills`` in a row from ``posture``, each with the player's motor noise: whether
+    each left the toy in reach, at rest (a skill that leaves it rolling ends the plan, failed, as a
+    physics that diverges does)."""
+    out = []
+    for _ in range(n):
+        player.reset(posture)
+        try:
+            at_rest = all(player.play(player.noisy(np.asarray(player.skills[k], float))) for k in skills)
+        except SimulationError:
+            at_rest = False
+        out.append(bool(at_rest and player.scene.toy_in_reach()))
     return out
 
 
