@@ -246,8 +246,12 @@ def test_the_recording_opens_on_overviews_with_their_data_and_names_the_tests_ta
         static = any("test_step" not in r and "sim_time" not in r for e in shown for r in rows[e])
         on_step = any("test_step" in r for e in shown for r in rows[e])
         assert static if "/overview/" in origin else (static or on_step), f"the {kind} view at {origin} opens empty"
-    names = [c["display_name"][0] for c in blueprint_containers(path, store) if c.get("display_name")]
-    assert names.index("overview") < min(names.index(n) for n in names if "months" in n or n.startswith("robot-"))
+    containers = {c["entity"].lstrip("/"): c for c in blueprint_containers(path, store)}
+    names = [c["display_name"][0] for c in containers.values() if c.get("display_name")]
+    for experiment in ("tool_use", "sorting"):  # its tab opens on its overview, the first of its tabs
+        (tab,) = [c for c in containers.values() if c.get("display_name") == [experiment]]
+        first = containers[tab["contents"][0]]
+        assert first["display_name"] == ["overview"] and tab["active_tab"] == tab["contents"][:1]
     tests = [n for n in names if "infant" in n and "·" in n]
     assert tests and all(any(s in n for s in ("tool behind", "tool far")) for n in tests)
     assert all(any(s in n for s in ("planning", "reactive")) for n in tests)
