@@ -181,7 +181,7 @@ def bench_rollouts(cfg: PipelineConfig, b: BenchConfig) -> tuple[list[BenchRow],
     of one experience rollout.
     """
     from mindseye.collect.control.dmp import integrate
-    from mindseye.collect.experiments.icub_tool import Infant, RolloutContext, babbling_theta, frame_schedule, rollout
+    from mindseye.collect.exploration.icub_tool import Infant, RolloutContext, babbling_theta, frame_schedule, rollout
     from mindseye.dataset.writer import RotatingShardWriter
 
     c = cfg.collect
@@ -282,15 +282,16 @@ def _small(cfg: PipelineConfig, workers: int = 1, explored: int = 1, n_events: t
 
 
 def _collect(small, data_dir: Path) -> Path:
-    from mindseye.collect.run import collect
+    from mindseye.collect.stage import collect
+    from mindseye.config.pipeline import LoadedConfig
 
-    return collect(small, seed=0, data_dir=Path(data_dir), resolved_config="")[0]
+    return collect(LoadedConfig.in_code(PipelineConfig(seed=0, collect=small), data_dir))[0]
 
 
 def _peak_worker(cfg: PipelineConfig, budget: int) -> tuple[float, int]:
     """In a fresh process: collect one infant with babbling budget ``budget``; (peak RSS MiB, episodes)."""
     from mindseye.dataset.reader import Dataset
-    from mindseye.memory import peak_rss_mib
+    from mindseye.runtime.peak_memory import peak_rss_mib
 
     with tempfile.TemporaryDirectory() as tmp:
         root = _collect(_small(cfg, n_events=(6,), babbling_rollouts=budget, experience_depth=1), Path(tmp))

@@ -281,7 +281,7 @@ _CURVE_STYLES: dict[tuple[str, str], tuple[str, str]] = {  # (variant, strategy)
 def learning_curves(points: Sequence, path: Path, checkpoints: Sequence[int]) -> Figure:
     """Success against training cycles, one panel per experiment-1 situation and one for experiment 2.
 
-    ``points`` are :class:`mindseye.evaluate.summary.CurvePoint` (per situation); each curve is drawn
+    ``points`` are :class:`mindseye.evaluate.cell_figures.CurvePoint` (per situation); each curve is drawn
     over equally spaced ``checkpoints`` with its Wilson band, and its converged point (where each
     individual's run settled, the cycles' median in its label) one step to the right. Experiment 1's
     panels carry the share of tests that were possible as a dashed grey line.

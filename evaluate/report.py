@@ -11,10 +11,7 @@ import numpy as np
 
 from mindseye.config.pipeline import PipelineConfig
 from mindseye.evaluate import plots
-from mindseye.evaluate.experiments import SITUATIONS, Trace
-from mindseye.evaluate.recording import RecordedTest, Recording, map_bounds, q_focus
-from mindseye.evaluate.stats import Rate
-from mindseye.evaluate.summary import (
+from mindseye.evaluate.cell_figures import (
     PAPER,
     PAPER_PERFECT_ROBOTS,
     CeilingFigures,
@@ -33,8 +30,11 @@ from mindseye.evaluate.summary import (
     select,
     tool_use_figures,
 )
+from mindseye.evaluate.mind import Trace
+from mindseye.evaluate.recording import RecordedTest, Recording, map_bounds, q_focus
+from mindseye.evaluate.stats import Rate
 from mindseye.learn.report import SCORES, imagery_summary
-from mindseye.vocab import ACTIONS
+from mindseye.vocab import ACTIONS, SITUATIONS
 
 __all__ = ["write_outputs"]
 

@@ -24,16 +24,18 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import yaml
 
-from mindseye.config.pipeline import PipelineConfig
+from mindseye.config.pipeline import LoadedConfig, PipelineConfig
 from mindseye.dataset.reader import Dataset
 from mindseye.dataset.tables import atomic_write
 from mindseye.errors import ConfigError, MindseyeError
-from mindseye.evaluate.experiments import EvalTask, Trace, run_fetch, run_icub
+from mindseye.evaluate.fetch_tests import run_fetch
+from mindseye.evaluate.icub_tests import run_icub
+from mindseye.evaluate.mind import EvalTask, Trace
 from mindseye.evaluate.report import write_outputs
-from mindseye.executor import run_tasks
 from mindseye.learn.models import load_model, model_imagery
 from mindseye.learn.transitions import fetch_transitions, icub_transitions
 from mindseye.perception.camera import CameraModel
+from mindseye.runtime.executor import run_tasks
 from mindseye.vocab import ACTIONS
 
 __all__ = ["RESULTS_DIR", "Evaluation", "evaluate"]
@@ -283,15 +285,17 @@ def _same_run(old: str, new: str) -> bool:
     return a == b
 
 
-def evaluate(cfg: PipelineConfig, *, data_dir: Path, run: str, resolved_config: str, strict: bool = False) -> Evaluation:
-    """Run the configured experiments and write ``data_dir/results/<run>/``.
+def evaluate(loaded: LoadedConfig, *, strict: bool = False) -> Evaluation:
+    """Run the configured experiments of ``loaded`` (:func:`~mindseye.config.pipeline.load_pipeline`)
+    and write ``data_dir/results/<run>/`` (``evaluate.run``, else the profile's name, else "default").
 
     Each finished task's outcome is kept in ``results/<run>.partial/tasks/``; started again with the
     same configuration, the evaluation reuses them and runs only the rest. A dataset or individual
     that cannot be evaluated (an unreadable file, a missing or foreign model) is reported in
     :attr:`Evaluation.problems` and the others go on; with ``strict`` the first problem is raised.
     """
-    data_dir = Path(data_dir)
+    cfg, data_dir, resolved_config = loaded.config, loaded.data_dir, loaded.to_yaml()
+    run = cfg.evaluate.run or loaded.profile or "default"
     folder = data_dir / RESULTS_DIR / run
     partial = folder.with_name(folder.name + ".partial")
     saved = partial / "tasks"

@@ -1,8 +1,8 @@
 """The reactive worlds: a skill or action played overtly in MuJoCo, the next situation seen through
 the robot's camera (section 4.6's "reactive" strategy, and every test of both experiments).
 
-Each world answers :class:`mindseye.learn.world.World`'s ``step(situation, action)`` like the
-planning world does, so the same :func:`mindseye.learn.world.trial` trains and tests in either. The
+Each world answers :class:`mindseye.learn.imagined_world.World`'s ``step(situation, action)`` like the
+planning world does, so the same :func:`mindseye.learn.imagined_world.trial` trains and tests in either. The
 ``situation`` argument is what the individual believes; the world acts from the simulator's state,
 which :meth:`reset` puts at a test's start. The next situation is built from the camera frame the
 way the learn stage builds it from a logged episode's last frame (the PC map at the learn stage's
@@ -22,12 +22,12 @@ import numpy as np
 
 from mindseye.collect.control.dmp import integrate
 from mindseye.collect.control.ik import execute_action
-from mindseye.collect.experiments.icub_tool import motor_noise
+from mindseye.collect.control.motor_noise import dmp_noise, target_noise
 from mindseye.collect.sim.fetch_sort import FetchScene
 from mindseye.collect.sim.icub_tool import ICubToolScene
 from mindseye.config.collect import CollectConfig, control_substeps
+from mindseye.learn.imagined_world import Layout
 from mindseye.learn.transitions import fetch_units, learn_map_config, one_hot
-from mindseye.learn.world import Layout
 from mindseye.perception.pc_map import detect_color, object_map, pc_map
 from mindseye.vocab import ACTIONS, BELIEFS, INIT, belief_after
 
@@ -69,7 +69,7 @@ class ICubWorld:
         """DMP parameters plus one draw of the experience phase's motor noise (unchanged without ``rng``)."""
         if self.rng is None:
             return theta
-        return theta + motor_noise(self.cfg.exploration, theta.size, self.rng)
+        return theta + dmp_noise(self.cfg.exploration, theta.size, self.rng)
 
     def play(self, theta: np.ndarray) -> bool:
         """Play DMP parameters from the current state and hold the arm still until the toy rests
@@ -111,7 +111,7 @@ class FetchWorld:
 
     def see(self) -> np.ndarray:
         self.frame = self.scene.render()
-        # The units keep the colour last seen when the hand hides the object (mindseye.sorting.object_units).
+        # The units keep the colour last seen when the hand hides the object (mindseye.scenes.fetch_figures.object_units).
         self.units = detect_color(self.frame, self.cfg.pc_map, self.cfg.fetch_sort.min_object_pixels) or self.units
         beliefs = one_hot(BELIEFS.index(self.belief), len(BELIEFS))
         return self.layout.pack(object_map(self.frame, self._pc), np.r_[beliefs, fetch_units(self.units)])
@@ -124,7 +124,7 @@ class FetchWorld:
     def step(self, situation: np.ndarray, action: int) -> tuple[np.ndarray, float]:
         f = self.cfg.fetch_sort
         name = ACTIONS[action]
-        noise = self.rng.normal(0.0, f.motor_noise, 3) if self.rng is not None and f.motor_noise > 0 else None
+        noise = target_noise(f.motor_noise, self.rng)
         t0 = self.scene.time
         out = execute_action(self.scene, name, self._previous, f.actions, noise)
         self.physics_steps += int(round((self.scene.time - t0) / self.scene.model.opt.timestep))

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mindseye.config.pipeline import PipelineConfig
+from mindseye.config.pipeline import LoadedConfig, PipelineConfig
 
 __all__ = ["bench_learn", "format_learn_bench"]
 
@@ -38,7 +38,7 @@ def _learn_synthetic(root: Path, cfg: PipelineConfig) -> tuple[float, float, int
     from mindseye.dataset.reader import Dataset
     from mindseye.learn.imagery import make_imagery
     from mindseye.learn.transitions import generic_transitions
-    from mindseye.memory import peak_rss_mib
+    from mindseye.runtime.peak_memory import peak_rss_mib
 
     t = time.process_time()
     c = cfg.learn
@@ -63,7 +63,7 @@ def bench_learn(cfg: PipelineConfig, dataset: Path) -> dict[str, float]:
     with tempfile.TemporaryDirectory() as tmp:
         t = time.process_time()
         one = replace(cfg.learn, datasets=(dataset.name,), workers=1)
-        cards = learn(one, seed=0, data_dir=dataset.parent).cards[dataset.name]
+        cards = learn(LoadedConfig.in_code(PipelineConfig(seed=0, learn=one), dataset.parent)).cards[dataset.name]
         cpu = time.process_time() - t
         transitions = sum(card["metrics"]["train_transitions"] + card["metrics"]["imagery"]["transitions"] for card in cards)
         out.update(

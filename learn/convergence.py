@@ -18,8 +18,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from mindseye.learn.imagined_world import Layout, activation
 from mindseye.learn.qlearning import LinearQ
-from mindseye.learn.world import Layout, activation
 
 __all__ = ["Curve", "greedy_policy", "train_cycles"]
 

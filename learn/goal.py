@@ -14,7 +14,7 @@ from collections.abc import Callable
 import numpy as np
 
 from mindseye.config.collect import CollectConfig
-from mindseye.learn.world import Layout
+from mindseye.learn.imagined_world import Layout
 from mindseye.perception.camera import CameraModel
 from mindseye.perception.pc_map import OBJECT, TOY
 from mindseye.vocab import BELIEFS, COLORS

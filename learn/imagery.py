@@ -43,7 +43,7 @@ import numpy as np
 from mindseye.config.learn import ImageryConfig
 
 if TYPE_CHECKING:
-    from mindseye.learn.world import Layout
+    from mindseye.learn.imagined_world import Layout
 
 __all__ = [
     "ActionImagery",

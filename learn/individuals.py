@@ -24,7 +24,7 @@ from mindseye.learn.models import write_model
 from mindseye.learn.scoring import goal_calibration, imagery_scores
 from mindseye.learn.train import Model, greedy_success, train_model
 from mindseye.learn.transitions import Transitions, fetch_transitions, generic_transitions, icub_transitions
-from mindseye.seeds import learn_rng
+from mindseye.runtime.seeds import learn_rng
 from mindseye.vocab import ACTIONS, COLORS, EVENTS, POSTURES, TOOL_BEHIND_TOY, TOOL_FAR_FROM_TOY
 
 __all__ = ["Task", "run_task"]

@@ -21,8 +21,8 @@ from mindseye.dataset.format import FORMAT_VERSION, INDEX_PATH, PRODUCERS
 from mindseye.dataset.reader import Dataset
 from mindseye.errors import DatasetError
 from mindseye.learn.imagery import Imagery, imagery_from_arrays
+from mindseye.learn.imagined_world import Layout
 from mindseye.learn.train import Model
-from mindseye.learn.world import Layout
 
 __all__ = [
     "index_hash",

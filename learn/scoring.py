@@ -29,8 +29,8 @@ import numpy as np
 
 from mindseye.config.learn import ImageryConfig
 from mindseye.learn.imagery import Imagery, KernelImagery, RelativeImagery, map_moments, translate
+from mindseye.learn.imagined_world import Layout
 from mindseye.learn.transitions import Transitions
-from mindseye.learn.world import Layout
 
 __all__ = [
     "binary_iou",

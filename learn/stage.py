@@ -12,12 +12,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mindseye.config.learn import LearnConfig
+from mindseye.config.pipeline import LoadedConfig
 from mindseye.dataset.reader import Dataset
 from mindseye.errors import MindseyeError
-from mindseye.executor import PROCESS, ExecutorConfig, run_tasks
 from mindseye.learn.individuals import Task, run_task
 from mindseye.learn.models import index_hash, model_names, up_to_date
+from mindseye.runtime.executor import run_tasks
 
 __all__ = ["LearnResult", "learn"]
 
@@ -32,16 +32,16 @@ class LearnResult:
     problems: list[str]  # one line per dataset or individual that could not be learned
 
 
-def learn(
-    cfg: LearnConfig, *, seed: int, data_dir: Path, executor: ExecutorConfig = PROCESS, strict: bool = False
-) -> LearnResult:
-    """Train every individual of every configured dataset.
+def learn(loaded: LoadedConfig, *, strict: bool = False) -> LearnResult:
+    """Train every individual of every configured dataset of ``loaded``
+    (:func:`~mindseye.config.pipeline.load_pipeline`), under its ``data_dir``.
 
     An individual whose models are already written from this dataset's index with this configuration
     is kept (a killed run, started again, goes on where it stopped: every model folder is written
     atomically). A dataset or an individual that cannot be read (a missing, truncated or corrupt
     file) is reported and the others go on; with ``strict`` the first problem is raised.
     """
+    cfg, seed, data_dir, executor = loaded.config.learn, loaded.config.seed, loaded.data_dir, loaded.config.executor
     result = LearnResult({}, 0, 0, [])
 
     def problem(what: str, exc: BaseException) -> None:

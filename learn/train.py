@@ -23,9 +23,9 @@ from mindseye.config.learn import LearnConfig, variant_config
 from mindseye.learn.convergence import greedy_policy, train_cycles
 from mindseye.learn.hebbian import train_hebbian
 from mindseye.learn.imagery import Imagery, make_imagery
+from mindseye.learn.imagined_world import Layout, PlanningWorld, affordance_input, greedy, success_probability, trial
 from mindseye.learn.qlearning import LinearQ
 from mindseye.learn.transitions import Transitions, one_hot
-from mindseye.learn.world import Layout, PlanningWorld, affordance_input, greedy, success_probability, trial
 
 __all__ = ["Model", "Run", "greedy_success", "probe_situations", "train_model"]
 

@@ -23,10 +23,10 @@ from mindseye.dataset.generic import channel_planes, map_channels
 from mindseye.dataset.reader import Dataset
 from mindseye.dataset.splits import held_out_episodes
 from mindseye.errors import DatasetError
-from mindseye.learn.world import Layout
+from mindseye.learn.imagined_world import Layout
 from mindseye.perception.camera import CameraModel
 from mindseye.perception.pc_map import centroid, detect_color, object_map, pc_map
-from mindseye.sorting import object_units
+from mindseye.scenes.fetch_figures import object_units
 from mindseye.vocab import ACTIONS, BELIEFS, COLORS, EVENTS, belief_after
 
 __all__ = ["Transitions", "fetch_transitions", "generic_transitions", "icub_transitions", "learn_map_config", "one_hot"]

@@ -132,12 +132,9 @@ def _stage(name: str, loaded, strict: bool = False) -> tuple[list[str], bool]:
     """Run one stage; returns the problems it went on past (the datasets or individuals it could not
     do) and whether it did anything."""
     if name == "collect":
-        from mindseye.collect.run import collect
+        from mindseye.collect.stage import collect
 
-        cfg = loaded.config
-        done = collect(
-            cfg.collect, seed=cfg.seed, data_dir=loaded.data_dir, resolved_config=loaded.to_yaml(), executor=cfg.executor
-        )
+        done = collect(loaded, strict=strict)
         for path in done:
             print(f"collect: dataset written to {path}")
         return [], True
@@ -145,17 +142,14 @@ def _stage(name: str, loaded, strict: bool = False) -> tuple[list[str], bool]:
         from mindseye.learn.report import format_learn
         from mindseye.learn.stage import learn
 
-        cfg = loaded.config
-        result = learn(cfg.learn, seed=cfg.seed, data_dir=loaded.data_dir, executor=cfg.executor, strict=strict)
+        result = learn(loaded, strict=strict)
         print(format_learn(result.cards))
         print(f"learn: {result.learned} models learned, {result.kept} up to date and kept")
         return result.problems, bool(result.learned or result.kept)
     if name == "evaluate":  # the last of STAGES
         from mindseye.evaluate.stage import evaluate
 
-        cfg = loaded.config
-        run = cfg.evaluate.run or loaded.profile or "default"
-        result = evaluate(cfg, data_dir=loaded.data_dir, run=run, resolved_config=loaded.to_yaml(), strict=strict)
+        result = evaluate(loaded, strict=strict)
         for line in result.lines:
             print(line)
         if result.report.is_file():
@@ -200,7 +194,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     try:
         if args.command == "inspect" and args.check:
-            from mindseye.check import check_dataset
+            from mindseye.dataset.check import check_dataset
 
             problems = check_dataset(Path(args.path))
             for line in problems:
@@ -209,18 +203,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"{args.path}: {n} problem{'' if n == 1 else 's'}" if n else f"{args.path}: every file checked, no problem")
             return 1 if problems else 0
         if args.command == "export":
-            from mindseye.export import export_lerobot
+            from mindseye.interop.lerobot_export import export_lerobot
 
             print(f"export: LeRobot dataset written to {export_lerobot(Path(args.dataset), Path(args.out), args.fps)}")
             return 0
         if args.command == "inspect":  # reads only the dataset (which carries its own config.yaml)
-            from mindseye.summary import summarize
+            from mindseye.dataset.inspection import summarize
 
             print(summarize(Path(args.path)))
             return 0
         loaded = load_pipeline(args.config, args.profile, args.overrides)
         if args.command == "import":
-            from mindseye.importer import DEFAULT_CHANNELS, import_lerobot, parse_channel
+            from mindseye.interop.lerobot_import import DEFAULT_CHANNELS, import_lerobot, parse_channel
 
             try:
                 channels = [parse_channel(c) for c in args.channels] or list(DEFAULT_CHANNELS)

@@ -21,6 +21,7 @@ __all__ = [
     "OUTCOMES",
     "POSTURES",
     "SCENES",
+    "SITUATIONS",
     "SIDES",
     "TOOL_BEHIND_TOY",
     "TOOL_FAR_FROM_TOY",
@@ -42,6 +43,8 @@ LABELS: tuple[str, ...] = (*EVENTS, "none", "lost")
 POSTURES: tuple[str, ...] = ("tool_behind_toy", "small_gap", "large_gap", "larger_gap")
 TOOL_BEHIND_TOY = "tool_behind_toy"  # the test situations of section 4.6
 TOOL_FAR_FROM_TOY = "larger_gap"
+# The test situations of section 4.6, by the name the results use, and the posture each starts from.
+SITUATIONS: dict[str, str] = {"tool_behind_toy": TOOL_BEHIND_TOY, "tool_far_from_toy": TOOL_FAR_FROM_TOY}
 ICUB_PHASES: tuple[str, ...] = ("babbling", "pibb", "experience")
 
 # --- experiment 2: the Fetch object-classification scene -------------------------------------

@@ -11,7 +11,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def _block_layout():
-    from mindseye.learn.world import Layout
+    from mindseye.learn.imagined_world import Layout
 
     return Layout(1, 8, 24)
 
@@ -22,14 +22,13 @@ BLOCK_LAYOUT = _block_layout()  # the imagery tests' map: one channel, 8 x 24 ce
 def run_collect(tmp: Path, *overrides: str) -> list[Path]:
     """Run the collect stage from a copy of the repository's pipeline.yaml with ``overrides``,
     writing under ``tmp / "data"``; returns the dataset folders."""
-    from mindseye.collect.run import collect
+    from mindseye.collect.stage import collect
     from mindseye.config.pipeline import load_pipeline
 
     path = tmp / "pipeline.yaml"
     path.write_text((REPO / "pipeline.yaml").read_text())
     loaded = load_pipeline(path, overrides=[f"data_dir={tmp / 'data'}", *overrides])
-    cfg = loaded.config
-    return collect(cfg.collect, seed=cfg.seed, data_dir=loaded.data_dir, resolved_config=loaded.to_yaml())
+    return collect(loaded)
 
 
 # A small real collection of both scenes (80x60 images, one explored infant of 2 and 3 events, one
@@ -74,7 +73,7 @@ def chain_imagery():
 
     from mindseye.config.learn import ImageryConfig
     from mindseye.learn.imagery import SituatedImagery
-    from mindseye.learn.world import Layout
+    from mindseye.learn.imagined_world import Layout
 
     cells = np.eye(3)
     im = SituatedImagery(2, Layout(1, 1, 3), ImageryConfig(eta=1.0, winner_activation=1.0))
@@ -163,3 +162,11 @@ def transitions(layout, before, action, after, **fields):
     }
     values |= {k: (v if k == "camera" else np.asarray(v)) for k, v in fields.items()}
     return Transitions(layout, action=np.asarray(action), before=np.stack(before), after=np.stack(after), **values)
+
+
+def in_code(learn_cfg, data_dir: Path, seed: int = 0):
+    """A :class:`~mindseye.config.pipeline.LoadedConfig` of the default pipeline with ``learn_cfg``
+    (a LearnConfig) and ``seed``, writing under ``data_dir``: what a stage function takes."""
+    from mindseye.config.pipeline import LoadedConfig, PipelineConfig
+
+    return LoadedConfig.in_code(PipelineConfig(seed=seed, learn=learn_cfg), data_dir)

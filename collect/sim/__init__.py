@@ -6,6 +6,6 @@
 """
 
 from mindseye.collect.sim import fetch_sort, icub_tool  # noqa: F401  (registers the scenes)
-from mindseye.collect.sim.base import SCENES, ArmScene, Pose, make_scene
+from mindseye.collect.sim.base import SCENE_CLASSES, ArmScene, Pose, make_scene
 
-__all__ = ["SCENES", "ArmScene", "Pose", "make_scene"]
+__all__ = ["SCENE_CLASSES", "ArmScene", "Pose", "make_scene"]

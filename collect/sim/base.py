@@ -13,7 +13,7 @@ from mindseye.perception.camera import CameraModel
 
 __all__ = [
     "FULL_STATE",
-    "SCENES",
+    "SCENE_CLASSES",
     "ArmScene",
     "Pose",
     "SimulationError",
@@ -191,14 +191,14 @@ class ArmScene:
             self._renderer = None
 
 
-SCENES: dict[str, type] = {}  # name -> scene class, filled by @register_scene (dm_control's @SUITE.add)
+SCENE_CLASSES: dict[str, type] = {}  # name -> scene class, filled by @register_scene (dm_control's @SUITE.add)
 
 
 def register_scene(name: str):
     """Class decorator: make a scene buildable by name with :func:`make_scene`."""
 
     def add(cls: type) -> type:
-        SCENES[name] = cls
+        SCENE_CLASSES[name] = cls
         return cls
 
     return add
@@ -206,6 +206,6 @@ def register_scene(name: str):
 
 def make_scene(name: str, cfg: object) -> ArmScene:
     """Build the registered scene ``name`` from its config (e.g. ``make_scene("icub_tool", cfg)``)."""
-    if name not in SCENES:
-        raise KeyError(f"unknown scene {name!r} (expected one of: {', '.join(sorted(SCENES))})")
-    return SCENES[name](cfg)
+    if name not in SCENE_CLASSES:
+        raise KeyError(f"unknown scene {name!r} (expected one of: {', '.join(sorted(SCENE_CLASSES))})")
+    return SCENE_CLASSES[name](cfg)

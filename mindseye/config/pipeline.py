@@ -25,7 +25,7 @@ from __future__ import annotations
 import copy
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +35,7 @@ from mindseye.config.collect import CollectConfig
 from mindseye.config.evaluate import EvaluateConfig
 from mindseye.config.learn import LearnConfig
 from mindseye.config.params import ConfigError, check_known_keys, from_mapping, param, to_mapping
-from mindseye.executor import ExecutorConfig
+from mindseye.runtime.executor import ExecutorConfig
 
 __all__ = ["BenchConfig", "DEFAULT_CONFIG", "LoadedConfig", "PipelineConfig", "load_pipeline", "parse_resolved"]
 
@@ -77,6 +77,11 @@ class LoadedConfig:
     def data_dir(self) -> Path:
         """``data_dir`` is relative to the config file's folder (the packaged default's: the working folder)."""
         return ((self.base or self.source.parent) / self.config.data_dir).resolve()
+
+    @classmethod
+    def in_code(cls, config: PipelineConfig, data_dir: str | Path) -> LoadedConfig:
+        """A configuration built in code rather than read from a file, its outputs under ``data_dir``."""
+        return cls(replace(config, data_dir=str(Path(data_dir).resolve())), "", Path("(built in code)"))
 
     def to_yaml(self) -> str:
         """The resolved configuration, as written beside every output."""

@@ -1,7 +1,7 @@
 """Which episodes of a scene's dataset are held out to score the imagery, from its index rows alone.
 
 One rule, read by the learn stage (:mod:`mindseye.learn.transitions`) and written into an export's
-``test`` split (:mod:`mindseye.export`), so that a dataset exported and imported back is scored on
+``test`` split (:mod:`mindseye.interop.lerobot_export`), so that a dataset exported and imported back is scored on
 the transitions the learn stage holds out of the dataset itself (the learn stage scores the
 Fetch's test tasks apart, as its test positions; an export's one test split holds both):
 

@@ -20,7 +20,7 @@ table or the view). The same :func:`classify` labels two kinds of evidence of an
 * what the robot *perceives* (:func:`observe`): the toy's position on the table estimated from
   its camera frames (:func:`mindseye.perception.objects.locate_toy`), and contact *felt* when the
   tool, where the arm's joints put it (the ``tool_tip`` poses), came within ``felt_contact_margin``
-  of the toy where the first frame showed it (:mod:`mindseye.geometry`); vision alone decides
+  of the toy where the first frame showed it (:mod:`mindseye.scenes.geometry`); vision alone decides
   when the toy was hidden in that frame;
 * the physics ground truth logged beside it: the toy's simulated poses and the simulated tool-toy
   distance at every control step (``/evidence``).
@@ -38,10 +38,10 @@ import numpy as np
 
 from mindseye.config.collect import EventConfig, ICubToolSceneConfig, PCMapConfig
 from mindseye.errors import DatasetError
-from mindseye.geometry import Cylinder, ToolShape, closest_approach
 from mindseye.perception.camera import CameraModel
 from mindseye.perception.objects import Sighting, ToyShape, hidden_at, locate_toy
 from mindseye.perception.pc_map import color_masks, masks_touch
+from mindseye.scenes.geometry import Cylinder, ToolShape, closest_approach
 
 __all__ = [
     "FELT_DISTANCE_CAP",

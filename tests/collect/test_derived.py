@@ -13,7 +13,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from mindseye.collect.experiments.icub_tool import Infant, RolloutContext, explore_infant
+from mindseye.collect.exploration.icub_tool import Infant, RolloutContext, explore_infant
 from mindseye.config.collect import CollectConfig, DMPConfig, ExplorationConfig, PIBBConfig
 
 pytestmark = pytest.mark.slow

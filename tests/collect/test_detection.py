@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mindseye.collect.experiments.icub_tool import Infant, RolloutContext, rollout
+from mindseye.collect.exploration.icub_tool import Infant, RolloutContext, rollout
 from mindseye.collect.sim.icub_tool import POSTURES
 from mindseye.config.collect import CollectConfig
 from mindseye.dataset.writer import RotatingShardWriter

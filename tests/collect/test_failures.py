@@ -22,7 +22,7 @@ SITECUSTOMIZE = textwrap.dedent(
     """
     import os
     if os.environ.get("MINDSEYE_TEST_FAIL_INFANT"):
-        from mindseye.collect.experiments import icub_tool as _m
+        from mindseye.collect.exploration import icub_tool as _m
         from mindseye.errors import SimulationError
         _real, _count = _m.rollout, [0]
 
@@ -93,7 +93,7 @@ def test_one_failing_sibling_at_depth_2_leaves_its_siblings_as_they_were(tmp_pat
     (tmp_path / "a").mkdir()
     (tmp_path / "b").mkdir()
     (reference,) = run_collect(tmp_path / "a", *FETCH)
-    from mindseye.collect.experiments import fetch_sort as explore
+    from mindseye.collect.exploration import fetch_sort as explore
 
     real, calls = explore.execute_action, [0]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mindseye.collect.experiments.icub_tool import (
+from mindseye.collect.exploration.icub_tool import (
     RolloutResult,
     Skill,
     bind,
@@ -15,7 +15,7 @@ from mindseye.collect.experiments.icub_tool import (
     refine,
 )
 from mindseye.config.collect import CollectConfig, ExplorationConfig, InfantsConfig, PIBBConfig
-from mindseye.seeds import keyed_rng
+from mindseye.runtime.seeds import keyed_rng
 from mindseye.vocab import EVENTS
 
 

@@ -8,10 +8,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mindseye.collect.experiments.icub_tool import (
+from mindseye.collect.control.motor_noise import dmp_noise
+from mindseye.collect.exploration.icub_tool import (
     Infant,
     RolloutContext,
-    motor_noise,
     refine,
     rollout,
 )
@@ -58,7 +58,7 @@ def test_a_skill_accepted_under_noise_succeeds_in_most_noisy_replays(context):
         return rollout(ctx, theta, ex.search_image_rate, target, meta)
 
     def noise(k, i, r):
-        return motor_noise(ex, GOAL.size + 28, np.random.default_rng([1, k, i + 1, r]))
+        return dmp_noise(ex, GOAL.size + 28, np.random.default_rng([1, k, i + 1, r]))
 
     skill = refine(roll, np.r_[GOAL, np.zeros(28)], "pull", START, pibb, ex, np.random.default_rng(0), noise)
     assert skill.converged and skill.event == "pull"  # accepted: most of its mean's noisy rollouts pulled
@@ -66,6 +66,6 @@ def test_a_skill_accepted_under_noise_succeeds_in_most_noisy_replays(context):
     replays = []
     for seed in range(5):  # fresh noise, none of it seen by the refinement
         ctx.scene.reset(START)
-        theta = skill.theta + motor_noise(ex, skill.theta.size, np.random.default_rng([2, seed]))
+        theta = skill.theta + dmp_noise(ex, skill.theta.size, np.random.default_rng([2, seed]))
         replays.append(rollout(ctx, theta, 0.0, None, {"phase": "experience", "posture": START}).true)
     assert replays.count("pull") >= 4, replays  # the toy in reach and at rest

@@ -1,21 +1,23 @@
-"""Scenes and experiments are registered by name; both scenes are built in the one shared arena."""
+"""Scenes and explorations are registered by name; every registered scene is built in the one shared arena."""
 
 from __future__ import annotations
 
 import pytest
 
-from mindseye.collect.experiments import EXPERIMENTS
-from mindseye.collect.sim import SCENES, make_scene
+from mindseye.collect.exploration import EXPLORATIONS
+from mindseye.collect.sim import SCENE_CLASSES, make_scene
 from mindseye.config.collect import CollectConfig
 from mindseye.vocab import SCENES as SCENE_NAMES
 
+SCENE_CONFIGS = {"icub_tool": CollectConfig().icub_tool, "fetch_sort": CollectConfig().fetch_sort.scene}
 
-def test_every_scene_has_a_scene_class_and_an_experiment():
-    assert set(SCENES) == set(EXPERIMENTS) == set(SCENE_NAMES)
-    assert EXPERIMENTS["icub_tool"].side_tables == ("skills", "infants") and EXPERIMENTS["fetch_sort"].side_tables == ()
+
+def test_every_scene_has_a_scene_class_and_an_exploration():
+    assert set(SCENE_CLASSES) == set(EXPLORATIONS) == set(SCENE_NAMES)
+    assert EXPLORATIONS["icub_tool"].side_tables == ("skills", "infants") and EXPLORATIONS["fetch_sort"].side_tables == ()
     cfg = CollectConfig()
-    assert [i.index for i in EXPERIMENTS["icub_tool"].plan(cfg, 0)] == [0, 1]
-    assert [r.index for r in EXPERIMENTS["fetch_sort"].plan(cfg, 0)] == [0]
+    assert [i.index for i in EXPLORATIONS["icub_tool"].plan(cfg, 0)] == [0, 1]
+    assert [r.index for r in EXPLORATIONS["fetch_sort"].plan(cfg, 0)] == [0]
 
 
 def test_an_unknown_scene_is_refused():
@@ -24,10 +26,9 @@ def test_an_unknown_scene_is_refused():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    ("name", "cfg"), [("icub_tool", CollectConfig().icub_tool), ("fetch_sort", CollectConfig().fetch_sort.scene)]
-)
-def test_both_scenes_share_the_arena(name, cfg):
+@pytest.mark.parametrize("name", sorted(SCENE_CLASSES))
+def test_every_registered_scene_shares_the_arena(name):
+    cfg = SCENE_CONFIGS[name]  # a scene registered without its entry here fails: add its config
     scene = make_scene(name, cfg)
     m = scene.model
     try:

@@ -20,7 +20,7 @@ from support import REPO
 
 from mindseye.dataset.reader import Dataset
 from mindseye.errors import DatasetError
-from mindseye.lifeline import FolderLock
+from mindseye.runtime.folder_lock import FolderLock
 
 pytestmark = pytest.mark.slow
 

@@ -87,7 +87,7 @@ def test_steps_log_images_and_poses_before_and_after(fetch_run):
 
 @pytest.mark.slow
 def test_inspect_lists_the_sequences_per_colour_and_side(fetch_run):
-    from mindseye.summary import summarize
+    from mindseye.dataset.inspection import summarize
 
     text = summarize(fetch_run.root)
     lines = [line for line in text.splitlines() if line.startswith(("  red, centre", "  blue, centre"))]
@@ -196,7 +196,7 @@ def test_robots_differ_by_experience(robots_run):
 @pytest.mark.slow
 def test_colour_and_place_are_perceived_and_can_be_perceived_again(robots_run):
     from mindseye.events import perceive_fetch
-    from mindseye.sorting import sorting_figures
+    from mindseye.scenes.fetch_figures import sorting_figures
 
     cfg = robots_run.config.collect
     rows = robots_run.rows

@@ -10,7 +10,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from mindseye.collect.experiments.icub_tool import Infant, RolloutContext, rollout
+from mindseye.collect.exploration.icub_tool import Infant, RolloutContext, rollout
 from mindseye.collect.sim.icub_tool import POSTURES
 from mindseye.config.collect import CollectConfig
 from mindseye.dataset.reader import Dataset

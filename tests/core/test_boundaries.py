@@ -38,9 +38,10 @@ def test_every_core_and_learn_module_imports_no_simulator():
     assert result.returncode == 0, result.stdout + result.stderr
 
 
-def test_the_simulator_free_controllers_import_no_simulator():
+def test_the_simulator_free_controllers_and_the_tested_mind_import_no_simulator():
     code = (
         "import sys, mindseye.collect, mindseye.collect.control.dmp, mindseye.collect.control.pibb\n"
+        "import mindseye.evaluate.mind, mindseye.evaluate.cell_figures\n"
         "bad = [m for m in ('mujoco', 'mink', 'rerun') if m in sys.modules]; print(bad); sys.exit(bool(bad))\n"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
@@ -62,7 +63,7 @@ def test_imports_point_one_way():
     """core -> nothing of the stages; learn -> core only; collect -> core; evaluate -> core, learn, collect."""
     allowed = {"mindseye": (), "learn": (), "collect": (), "evaluate": ("learn", "collect")}
     files = [Path(d) / f for d, _, names in os.walk(ROOT, followlinks=True) for f in names if f.endswith(".py")]
-    assert ROOT / "collect" / "run.py" in files  # the stage folders are reached through their links
+    assert ROOT / "collect" / "stage.py" in files  # the stage folders are reached through their links
     for path in files:
         part = path.relative_to(ROOT).parts[0]
         owner = part if part in STAGES else "mindseye"

@@ -23,7 +23,7 @@ def test_the_wheel_holds_the_stages_and_the_default_config(tmp_path):
     (wheel,) = tmp_path.glob("mindseye-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
     assert "mindseye/config/pipeline.yaml" in names
-    for module in ("collect/run.py", "collect/sim/icub_tool.py", "learn/stage.py", "learn/imagery.py", "evaluate/stage.py"):
+    for module in ("collect/stage.py", "collect/sim/icub_tool.py", "learn/stage.py", "learn/imagery.py", "evaluate/stage.py"):
         assert f"mindseye/{module}" in names, module
     default = zipfile.ZipFile(wheel).read("mindseye/config/pipeline.yaml").decode()
     assert default == (REPO / "pipeline.yaml").read_text()

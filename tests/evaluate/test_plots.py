@@ -253,8 +253,8 @@ def _find(fig, gid):
 def test_learning_curves_draw_each_curve_its_band_and_converged_point(tmp_path):
     """One panel per experiment-1 situation and one for experiment 2; each line's y values are its
     rates in checkpoint order, its band spans the Wilson interval, and a possible share is drawn."""
+    from mindseye.evaluate.cell_figures import CurvePoint
     from mindseye.evaluate.stats import wilson
-    from mindseye.evaluate.summary import CurvePoint
 
     def point(exp, sit, variant, strategy, cycles, k, n, conv=False, possible=None):
         return CurvePoint(exp, variant, strategy, sit, cycles, conv, wilson(k, n), possible, 0.0, 0.0, 0.0)

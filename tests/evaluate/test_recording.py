@@ -15,7 +15,7 @@ import pytest
 import rerun as rr
 from support import blueprint_containers, blueprint_views, query_matches
 
-from mindseye.evaluate.experiments import Trace
+from mindseye.evaluate.mind import Trace
 from mindseye.evaluate.recording import (
     RecordedTest,
     Recording,

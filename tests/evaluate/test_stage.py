@@ -16,13 +16,15 @@ from mindseye.cli import main
 from mindseye.collect.sim.icub_tool import ICubToolScene
 from mindseye.config.learn import ImageryConfig, LearnConfig
 from mindseye.dataset.reader import Dataset
-from mindseye.evaluate.experiments import SITUATIONS, EvalTask, _replays, plan_ceiling
+from mindseye.evaluate.icub_replays import plan_ceiling, replay_skills
+from mindseye.evaluate.mind import EvalTask
 from mindseye.evaluate.view import rerun_command
 from mindseye.evaluate.worlds import ICubWorld
 from mindseye.learn.imagery import make_imagery
+from mindseye.learn.imagined_world import Layout, PlanningWorld
 from mindseye.learn.transitions import icub_transitions
-from mindseye.learn.world import Layout, PlanningWorld
-from mindseye.possible import retrievals
+from mindseye.scenes.icub_figures import retrievals
+from mindseye.vocab import SITUATIONS
 
 pytestmark = pytest.mark.slow
 
@@ -147,7 +149,7 @@ def test_a_logged_two_skill_retrieval_is_replayed_as_one_plan(evaluated):
     collect = ds.config.collect
     scene = ICubToolScene(collect.icub_tool)
     try:
-        rows = _replays(task, ds, scene, thetas, events, plans=True)
+        rows = replay_skills(task, ds, scene, thetas, events, plans=True)
         plan = next(
             r for r in rows if (r["neuron"], r["second"], r["posture"]) == (first["neuron"], second["neuron"], first["posture"])
         )
@@ -262,7 +264,7 @@ def test_the_recording_opens_on_overviews_with_their_data_and_names_the_tests_ta
 def test_the_same_config_gives_the_same_results_on_one_worker_without_replays_or_curves(evaluated):
     # (the models were learned on two workers: a learn setting that names no model property, such
     # as its workers, does not make them another configuration's)
-    # Every purpose draws from its own stream (mindseye.seeds), so the tests' rows depend neither on
+    # Every purpose draws from its own stream (mindseye.runtime.seeds), so the tests' rows depend neither on
     # the workers nor on whether the replays and learning curves ran beside them; only the reactive
     # strategy's converged training, which runs on the curve's infants, goes with the curves.
     data, path, sets = evaluated

@@ -8,11 +8,12 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+from support import transitions
 
 from mindseye.config.learn import LearnConfig
+from mindseye.learn.imagined_world import Layout
 from mindseye.learn.train import train_model
 from mindseye.learn.transitions import Transitions
-from mindseye.learn.world import Layout
 
 _LAYOUT = Layout(1, 4, 5, 10, (8, 2))  # a 5x4 object map, 8 beliefs, 2 colours
 _CFG = LearnConfig()
@@ -26,11 +27,7 @@ def _experience(seed: int, n: int) -> Transitions:
     before[:, : _LAYOUT.map_size] = rng.random((n, _LAYOUT.map_size)) < 0.3
     before[np.arange(n), _LAYOUT.map_size + rng.integers(0, 8, n)] = 1.0  # a belief
     before[np.arange(n), _LAYOUT.map_size + 8 + rng.integers(0, 2, n)] = 1.0  # a colour
-    return Transitions(
-        _LAYOUT, np.arange(n), rng.integers(0, 8, n), before, before.copy(), np.zeros(n, bool), np.zeros(n, bool),
-        np.ones(n, bool), -np.ones(n, np.int64), np.array([""] * n, object), -np.ones(n, np.int64),
-        np.array([""] * n, object), None,
-    )  # fmt: skip
+    return transitions(_LAYOUT, before, rng.integers(0, 8, n), before.copy(), moved=np.zeros(n, bool))
 
 
 def _join(a: Transitions, b: Transitions) -> Transitions:

@@ -11,8 +11,8 @@ from mindseye.learn.choice import softmax
 from mindseye.learn.goal import goal_reward, region_mask
 from mindseye.learn.hebbian import activate, hebbian_step, train_hebbian
 from mindseye.learn.imagery import SituatedImagery, kohonen_step, relative_distance
+from mindseye.learn.imagined_world import Layout, PlanningWorld, greedy, trial
 from mindseye.learn.qlearning import LinearQ, features
-from mindseye.learn.world import Layout, PlanningWorld, greedy, trial
 from mindseye.perception.camera import CameraModel
 
 
@@ -210,18 +210,15 @@ def test_the_learn_stage_trains_ours_on_drawn_repeats_when_asked():
     one below, ``expected`` holds it at its expected value."""
     from dataclasses import replace
 
-    from support import BLOCK_LAYOUT, block
+    from support import BLOCK_LAYOUT, block, transitions
 
     from mindseye.config.learn import LearnConfig
     from mindseye.learn.train import train_model
-    from mindseye.learn.transitions import Transitions
 
     n = 4
-    tr = Transitions(
-        BLOCK_LAYOUT, np.arange(n), np.array([0, 0, 1, 1]), np.stack([block(2)] * n),
-        np.stack([block(10), block(10), block(10), block(2)]), np.zeros(n, bool), np.ones(n, bool), np.ones(n, bool),
-        -np.ones(n, np.int64), np.array(["a"] * n, object), -np.ones(n, np.int64), np.array([""] * n, object), None,
-    )  # fmt: skip
+    tr = transitions(
+        BLOCK_LAYOUT, [block(2)] * n, [0, 0, 1, 1], [block(10), block(10), block(10), block(2)], start=np.array(["a"] * n, object)
+    )
     reward = lambda s: float(BLOCK_LAYOUT.map(s)[0, :, 9:].sum() > 0)  # noqa: E731
     starts = {"a": block(2)}
     x = BLOCK_LAYOUT.q_input(block(2), LearnConfig().q)
@@ -290,7 +287,7 @@ def test_a_test_chooses_by_expected_value_where_the_most_probable_outcome_hides_
     1 stays. Trained on the most probable outcome both are worth 0: nothing tells them apart; trained
     on the expectation action 0 is worth 0.3, and the greedy plan's success probability over the
     imagined outcomes is 0.3."""
-    from mindseye.learn.world import success_probability
+    from mindseye.learn.imagined_world import success_probability
 
     layout, reward = Layout(1, 1, 3), lambda s: float(s[2] > 0.5)  # noqa: E731
 

@@ -9,8 +9,8 @@ from support import chain_imagery
 
 from mindseye.config.learn import ChoiceConfig, QConfig
 from mindseye.learn.convergence import greedy_policy, train_cycles
+from mindseye.learn.imagined_world import PlanningWorld, trial
 from mindseye.learn.qlearning import LinearQ
-from mindseye.learn.world import PlanningWorld, trial
 
 
 def _scripted(policies, rewards):

@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+from support import in_code
 
 from mindseye.config.learn import LearnConfig
 from mindseye.dataset.format import FETCH_COLUMNS, ICUB_COLUMNS, INDEX_COLUMNS
@@ -60,7 +61,7 @@ def test_the_learn_stage_learns_a_generic_dataset_and_scores_it_against_the_base
     assert ds.scene == "generic" and not (tmp_path / "blobs" / "config.yaml").exists()
     assert set(ds.info["channels"]) == {"/episode", "/camera/image"}  # what it holds, nothing else
     cfg = LearnConfig(datasets=("blobs",), workers=1)
-    result = learn(cfg, seed=0, data_dir=tmp_path, strict=True)
+    result = learn(in_code(cfg, tmp_path), strict=True)
     (card,) = result.cards["blobs"]
     m = card["metrics"]["imagery"]
     assert card["name"] == "source-000" and card["actions"] == ["left", "right", "stay"] and card["map_channels"] == ["blob"]
@@ -108,7 +109,7 @@ def test_models_of_two_imagery_kinds_are_kept_side_by_side_and_a_channel_coverin
     kinds = {}
     for kind in ("kernel", "relative"):
         cfg = replace(base, models=f"models-{kind}", imagery=replace(base.imagery, kind=kind))
-        (card,) = learn(cfg, seed=0, data_dir=tmp_path, strict=True).cards["blobs"]
+        (card,) = learn(in_code(cfg, tmp_path), strict=True).cards["blobs"]
         kinds[kind] = json.loads((tmp_path / f"models-{kind}" / "blobs" / "source-000" / "card.json").read_text())
         assert kinds[kind]["metrics"]["imagery"]["kind"] == kind == card["metrics"]["imagery"]["kind"]
         assert card["metrics"]["warnings"] == []  # the blob covers 8 x 8 of 64 x 48 pixels
@@ -117,7 +118,7 @@ def test_models_of_two_imagery_kinds_are_kept_side_by_side_and_a_channel_coverin
     with GenericWriter(tmp_path / "grey", [MapChannel("floor", hue=(0, 179), min_saturation=0, min_value=100)]) as w:
         for k in range(10):
             w.add(_frame(8), _frame(16), "right", split="test" if k >= 8 else "train")
-    (card,) = learn(replace(base, datasets=("grey",)), seed=0, data_dir=tmp_path, strict=True).cards["grey"]
+    (card,) = learn(in_code(replace(base, datasets=("grey",)), tmp_path), strict=True).cards["grey"]
     assert card["metrics"]["channel_coverage"]["floor"] == 1.0
     (warning,) = card["metrics"]["warnings"]
     assert warning.startswith("map channel floor covers 100 % of the map (above 50 %)")

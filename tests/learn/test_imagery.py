@@ -17,7 +17,7 @@ from mindseye.learn.imagery import (
     translate,
     tricube,
 )
-from mindseye.learn.world import Layout
+from mindseye.learn.imagined_world import Layout
 
 LAY = BLOCK_LAYOUT
 

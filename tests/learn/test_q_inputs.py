@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from mindseye.config.learn import QConfig
+from mindseye.learn.imagined_world import Layout
 from mindseye.learn.qlearning import LinearQ, features
-from mindseye.learn.world import Layout
 
 BLOCKS = QConfig(input="blocks", step="normalised")  # the default form: the Fetch's belief x colour only
 WITH = QConfig(input="blocks", step="normalised", conjunction="with")  # the conjunction beside the blocks

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from support import BLOCK_LAYOUT as LAY
 from support import block
+from support import transitions as support_transitions
 
 from mindseye.config.learn import ImageryConfig
 from mindseye.learn.imagery import RelativeImagery
@@ -14,22 +15,9 @@ from mindseye.learn.transitions import Transitions
 
 
 def transitions(before, action, after, moved=None, group=None) -> Transitions:
-    n = len(action)
-    return Transitions(
-        LAY,
-        np.arange(n),
-        np.asarray(action),
-        np.stack(before),
-        np.stack(after),
-        np.zeros(n, bool),
-        np.ones(n, bool) if moved is None else np.asarray(moved),
-        np.ones(n, bool),
-        -np.ones(n, int),
-        np.array([""] * n, object),
-        -np.ones(n, int),
-        np.array([""] * n if group is None else group, object),
-        None,
-    )
+    fields = {} if moved is None else {"moved": np.asarray(moved)}
+    fields |= {} if group is None else {"group": np.array(group, object)}
+    return support_transitions(LAY, before, action, after, **fields)
 
 
 def test_binary_iou():
@@ -81,7 +69,7 @@ def test_scores_of_an_imagery_against_its_baselines():
 
 
 def test_the_channels_are_pooled_and_nothing_predicted_where_nothing_is_scores_one():
-    from mindseye.learn.world import Layout
+    from mindseye.learn.imagined_world import Layout
 
     lay = Layout(2, 8, 24)
     one, empty = LAY.map(block(4))[0], np.zeros((8, 24))
@@ -90,16 +78,10 @@ def test_the_channels_are_pooled_and_nothing_predicted_where_nothing_is_scores_o
         return lay.pack(np.stack([a, b]))
 
     # channel 0 imagined right (4 cells), channel 1 imagined at 4 while it is at 5 (2 of 6 cells)
-    train = Transitions(
-        lay, *(np.arange(1),), np.array([0]), situation(one, one)[None], situation(one, LAY.map(block(4))[0])[None],
-        np.zeros(1, bool), np.ones(1, bool), np.ones(1, bool), -np.ones(1, int), np.array([""], object),
-        -np.ones(1, int), np.array([""], object), None,
-    )  # fmt: skip
-    test = Transitions(
-        lay, np.arange(2), np.array([0, 0]), np.stack([situation(one, one), situation(empty, empty)]),
-        np.stack([situation(one, LAY.map(block(5))[0]), situation(empty, empty)]),
-        np.ones(2, bool), np.ones(2, bool), np.ones(2, bool), -np.ones(2, int), np.array(["", ""], object),
-        -np.ones(2, int), np.array(["", ""], object), None,
+    train = support_transitions(lay, [situation(one, one)], [0], [situation(one, LAY.map(block(4))[0])])
+    test = support_transitions(
+        lay, [situation(one, one), situation(empty, empty)], [0, 0],
+        [situation(one, LAY.map(block(5))[0]), situation(empty, empty)], held_out=np.ones(2, bool),
     )  # fmt: skip
     im = RelativeImagery(1, lay, ImageryConfig(neighbours=1)).fit(train.before, train.action, train.after)
     s = imagery_scores(im, train, test, 1, ("a", "b"), ImageryConfig(neighbours=1))

@@ -1,0 +1,1 @@
+"""Datasets in other formats: the LeRobot v3 export (:mod:`.lerobot_export`) and import (:mod:`.lerobot_import`)."""
