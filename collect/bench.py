@@ -27,7 +27,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 import mujoco
 import numpy as np
@@ -236,14 +236,14 @@ def bench_rollouts(cfg: PipelineConfig, b: BenchConfig) -> tuple[list[BenchRow],
                             mujoco.mj_step(scene.model, data, nstep=substeps)
                 return len(trajectories)
 
-            frames = statistics.median(int(t.sum()) for t in takes)
-            name = f"{phase} rollouts ({frames:g} frames, settle included)"
+            median_frames = statistics.median(int(t.sum()) for t in takes)
+            name = f"{phase} rollouts ({median_frames:g} frames, settle included)"
             rows.append(_side_by_side(name, "rollouts/s", ours, bare, b.repeats))
         rows.append(_bench_settle(scene, posture, trajectories, substeps, c.exploration.settle_steps, c.events, b.repeats))
         writer.close()
     renderer.close()
     # Bytes per image: one experience rollout's frames, written in each format.
-    frames = []
+    frames: list[np.ndarray] = []
     scene.reset(posture)
     traj = trajectories[0]
     take = frame_schedule(traj.time, c.exploration.experience_image_rate)
@@ -383,7 +383,7 @@ def _bench_fetch_actions(scene: FetchScene, cfg: ActionConfig, repeats: int) -> 
 
     from mindseye.collect.control.ik import execute_action
 
-    def run(solver: str) -> Callable[[], int]:
+    def run(solver: Literal["arm", "mink"]) -> Callable[[], int]:
         actions = replace(cfg, solver=solver)
 
         def go() -> int:

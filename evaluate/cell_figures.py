@@ -112,7 +112,7 @@ def tool_use_figures(
             cells[("h2", r["cycles"], r["situation"])].append(r)
     out = []
     for (hyp, x, situation), mine in sorted(cells.items()):
-        by = defaultdict(dict)  # strategy -> infant -> row
+        by: defaultdict[str, dict[int, Mapping[str, Any]]] = defaultdict(dict)  # strategy -> infant -> row
         for r in mine:
             by[r["strategy"]][r["infant"]] = r
         rates = {s: wilson(sum(r["success"] for r in v.values()), len(v), level) for s, v in by.items()}

@@ -4,7 +4,7 @@ positions and colours the collect stage drew for that robot), in the simulator (
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -78,7 +78,8 @@ def fetch_test(
     p1 = scene.object_pose().position
     judged = None
     if not error:
-        judged = fetch_sorted(p0, p1, tester.frame, out["camera"], t["color"], f, tester.cfg.pc_map, side_offset)
+        frame = cast(np.ndarray, tester.frame)  # the frame the world saw last (reset and every step see one)
+        judged = fetch_sorted(p0, p1, frame, out["camera"], t["color"], f, tester.cfg.pc_map, side_offset)
     first = observer.first if observer.first is not None else np.full(len(ACTIONS), np.nan)
     return {
         "task": t["task"],

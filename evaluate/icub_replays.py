@@ -63,8 +63,8 @@ def replay_skills(
     for r in mine.values():
         if r["chain_parent"] == -1:
             logged.setdefault((r["posture"], int(r["neuron"]), -1), []).append(bool(r["toy_in_reach"]))
-        elif (first := mine.get(r["chain_parent"])) is not None:
-            logged.setdefault((first["posture"], int(first["neuron"]), int(r["neuron"])), []).append(bool(r["toy_in_reach"]))
+        elif (parent := mine.get(r["chain_parent"])) is not None:
+            logged.setdefault((parent["posture"], int(parent["neuron"]), int(r["neuron"])), []).append(bool(r["toy_in_reach"]))
     out = []
     collect, lc = ds.config.collect, task.learn
     layout = Layout(2, lc.map_height, lc.map_width)  # the world's camera is not read here
@@ -90,6 +90,7 @@ def replay_skills(
                 }
             )
             if viewer is not None and reward is not None and mind is not None and mind.allowed[neuron]:
+                assert start is not None  # the viewer's start
                 out[-1] |= imagined_skill_goal(mind, recall, start, neuron, reward)
     retrieving = sorted(k for k, v in logged.items() if plans and k[2] >= 0 and k[0] in SITUATIONS.values() and any(v))
     for posture, first, second in retrieving:

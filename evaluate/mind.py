@@ -136,13 +136,13 @@ class Observer:
         self._frame = world.frame  # the image of the situation the next step starts from
 
     def __call__(self, st: Step) -> None:
-        if st.index == 0:
+        if st.number == 0:
             self.first = np.asarray(st.activation, float).copy()
         if self.trace is not None:
             lay = self.mind.layout
             self.trace.steps.append(
                 {
-                    "step": st.index,
+                    "step": st.number,
                     "sim_time": float(self.world.scene.time),
                     "image": self._frame,
                     "pc_map": lay.map(st.situation).copy(),

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
@@ -54,7 +55,8 @@ def _suptitle(fig: Figure, title: str) -> None:
     """The figure title, wrapped onto more lines until it fits the figure's width (a one-panel
     figure is narrower than a long title)."""
     text = fig.suptitle(title)
-    renderer = fig.canvas.get_renderer()
+    # the figure's FigureCanvasAgg (_new_figure) has it; matplotlib's stubs declare only FigureCanvasBase
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
     room, chars = 0.96 * fig.bbox.width, len(title)
     while text.get_window_extent(renderer).width > room and chars > 12:
         chars = int(chars * 0.85)
@@ -125,7 +127,7 @@ def development(
 
     fig = _new_figure(4.2 * len(strategies), 3.9)
     axes = fig.subplots(1, len(strategies), sharey=True, squeeze=False)[0]
-    handles: dict[str, object] = {}
+    handles: dict[str, Artist] = {}
     pad = 0.5 * (max(x_ticks) - min(x_ticks)) / max(len(x_ticks) - 1, 1)
     for ax, strategy in zip(axes, strategies):
         for situation, (name, colour) in SITUATIONS.items():
@@ -145,8 +147,8 @@ def development(
                 if possible:
                     px, py = np.array(possible, dtype=float).T
                     ax.plot(px, 100.0 * py, color=colour, ls=":", lw=1.5, label=f"{name} (possible)", gid=f"{gid}/possible")
-            values = (paper or {}).get(situation)
-            known = [(t, v) for t, v in zip(x_ticks, values or ()) if v is not None]
+            paper_values = (paper or {}).get(situation)
+            known = [(t, v) for t, v in zip(x_ticks, paper_values or ()) if v is not None]
             if known:
                 kx, ky = np.array(known, dtype=float).T
                 ax.plot(

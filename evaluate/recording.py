@@ -64,6 +64,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
+from typing import Any
 
 import cv2
 import numpy as np
@@ -255,9 +256,9 @@ def choice_text(
     lines += ["", "| | neuron | PMC | Q | |", "| --- | --- | ---: | ---: | --- |"]
     for k, name in enumerate(labels):
         bar = "\u2588" * int(round(10 * max(pmc[k], 0.0) / top)) if top > 0 and np.isfinite(pmc[k]) else ""
-        q = "-" if q_values is None else f"{float(q_values[k]):.3f}"
+        q_text = "-" if q_values is None else f"{float(q_values[k]):.3f}"
         mark = "\u25b6" if k == chosen else ""
-        lines.append(f"| {mark} | {name} | {pmc[k]:.3f} | {q} | {bar} |")
+        lines.append(f"| {mark} | {name} | {pmc[k]:.3f} | {q_text} | {bar} |")
     return "\n".join(lines)
 
 
@@ -508,7 +509,7 @@ class Recording:
             self._log(f"{t}/imagined", rr.Image(map_image(imagined)))
             self._log_outline(f"{t}/camera/imagined", e, imagined, _IMAGINED_COLOUR, _IMAGINED_WIDTH)
         self._log(f"{t}/pmc", rr.BarChart(pmc))
-        args = {"labels": tuple(labels), "pmc": pmc, "chosen": int(chosen), "q_values": q_values}
+        args: dict[str, Any] = {"labels": tuple(labels), "pmc": pmc, "chosen": int(chosen), "q_values": q_values}
         args["goal_probability"] = goal_probability
         shown = np.zeros_like(np.asarray(pc_map, float)) if imagined is None else np.asarray(imagined, float)
         self._choices[t] = (int(step), args, np.asarray(pc_map, float), shown)
@@ -630,12 +631,8 @@ class Recording:
         planes = np.asarray(pc_map, float)
         strips = [outline(p, camera.width, camera.height) for p in planes]
         radii = np.concatenate([np.full(len(s), width / 2 if k == len(planes) - 1 else width / 4) for k, s in enumerate(strips)])
-        self._log(
-            path,
-            rr.LineStrips2D(
-                np.concatenate(strips) if strips else np.zeros((0, 2, 2)), colors=colour, radii=radii, draw_order=10.0
-            ),
-        )
+        segments: np.ndarray = np.concatenate(strips) if strips else np.zeros((0, 2, 2))
+        self._log(path, rr.LineStrips2D(segments, colors=colour, radii=radii, draw_order=10.0))
 
     def _part(self, name: str) -> str:
         part = entity_part(name)

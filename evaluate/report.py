@@ -238,7 +238,7 @@ def _record(
         if t.steps:
             q_of.setdefault((t.experiment, t.individual), t)
     focus = {key: q_focus(t.q, np.shape(t.steps[0]["pc_map"])) for key, t in q_of.items()}
-    overviews = {e: list(f) for e, f in figures.items()}
+    overviews: dict[str, list[str]] = {e: list(f) for e, f in figures.items()}
     with Recording(path, run, experiments, {e: views.get(e, []) for e in experiments}, overviews, focus) as rec:
         for e in experiments:
             if scene_of[e] in cameras:

@@ -75,7 +75,7 @@ def _tasks(cfg: PipelineConfig, data_dir: Path, name: str) -> list[EvalTask]:
     root = data_dir / name
     ds = Dataset(root)
     if ds.scene not in _RUNNERS:
-        raise ConfigError(f"evaluate.datasets: {name} is a {ds.scene!r} dataset; evaluate runs icub_tool and fetch_sort")
+        raise ConfigError("evaluate.datasets", f"{name} is a {ds.scene!r} dataset; evaluate runs icub_tool and fetch_sort")
     # an explored infant is a task if it gave infants to evaluate; a robot, if it has episodes
     owners = ds.table("infants") if ds.scene == "icub_tool" else ds.rows
     individuals = sorted({r["individual"] for r in owners})
@@ -221,7 +221,7 @@ def _save_task(folder: Path, task: EvalTask, result: dict[str, Any]) -> None:
 
     def savez(path: Path) -> None:
         with open(path, "wb") as f:  # a file, not a name: np.savez would append ".npz" to the temporary name
-            np.savez(f, **arrays)
+            np.savez(f, **arrays)  # type: ignore[arg-type]  # numpy's stubs match **arrays against allow_pickle: bool
 
     atomic_write(stem.with_suffix(".npz"), savez)
     atomic_write(stem.with_suffix(".json"), lambda p: p.write_text(json.dumps(meta, default=float)))
@@ -326,11 +326,11 @@ def evaluate(loaded: LoadedConfig, *, strict: bool = False) -> Evaluation:
         except MindseyeError as exc:
             problem(f"dataset {name}", exc)
             continue
-        loaded = [_load_task(saved, t) for t in tasks]  # a task saved before (None: not, or unreadable)
-        n_todo = sum(r is None for r in loaded)
+        saved_before = [_load_task(saved, t) for t in tasks]  # a task saved before (None: not, or unreadable)
+        n_todo = sum(r is None for r in saved_before)
         log.info("evaluate %s: %d tasks on %d workers (%d done before)", name, n_todo, cfg.evaluate.workers, len(tasks) - n_todo)
-        plan.append((tasks, loaded))
-    todo = [t for tasks, loaded in plan for t, r in zip(tasks, loaded) if r is None]
+        plan.append((tasks, saved_before))
+    todo = [t for tasks, saved_before in plan for t, r in zip(tasks, saved_before) if r is None]
     failed: set[str] = set()
 
     def on_error(task: EvalTask, exc: BaseException) -> None:
@@ -340,9 +340,9 @@ def evaluate(loaded: LoadedConfig, *, strict: bool = False) -> Evaluation:
     names = ", ".join(dict.fromkeys(t.dataset for t in todo))
     job = functools.partial(_run_saving, saved)
     ran = iter(run_tasks(job, todo, cfg.evaluate.workers, f"evaluate {names}", cfg.executor, None if strict else on_error))
-    for tasks, loaded in plan:  # each dataset's results: those saved before, then those run now, in task order
-        results = [r for r in loaded if r is not None]
-        results += [next(ran) for t, r in zip(tasks, loaded) if r is None and _task_stem(t) not in failed]
+    for tasks, saved_before in plan:  # each dataset's results: those saved before, then those run now, in task order
+        results = [r for r in saved_before if r is not None]
+        results += [next(ran) for t, r in zip(tasks, saved_before) if r is None and _task_stem(t) not in failed]
         for result in results:
             rows += result["rows"]
             costs += result["costs"]

@@ -29,7 +29,7 @@ from mindseye.config.collect import CollectConfig, control_substeps
 from mindseye.learn.imagined_world import Layout
 from mindseye.learn.transitions import fetch_units, learn_map_config, one_hot
 from mindseye.perception.pc_map import detect_color, object_map, pc_map
-from mindseye.vocab import ACTIONS, BELIEFS, INIT, belief_after
+from mindseye.vocab import ACTIONS, BELIEFS, INIT, Color, belief_after
 
 __all__ = ["FetchWorld", "ICubWorld"]
 
@@ -116,7 +116,7 @@ class FetchWorld:
         beliefs = one_hot(BELIEFS.index(self.belief), len(BELIEFS))
         return self.layout.pack(object_map(self.frame, self._pc), np.r_[beliefs, fetch_units(self.units)])
 
-    def reset(self, color: str, position: np.ndarray) -> np.ndarray:
+    def reset(self, color: Color, position: np.ndarray) -> np.ndarray:
         self.scene.reset(color, np.asarray(position, float))
         self.belief, self.units, self._previous = INIT, "", None
         return self.see()

@@ -32,9 +32,13 @@ class Curve(NamedTuple):
 
 
 def greedy_policy(
-    q: LinearQ, layout: Layout, probes: Sequence[np.ndarray], allowed: np.ndarray, affordance: np.ndarray | None
+    q: LinearQ,
+    layout: Layout,
+    probes: Sequence[np.ndarray] | np.ndarray,
+    allowed: np.ndarray,
+    affordance: np.ndarray | None,
 ) -> tuple[int, ...]:
-    """The most active allowed neuron (affordance + Q) at each probe situation."""
+    """The most active allowed neuron (affordance + Q) at each probe situation (``probes``: one a row)."""
     return tuple(int(np.argmax(np.where(allowed, activation(p, layout, q, affordance), -np.inf))) for p in probes)
 
 

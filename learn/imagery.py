@@ -563,7 +563,12 @@ class KernelImagery(RelativeImagery):
         self.validation = {(h, r): v for h, r, v in np.asarray(arrays["validation"], float).reshape(-1, 3).tolist()}
 
 
-_KINDS = {"action": ActionImagery, "situated": SituatedImagery, "relative": RelativeImagery, "kernel": KernelImagery}
+_KINDS: dict[str, type[ActionImagery | SituatedImagery | RelativeImagery]] = {
+    "action": ActionImagery,
+    "situated": SituatedImagery,
+    "relative": RelativeImagery,
+    "kernel": KernelImagery,
+}
 
 
 def make_imagery(n_actions: int, layout: Layout, cfg: ImageryConfig) -> Imagery:

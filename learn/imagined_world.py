@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import NamedTuple, Protocol
+from typing import NamedTuple, Protocol, cast
 
 import numpy as np
 
@@ -143,7 +143,7 @@ class Trial(NamedTuple):
 class Step(NamedTuple):
     """One step of a trial, as :func:`trial` reports it to its ``observe`` callback."""
 
-    index: int
+    number: int  # the step's place in the trial, from 0 (not ``index``: that is tuple.index)
     situation: np.ndarray
     activation: np.ndarray  # (n_neurons,) the PMC activation the choice was made from
     action: int
@@ -192,10 +192,11 @@ def trial(
         if choice is None:
             a = int(np.argmax(np.where(allowed, act, -np.inf)))
         else:
-            a = choose(act, choice.temperature, rng, allowed)
+            # a trial with a choice is always given its generator (every caller passes one)
+            a = choose(act, choice.temperature, cast(np.random.Generator, rng), allowed)
         outcomes = world.outcomes(s, a) if isinstance(world, PlanningWorld) and world.expected else None
         if outcomes is not None:
-            _, s_next, r = world.draw(outcomes)
+            _, s_next, r = cast(PlanningWorld, world).draw(outcomes)  # outcomes only come from a PlanningWorld
         else:
             s_next, r = world.step(s, a)
         done_actions.append(a)

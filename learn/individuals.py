@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -24,6 +24,7 @@ from mindseye.learn.models import write_model
 from mindseye.learn.scoring import goal_calibration, imagery_scores
 from mindseye.learn.train import Model, greedy_success, train_model
 from mindseye.learn.transitions import Transitions, fetch_transitions, generic_transitions, icub_transitions
+from mindseye.perception.camera import CameraModel
 from mindseye.runtime.seeds import learn_rng
 from mindseye.vocab import ACTIONS, COLORS, EVENTS, POSTURES, TOOL_BEHIND_TOY, TOOL_FAR_FROM_TOY
 
@@ -117,6 +118,10 @@ def _run_icub(task: Task) -> list[dict[str, Any]]:
         allowed = np.isin(np.arange(n_neurons), list(neurons))
         starts = {"tests": _starts(train, (TOOL_BEHIND_TOY, TOOL_FAR_FROM_TOY)), "all": _starts(train, POSTURES)}
         cycles = sorted({cfg.planning.cycles, *(cfg.planning.cycles_h2 if inf["n_events"] == len(EVENTS) else ())})
+
+        def infant_rng(v: str, c: int | str, i: int = inf["infant"]) -> np.random.Generator:
+            return learn_rng(task.seed, "icub_tool", i, v, c)
+
         model = train_model(
             train,
             n_neurons,
@@ -124,7 +129,7 @@ def _run_icub(task: Task) -> list[dict[str, Any]]:
             starts,
             reward,
             cfg,
-            lambda v, c, i=inf["infant"]: learn_rng(task.seed, "icub_tool", i, v, c),
+            infant_rng,
             cycles,
             train.layout.map_size,
             n_events=len(EVENTS),
@@ -149,7 +154,8 @@ def _run_fetch(task: Task) -> list[dict[str, Any]]:
     tr = fetch_transitions(ds, task.individual, cfg.map_width, cfg.map_height)
     if not len(tr):
         raise DatasetError(f"{task.root}: robot {task.individual} has no training episodes to learn from")
-    reward = fetch_goal(ds.config.collect, tr.camera, tr.layout, cfg.goal.fraction, cfg.goal.side_offset)
+    camera = cast(CameraModel, tr.camera)  # a Fetch dataset's episodes carry the head camera
+    reward = fetch_goal(ds.config.collect, camera, tr.layout, cfg.goal.fraction, cfg.goal.side_offset)
     train, test = tr.select(~tr.held_out), tr.select(tr.held_out)
     starts = _starts(train, COLORS)
     cycles = [cfg.planning.cycles]

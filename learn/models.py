@@ -66,7 +66,8 @@ def write_model(
     if tmp.exists():
         shutil.rmtree(tmp)
     tmp.mkdir(parents=True)
-    np.savez_compressed(tmp / "weights.npz", **model.arrays())
+    # numpy's stubs match a **dict of arrays against the bool keyword (allow_pickle) too
+    np.savez_compressed(tmp / "weights.npz", **model.arrays())  # type: ignore[arg-type]
     full = {
         "name": name,
         "dataset": dataset,

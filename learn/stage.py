@@ -10,7 +10,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from mindseye.config.pipeline import LoadedConfig
 from mindseye.dataset.reader import Dataset
@@ -61,7 +61,7 @@ def learn(loaded: LoadedConfig, *, strict: bool = False) -> LearnResult:
             for i, names in model_names(ds, individuals).items():
                 cards = [up_to_date(target / n, digest, cfg) for n in names]
                 if all(c is not None for c in cards):
-                    kept += cards
+                    kept += cast("list[dict[str, Any]]", cards)  # none of them None
                 else:
                     tasks.append(Task(name, ds.scene, digest, root, i, target, seed, cfg))
         except MindseyeError as exc:

@@ -187,7 +187,8 @@ def greedy_success(
     probability that it does over every imagined outcome (:func:`success_probability`)."""
     vc = variant_config(cfg, variant)
     w = model.q[f"{variant}_{key}"]
-    q = LinearQ(*w.shape, vc.q)
+    n_actions, dim = w.shape
+    q = LinearQ(n_actions, dim, vc.q)
     q.w = w
     expected = vc.planning.imagined == "expected"
     out = {}

@@ -1,8 +1,11 @@
 """The ``mindseye`` command: thin entry points that load the config and call one library function.
 
 Exit codes come from the exception tree (:mod:`mindseye.errors`): 0 done, 1 bad data (a missing,
-truncated, corrupt or other-format dataset), 2 bad configuration or usage, 3 a stage that is not
-built yet, 4 the simulation diverged outside a rollout, 130 interrupted.
+truncated, corrupt or other-format dataset), 2 bad configuration or usage, 4 the simulation diverged
+outside a rollout, 130 interrupted (143 for ``view`` ended by SIGTERM).
+
+Our own datasets are named by NAME, a folder under the configuration's ``data_dir``; a foreign
+folder (a LeRobot dataset to import, an export's destination) is a path.
 """
 
 from __future__ import annotations
@@ -13,14 +16,25 @@ import logging
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
+from mindseye.config.params import check_folder_names
 from mindseye.errors import EXIT_INTERRUPTED, ConfigError, MindseyeError
+
+if TYPE_CHECKING:
+    from mindseye.config.pipeline import LoadedConfig
 
 __all__ = ["main"]
 
 log = logging.getLogger("mindseye")
 
 STAGES = ("collect", "learn", "evaluate")
+
+
+def _verbosity(p: argparse.ArgumentParser) -> None:
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("-v", "--verbose", action="store_true", help="more detail: mindseye's debug lines, other libraries' info")
+    group.add_argument("-q", "--quiet", action="store_true", help="warnings and errors only: no progress lines or bars")
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -65,23 +79,23 @@ def build_parser() -> argparse.ArgumentParser:
     }
     for name, text in commands.items():
         p = sub.add_parser(name, help=text, description=text)
+        _verbosity(p)
         if name == "inspect":  # a dataset carries the configuration that produced it
             p.add_argument("path", metavar="PATH", help="dataset folder (e.g. data/icub_tool)")
             p.add_argument(
                 "--check", action="store_true", help="verify every file instead (CRCs, episodes, index); exit 1 on problems"
             )
             continue
-        if name == "export":  # reads only the dataset
+        if name == "export":
             p.add_argument("format", choices=["lerobot"], help="the format to write")
-            p.add_argument("dataset", metavar="DATASET", help="dataset folder (e.g. data/fetch_sort)")
+            p.add_argument("name", metavar="NAME", help="the dataset to read: data_dir/NAME (e.g. fetch_sort)")
             p.add_argument("out", metavar="OUT", help="the folder to write (must not exist, or be empty)")
             p.add_argument(
                 "--fps", type=float, help="the declared frame rate, the step of timestamp (default: the dataset's own, or 10)"
             )
-            continue
         if name == "import":
             p.add_argument("format", choices=["lerobot"], help="the format to read")
-            p.add_argument("src", metavar="SRC", help="the LeRobot v3 dataset folder")
+            p.add_argument("src", metavar="SRC", help="the LeRobot v3 dataset folder to read")
             p.add_argument("name", metavar="NAME", help="the dataset to write: data_dir/NAME")
             p.add_argument("--image", metavar="KEY", help="the camera feature (default: the first observation.images.*)")
             p.add_argument("--action", metavar="COLUMN", help="a discrete frame column as the action (default: the task text)")
@@ -117,6 +131,8 @@ def build_parser() -> argparse.ArgumentParser:
                 help="with --web: the viewer on port N, the recording on N + 1 (default: %(default)s)",
             )
         _common(p)
+        if name == "config":
+            p.add_argument("--keys", action="store_true", help="list every key instead: its type and range, and its value")
         if name == "bench":
             p.add_argument("--json", metavar="FILE", help="also write the figures to FILE as JSON")
         if name in ("learn", "evaluate", "run"):
@@ -128,7 +144,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _stage(name: str, loaded, strict: bool = False) -> tuple[list[str], bool]:
+def _dataset_path(loaded: LoadedConfig, name: str) -> Path:
+    """``data_dir/name`` for a dataset NAME given on the command line; anything but a plain folder
+    name (a path, ``..``) is refused before anything is read or written."""
+    try:
+        check_folder_names("NAME", name)
+    except ValueError as exc:
+        raise ConfigError("", str(exc)) from None
+    return loaded.data_dir / name
+
+
+def _stage(name: str, loaded: LoadedConfig, strict: bool = False) -> tuple[list[str], bool]:
     """Run one stage; returns the problems it went on past (the datasets or individuals it could not
     do) and whether it did anything."""
     if name == "collect":
@@ -142,10 +168,10 @@ def _stage(name: str, loaded, strict: bool = False) -> tuple[list[str], bool]:
         from mindseye.learn.report import format_learn
         from mindseye.learn.stage import learn
 
-        result = learn(loaded, strict=strict)
-        print(format_learn(result.cards))
-        print(f"learn: {result.learned} models learned, {result.kept} up to date and kept")
-        return result.problems, bool(result.learned or result.kept)
+        learned = learn(loaded, strict=strict)
+        print(format_learn(learned.cards))
+        print(f"learn: {learned.learned} models learned, {learned.kept} up to date and kept")
+        return learned.problems, bool(learned.learned or learned.kept)
     if name == "evaluate":  # the last of STAGES
         from mindseye.evaluate.stage import evaluate
 
@@ -188,8 +214,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     # mindseye's own progress lines at INFO; other libraries' only from WARNING on (their INFO lines,
     # "No OpenGL_accelerate module loaded" and the like, say nothing to a user of this command)
-    logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(message)s", datefmt="%H:%M:%S", stream=sys.stderr)
-    log.setLevel(logging.INFO)
+    others = logging.INFO if args.verbose else logging.WARNING
+    logging.basicConfig(level=others, format="%(asctime)s %(message)s", datefmt="%H:%M:%S", stream=sys.stderr)
+    log.setLevel(logging.DEBUG if args.verbose else logging.WARNING if args.quiet else logging.INFO)
     from mindseye.config.pipeline import load_pipeline
 
     try:
@@ -202,17 +229,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             n = len(problems)
             print(f"{args.path}: {n} problem{'' if n == 1 else 's'}" if n else f"{args.path}: every file checked, no problem")
             return 1 if problems else 0
-        if args.command == "export":
-            from mindseye.interop.lerobot_export import export_lerobot
-
-            print(f"export: LeRobot dataset written to {export_lerobot(Path(args.dataset), Path(args.out), args.fps)}")
-            return 0
         if args.command == "inspect":  # reads only the dataset (which carries its own config.yaml)
             from mindseye.dataset.inspection import summarize
 
             print(summarize(Path(args.path)))
             return 0
         loaded = load_pipeline(args.config, args.profile, args.overrides)
+        if args.command == "export":
+            from mindseye.interop.lerobot_export import export_lerobot
+
+            written = export_lerobot(_dataset_path(loaded, args.name), Path(args.out), args.fps)
+            print(f"export: LeRobot dataset written to {written}")
+            return 0
         if args.command == "import":
             from mindseye.interop.lerobot_import import DEFAULT_CHANNELS, import_lerobot, parse_channel
 
@@ -221,7 +249,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             except ValueError as exc:
                 raise ConfigError("--channel", str(exc)) from None
             path, n, skipped = import_lerobot(
-                Path(args.src), loaded.data_dir / args.name, image=args.image, action=args.action, channels=channels
+                Path(args.src), _dataset_path(loaded, args.name), image=args.image, action=args.action, channels=channels
             )
             print(
                 f"import: {n} episodes written to {path}"
@@ -229,6 +257,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
             return 0
         if args.command == "config":
+            if args.keys:
+                from mindseye.config.params import config_keys
+
+                for key, takes, value in config_keys(loaded.config):
+                    print(f"{key}: {takes} (here {json.dumps(value)})")
+                return 0
             print(loaded.to_yaml(), end="")
             return 0
         if args.command == "view":

@@ -6,10 +6,13 @@ posture names it must provide joint values for, and the dataset format checks it
 
 from __future__ import annotations
 
+from typing import Literal
+
 __all__ = [
     "ACTIONS",
     "BELIEFS",
     "COLORS",
+    "Color",
     "EVENTS",
     "FETCH_PHASES",
     "ICUB_PHASES",
@@ -21,6 +24,7 @@ __all__ = [
     "OUTCOMES",
     "POSTURES",
     "SCENES",
+    "Scene",
     "SITUATIONS",
     "SIDES",
     "TOOL_BEHIND_TOY",
@@ -28,7 +32,8 @@ __all__ = [
     "belief_after",
 ]
 
-SCENES: tuple[str, ...] = ("icub_tool", "fetch_sort")  # experiment 1 (section 4) and 2 (section 5)
+Scene = Literal["icub_tool", "fetch_sort"]
+SCENES: tuple[Scene, ...] = ("icub_tool", "fetch_sort")  # experiment 1 (section 4) and 2 (section 5)
 
 # --- experiment 1: the iCub tool-use scene ---------------------------------------------------
 # Interesting events (section 3.3): the six HIP units. Pull and touch are the two every infant
@@ -54,7 +59,8 @@ MOVE_ACTIONS: tuple[str, ...] = ("ML", "MR")
 INIT = "Init"
 NOT_APPLICABLE = "N/A"
 BELIEFS: tuple[str, ...] = (INIT, "PC", "PL", "PR", "AC", "AL", "AR", NOT_APPLICABLE)
-COLORS: tuple[str, ...] = ("red", "blue")  # the object-information units (section 5.2)
+Color = Literal["red", "blue"]
+COLORS: tuple[Color, ...] = ("red", "blue")  # the object-information units (section 5.2)
 SIDES: tuple[str, ...] = ("left", "right")  # the users' goals: where an object of a colour belongs
 # What an action did to the object, by its displacement on the table (mindseye.events.fetch_outcome):
 # sideways to the left (+y) or right, forward (away from the robot, +x) or back, not moved, or off.

@@ -19,7 +19,7 @@ the iCub's right arm.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -152,6 +152,8 @@ def _recurrence(
     def run(k0: int, limits: np.ndarray | None = None) -> int:
         e, z = es[k0], zs[k0]
         del es[k0 + 1 :], zs[k0 + 1 :]
+        lo: Any  # the limits as lists of floats, None without limits (read only with them)
+        hi: Any
         lo, hi = (None, None) if limits is None else (limits[:, 0].tolist(), limits[:, 1].tolist())
         clipped = 0
         for fk in f[k0:].tolist():

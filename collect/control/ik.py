@@ -49,7 +49,8 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NamedTuple
+from types import ModuleType
+from typing import TYPE_CHECKING, NamedTuple, cast
 
 import daqp
 import mink
@@ -197,6 +198,7 @@ class _ArmQP:
 
 # SE(3) operations on wxyz_xyz arrays: mink's compiled ones where it ships them (what its own
 # FrameTask uses), else its Python classes; the same numbers either way.
+_lie: ModuleType | None
 try:
     from mink.lie import _lie_ops_c as _lie
 except ImportError:  # pragma: no cover - an older or pure-Python mink
@@ -325,7 +327,8 @@ def _iterate(
                 break
             conf.integrate_inplace(v, 1.0)
         else:
-            step = s.arm.velocity(goal, s.rest, cfg.posture_cost, cfg.damping, cfg.step_limit)
+            # _prepare set the rest posture
+            step = s.arm.velocity(goal, cast(np.ndarray, s.rest), cfg.posture_cost, cfg.damping, cfg.step_limit)
             if step is None:
                 break
             q[s.qpos_adr] += step  # q is the configuration the solver's data holds

@@ -49,7 +49,7 @@ from mindseye.dataset.writer import EpisodeRecorder
 from mindseye.errors import SimulationError
 from mindseye.events import judge_fetch, perceive_fetch
 from mindseye.runtime.seeds import FETCH_SPLIT, fetch_robot_seeds, keyed_rng
-from mindseye.vocab import ACTIONS, COLORS, INIT
+from mindseye.vocab import ACTIONS, COLORS, INIT, Color
 
 __all__ = ["Robot", "Task", "centre_placement", "explore_robot", "plan_robots", "robot_tasks", "run_robot"]
 
@@ -59,15 +59,15 @@ TRAIN, TEST = "train", "test"
 
 
 class Robot(NamedTuple):
-    index: int
+    index: int  # type: ignore[assignment]  # shadows tuple.index; tests and collect/stage.py read robot.index
     seed: np.random.SeedSequence
 
 
 class Task(NamedTuple):
     """One test task of a robot: where the object is and its colour."""
 
-    index: int
-    color: str
+    number: int  # the task's place among the robot's tests, from 0 (not ``index``: that is tuple.index)
+    color: Color
     position: np.ndarray  # (2,) x, y
 
 
@@ -184,7 +184,8 @@ class _Explorer:
     def tree(self, color: str, position: np.ndarray, depth: int, then: Sequence[str] = ()) -> None:
         """Every sequence up to ``depth`` actions from the current (Init) state, each prefix once: every
         action first, then the actions of ``then`` (every action when empty)."""
-        frontier = [(self.scene.get_state(), INIT, None, "", -1)]
+        # (state, belief, previous target, sequence, parent episode) of each prefix to extend
+        frontier: list[tuple[np.ndarray, str, np.ndarray | None, str, int]] = [(self.scene.get_state(), INIT, None, "", -1)]
         for level in range(depth):
             nxt = []
             for state, belief, previous, sequence, parent in frontier:
@@ -231,8 +232,8 @@ def explore_robot(
             explorer.random(color, position, train_rng)
     explorer.split, explorer.rng = TEST, test_rng
     for task in robot_tasks(scene, cfg, test_rng):
-        log.info("robot %d: test %d, %s object at (%.3f, %.3f)", robot.index, task.index, task.color, *task.position)
-        explorer.test_task = task.index
+        log.info("robot %d: test %d, %s object at (%.3f, %.3f)", robot.index, task.number, task.color, *task.position)
+        explorer.test_task = task.number
         scene.reset(task.color, task.position)
         explorer.tree(task.color, task.position, cfg.test_depth, cfg.test_then)
 

@@ -34,7 +34,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 import numpy as np
 
@@ -80,7 +80,7 @@ log = logging.getLogger("mindseye")
 
 
 class Infant(NamedTuple):
-    index: int
+    index: int  # type: ignore[assignment]  # shadows tuple.index; tests and collect/stage.py read infant.index
     events: tuple[str, ...]  # the events its HIP units detect
     seed: np.random.SeedSequence  # its exploration: every random stream is keyed off it (``keyed_rng``)
     groups: tuple[int, ...] = ()  # the n_events groups it gives infants to (:func:`derive_infants`)
@@ -89,7 +89,7 @@ class Infant(NamedTuple):
 
 def infant_events(n_events: int, rng: np.random.Generator, moves: tuple[str, ...] = MOVE_EVENTS) -> tuple[str, ...]:
     """Pull and touch, plus ``n_events - 2`` of ``moves`` drawn at random (hypothesis 1)."""
-    extra = rng.choice(list(moves), size=n_events - 2, replace=False) if n_events > 2 else []
+    extra: np.ndarray | list[str] = rng.choice(list(moves), size=n_events - 2, replace=False) if n_events > 2 else []
     return ("pull", "touch", *sorted(str(e) for e in extra))
 
 
@@ -122,7 +122,8 @@ def derive_infants(infant: Infant, skills: list[Skill], first_id: int) -> list[d
     rows = []
     for g, n in enumerate(infant.groups):
         keep_all = n == len(infant.events) or infant.derive_seed is None
-        events = infant.events if keep_all else infant_events(n, keyed_rng(infant.derive_seed, n), moves)
+        derive_seed = cast(np.random.SeedSequence, infant.derive_seed)  # read only when not keep_all: then set
+        events = infant.events if keep_all else infant_events(n, keyed_rng(derive_seed, n), moves)
         rows.append(
             {
                 "infant": first_id + g,

@@ -17,7 +17,7 @@ call it again when the scene's geometry changes. It needs SciPy's bounded least 
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -104,7 +104,7 @@ def solve_posture(
             (pos - goal) / 1e-3, direction_weight * (-rot[:, 0] - handle) / 0.01, direction_weight * (rot[:, 2] - up) / 0.01
         ]
 
-    best = None
+    best: Any = None  # scipy's OptimizeResult (untyped) of the best start so far
     for k in range(starts):
         if k == 0:
             start = (lo + hi) / 2 if initial is None else np.clip(initial, lo, hi)

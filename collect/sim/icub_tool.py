@@ -306,8 +306,8 @@ class ICubToolScene(ArmScene):
     def new_trace(self, size: int) -> StepTrace:
         """An empty trace of ``size`` control steps for :meth:`trace`."""
         m, n = self.model, len(self.arm_qpos_adr)
-        rows = (np.zeros((size, k)) for k in (m.nq, m.nv, n, 3, 9))
-        return StepTrace(*rows, self.arm_qpos_adr, self.arm_dof_adr, int(self.toy_qpos_adr))
+        qpos, qvel, arm_target, tip_xpos, tip_xmat = (np.zeros((size, k)) for k in (m.nq, m.nv, n, 3, 9))
+        return StepTrace(qpos, qvel, arm_target, tip_xpos, tip_xmat, self.arm_qpos_adr, self.arm_dof_adr, int(self.toy_qpos_adr))
 
     def trace(self, out: StepTrace, k: int, target: np.ndarray) -> None:
         """Copy the current state into row ``k`` of ``out`` (``out.rows`` reads the logged values from it)."""

@@ -17,11 +17,11 @@ import dataclasses
 import types
 import typing
 from collections.abc import Mapping
-from typing import Any, Literal, TypeVar, get_args, get_origin
+from typing import Any, Literal, TypeVar, cast, get_args, get_origin
 
 from mindseye.errors import ConfigError
 
-__all__ = ["ConfigError", "check_folder_names", "check_known_keys", "from_mapping", "param", "to_mapping"]
+__all__ = ["ConfigError", "check_folder_names", "check_known_keys", "config_keys", "from_mapping", "param", "to_mapping"]
 
 T = TypeVar("T")
 
@@ -86,8 +86,8 @@ def _in_bounds(x: float, bounds: Mapping[str, float]) -> bool:
 def _convert(tp: Any, value: Any, key: str, bounds: Mapping[str, float]) -> Any:
     origin = get_origin(tp)
     if origin is typing.Union or origin is types.UnionType:  # only `X | None` is used
-        args = [a for a in get_args(tp) if a is not type(None)]
-        return None if value is None else _convert(args[0], value, key, bounds)
+        members = [a for a in get_args(tp) if a is not type(None)]
+        return None if value is None else _convert(members[0], value, key, bounds)
     if origin is Literal:
         if value in get_args(tp) and isinstance(value, type(get_args(tp)[0])):
             return value
@@ -113,7 +113,7 @@ def _convert(tp: Any, value: Any, key: str, bounds: Mapping[str, float]) -> Any:
             value = {}
         if not isinstance(value, Mapping):
             raise _fail(key, tp, bounds, value)
-        return from_mapping(tp, value, prefix=key)
+        return from_mapping(cast(type, tp), value, prefix=key)  # a config annotation: a class, not an instance
     if tp is bool:
         if isinstance(value, bool):
             return value
@@ -154,7 +154,7 @@ def check_known_keys(cls: type, data: Any, prefix: str = "") -> None:
         if get_origin(tp) is typing.Union or get_origin(tp) is types.UnionType:
             tp = next(a for a in get_args(tp) if a is not type(None))
         if dataclasses.is_dataclass(tp):
-            check_known_keys(tp, value, dotted + name)
+            check_known_keys(cast(type, tp), value, dotted + name)  # an annotation: a class, not an instance
         elif get_origin(tp) is dict and isinstance(value, Mapping) and dataclasses.is_dataclass(get_args(tp)[1]):
             for k, v in value.items():
                 check_known_keys(get_args(tp)[1], v, f"{dotted}{name}.{k}")
@@ -200,6 +200,23 @@ def from_mapping(cls: type[T], data: Mapping[str, Any] | None, prefix: str = "")
         if head.split(".")[0] in fields and rest:
             raise ConfigError(dotted + head, rest) from None
         raise ConfigError(prefix, str(exc)) from None
+
+
+def config_keys(obj: Any, prefix: str = "") -> list[tuple[str, str, Any]]:
+    """Every key of the config tree ``obj`` (an instance, e.g. ``PipelineConfig()``): its dotted name,
+    what it takes (type and range, as an error would word it) and its value there (the default)."""
+    out: list[tuple[str, str, Any]] = []
+    hints = typing.get_type_hints(type(obj))
+    for f in dataclasses.fields(obj):
+        value, key = getattr(obj, f.name), prefix + f.name
+        if dataclasses.is_dataclass(value):
+            out += config_keys(value, key + ".")
+        elif isinstance(value, dict) and value and all(dataclasses.is_dataclass(v) for v in value.values()):
+            for name, v in value.items():
+                out += config_keys(v, f"{key}.{name}.")
+        else:
+            out.append((key, _describe(hints[f.name], f.metadata.get("bounds", {})), to_mapping(value)))
+    return out
 
 
 def to_mapping(obj: Any) -> Any:

@@ -25,7 +25,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import Any, cast
 
 import cv2
 import numpy as np
@@ -82,14 +82,16 @@ class MapChannel:
         s, v = self.min_saturation, self.min_value
         if lo <= hi:
             return cv2.inRange(hsv, (lo, s, v), (hi, 255, 255)).astype(bool)
-        return (cv2.inRange(hsv, (lo, s, v), (179, 255, 255)) | cv2.inRange(hsv, (0, s, v), (hi, 255, 255))).astype(bool)
+        upper: np.ndarray = cv2.inRange(hsv, (lo, s, v), (179, 255, 255))  # uint8 (cv2's MatLike also allows floats)
+        return (upper | cv2.inRange(hsv, (0, s, v), (hi, 255, 255))).astype(bool)
 
 
 def map_channels(info: Mapping[str, Any], where: str = INFO_PATH) -> tuple[MapChannel, ...]:
     """The map channels a generic dataset's ``info.json`` declares."""
     try:
         out = tuple(
-            MapChannel(**{k: tuple(v) if k == "hue" and v is not None else v for k, v in c.items()}) for c in info["map_channels"]
+            MapChannel(**cast("dict[str, Any]", {k: tuple(v) if k == "hue" and v is not None else v for k, v in c.items()}))
+            for c in info["map_channels"]
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise DatasetError(f"{where}: no usable map_channels ({exc})") from None
@@ -208,7 +210,7 @@ def channel_coverage(planes: np.ndarray, occupied: float) -> np.ndarray:
     return (planes >= occupied).mean(axis=(0, 2, 3))
 
 
-def coverage_warnings(names: Sequence[str], coverage: Sequence[float], limit: float = COVERAGE_LIMIT) -> list[str]:
+def coverage_warnings(names: Sequence[str], coverage: Sequence[float] | np.ndarray, limit: float = COVERAGE_LIMIT) -> list[str]:
     """One line per channel covering more than ``limit`` of the map, naming it and its coverage."""
     return [
         f"map channel {name} covers {100 * c:.0f} % of the map (above {100 * limit:.0f} %): it tracks the scene, not an "
@@ -221,4 +223,12 @@ def coverage_warnings(names: Sequence[str], coverage: Sequence[float], limit: fl
 def describe(root: Path) -> str:
     """One line on a generic dataset's map channels (for ``mindseye inspect``)."""
     info = json.loads((Path(root) / INFO_PATH).read_text())
-    return ", ".join(f"{c.name} ({'masks' if c.masks else f'hue {c.hue[0]}-{c.hue[1]}'})" for c in map_channels(info))
+    return ", ".join(f"{c.name} ({_source(c)})" for c in map_channels(info))
+
+
+def _source(c: MapChannel) -> str:
+    """Masks, or the channel's hue band (a channel has one whenever it has no masks: ``__post_init__``)."""
+    if c.masks:
+        return "masks"
+    hue = cast("tuple[int, int]", c.hue)
+    return f"hue {hue[0]}-{hue[1]}"

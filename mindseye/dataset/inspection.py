@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections import Counter, defaultdict
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -50,7 +51,7 @@ def summarize(root: str | Path) -> str:
         schema, count = channels[topic]
         lines.append(f"  {topic:<20} {schema:<28} {count:>8}")
     if start is not None:
-        lines.append(f"time span: {_span(start, end)}")
+        lines.append(f"time span: {_span(start, cast(int, end))}")  # end is set with start
     durations = [(r["end_ns"] - r["start_ns"]) / 1e9 for r in ds.rows]
     if durations:
         lines.append(f"episode length: {min(durations):.2f}-{max(durations):.2f} s")

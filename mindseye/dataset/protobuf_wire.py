@@ -89,7 +89,8 @@ def raw_image(ns: int, frame_id: str, rgb: np.ndarray) -> bytes:
     copy the pixels several times, about a fifth of a millisecond a frame): the same bytes as
     ``RawImage(...).SerializeToString()``, fields in number order, zero ones left out."""
     h, w, _ = rgb.shape
-    pixels = memoryview(np.ascontiguousarray(rgb, dtype=np.uint8).reshape(-1))
+    # numpy's stubs declare ndarray's buffer protocol (__buffer__) only for Python >= 3.12
+    pixels = memoryview(np.ascontiguousarray(rgb, dtype=np.uint8).reshape(-1))  # type: ignore[arg-type]
     fixed = b"".join(tag + int(v).to_bytes(4, "little") for tag, v in ((b"\x15", w), (b"\x1d", h)) if v)
     step = b"\x2d" + (3 * w).to_bytes(4, "little") if w else b""
     head = _timestamp_field(ns) + fixed + _field(b"\x22", b"rgb8") + step

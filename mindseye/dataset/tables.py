@@ -43,8 +43,10 @@ def gather_rows(root: Path) -> list[dict[str, Any]]:
     return rows
 
 
-def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
-    """``write(tmp)`` a sibling temporary file, flush it to disk, then rename it over ``path``."""
+def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
+    """``write(tmp)`` a sibling temporary file, flush it to disk, then rename it over ``path``.
+
+    What ``write`` returns (``Path.write_text``'s count of characters, say) is ignored."""
     tmp = path.with_name(path.name + ".tmp")
     write(tmp)
     with open(tmp, "rb+") as f:

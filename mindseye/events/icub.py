@@ -32,7 +32,7 @@ was just reached, more is better, and it grows with how far toward the target th
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 import numpy as np
 
@@ -220,7 +220,8 @@ def icub_scene_info(cfg: ICubToolSceneConfig) -> ICubSceneInfo:
     return ICubSceneInfo(
         area,
         ToyShape(cfg.toy_radius, cfg.toy_half_height, cfg.table_top),
-        ToolShape(cfg.tool_handle_length, cfg.tool_handle_radius, tuple(cfg.tool_tip_size)),
+        # tuple() keeps a list given for the three half extents a tuple
+        ToolShape(cfg.tool_handle_length, cfg.tool_handle_radius, cast("tuple[float, float, float]", tuple(cfg.tool_tip_size))),
     )
 
 
@@ -296,12 +297,13 @@ def judge_icub(rec: ICubRecord, scene: ICubSceneInfo, cfg: EventConfig, pc: PCMa
     moving = np.asarray(rec.tool_toy_distance[1:], float)
     min_distance = float(moving.min()) if moving.size else FELT_DISTANCE_CAP
     contact = bool((moving <= cfg.contact_distance).any())
-    truth = Situation(toy0[:2], toy1[:2] if on_table else None, contact, at_rest)
+    before = toy0[:2]
+    truth = Situation(before, toy1[:2] if on_table else None, contact, at_rest)
     sightings = {0: locate_toy(rec.frames[0], rec.camera, scene.toy, pc, cfg)}
     felt = felt_distance(rec, scene, sightings[0], cfg)
     # The robot waits for the toy to rest before it judges (the rollout's settle phase ends then).
     seen = observe(rec.frames, rec.camera, scene.toy, pc, cfg, felt, sightings)._replace(at_rest=at_rest)
-    reward = progress(rec.target, truth.before, truth.after, min_distance, contact, area, cfg) if rec.target else 0.0
+    reward = progress(rec.target, before, truth.after, min_distance, contact, area, cfg) if rec.target else 0.0
     if not at_rest and rec.target == "pull":
         reward = min(reward, 1.0)  # a toy still rolling is not retrieved (yet): below any success margin
     last = len(rec.frames) - 1

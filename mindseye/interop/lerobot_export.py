@@ -123,7 +123,8 @@ def _features(height: int, width: int, joints: list[str]) -> dict[str, dict[str,
 def _schema(features: dict[str, dict[str, Any]]) -> pa.Schema:
     """The data files' Arrow schema, with the Hugging Face ``datasets`` features in its metadata
     (``Sequence`` with a length reads as a fixed-size list in every datasets version)."""
-    fields, hf = [], {}
+    fields: list[pa.Field] = []
+    hf: dict[str, dict[str, Any]] = {}  # the Hugging Face feature of each key
     for key, ft in features.items():
         if ft["dtype"] == "image":
             fields.append(pa.field(key, _IMAGE))

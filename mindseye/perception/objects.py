@@ -9,8 +9,8 @@ logged image and a logged :class:`~mindseye.perception.camera.CameraModel`: no s
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Literal, NamedTuple
+from collections.abc import Callable, Sequence
+from typing import Literal, NamedTuple, cast
 
 import cv2
 import numpy as np
@@ -113,7 +113,8 @@ def locate_toy(rgb: np.ndarray, camera: CameraModel, toy: ToyShape, pc: PCMapCon
     if n_red < cfg.min_toy_pixels:
         return None
     plane = toy.table_top + toy.half_height
-    xy = camera.backproject_to_plane(blob, plane)[0, :2]
+    # n_red >= min_toy_pixels (a config bound >= 1): the blob has a centroid
+    xy = camera.backproject_to_plane(cast(np.ndarray, blob), plane)[0, :2]
     sil = toy_silhouette(camera, xy, toy, red8.shape).view(np.uint8)
     n_sil, centre = _pixel_centroid(sil, 1)
     if centre is not None:
@@ -144,7 +145,7 @@ def blob_window(rows: np.ndarray, cols: np.ndarray, pad: int = FIT_PAD) -> tuple
 
 def fit_position(
     start: np.ndarray,
-    costs: Callable[[np.ndarray], np.ndarray],
+    costs: Callable[[np.ndarray], np.ndarray | Sequence[float]],
     stages: tuple[tuple[float, float], ...] = FIT_STAGES,
     ties: Literal["first", "mean"] = "first",
 ) -> np.ndarray:

@@ -54,7 +54,7 @@ def red_mask(hsv: np.ndarray, cfg: PCMapConfig) -> np.ndarray:
     """The toy's red pixels of an HSV image (``cv2.COLOR_RGB2HSV``) as a uint8 mask (H, W) of 0 and
     255: :func:`color_masks`' red, in the form OpenCV sums fastest (``cv2.reduce``)."""
     s, v = cfg.min_saturation, cfg.min_value
-    red = cv2.inRange(hsv, (0, s, v), (cfg.red_hue_max, 255, 255))
+    red: np.ndarray = cv2.inRange(hsv, (0, s, v), (cfg.red_hue_max, 255, 255))  # uint8 (cv2's MatLike also allows floats)
     red |= cv2.inRange(hsv, (180 - cfg.red_hue_max, s, v), (179, 255, 255))
     return red
 

@@ -17,9 +17,14 @@ T = TypeVar("T")
 log = logging.getLogger("mindseye")
 
 
+def _bars() -> bool:
+    """Progress bars on a terminal, unless the command is quiet (``-q``: mindseye's log from WARNING on)."""
+    return sys.stderr.isatty() and log.isEnabledFor(logging.INFO)
+
+
 def progress(items: Iterable[T], total: int, desc: str) -> Iterator[T]:
     """Yield ``items``, showing progress on stderr."""
-    if sys.stderr.isatty():
+    if _bars():
         yield from tqdm(items, total=total, desc=desc, unit="task", dynamic_ncols=True)
         return
     for i, item in enumerate(items, 1):
@@ -54,7 +59,7 @@ class EpisodeCounter:
         return self
 
     def _show(self, queue: Any) -> None:
-        bar = tqdm(desc=self.desc, unit="episode", dynamic_ncols=True) if sys.stderr.isatty() else None
+        bar = tqdm(desc=self.desc, unit="episode", dynamic_ncols=True) if _bars() else None
         count = 0
         while queue.get() is not None:
             count += 1

@@ -41,7 +41,7 @@ Row = Mapping[str, Any]
 
 
 class Rate(NamedTuple):
-    count: int
+    count: int  # type: ignore[assignment]  # shadows tuple.count; tests read rate.count
     total: int
 
     @property

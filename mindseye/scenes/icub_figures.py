@@ -20,7 +20,7 @@ from __future__ import annotations
 from collections import defaultdict
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 
@@ -218,7 +218,12 @@ def figures(worlds: list[InfantWorld], rows: Iterable[Mapping[str, Any]], locate
             continue
         x, y = r.get("final_seen_x"), r.get("final_seen_y")
         true_x, true_y = r.get("toy_end_x"), r.get("toy_end_y")
-        ok = x is not None and np.isfinite(x) and true_x is not None and np.hypot(x - true_x, y - true_y) <= located_within
+        ok = (
+            x is not None
+            and np.isfinite(x)
+            and true_x is not None
+            and np.hypot(x - true_x, cast(float, y) - cast(float, true_y)) <= located_within  # y is recorded whenever x is
+        )
         seen.append(bool(ok))
     clipped: dict[str, list[bool]] = defaultdict(list)
     rest = []
@@ -242,13 +247,14 @@ def format_figures(f: WorldFigures, camera: WorldFigures | None = None) -> list[
     cam = {g.n_events: g for g in camera.groups} if camera else {}
     for g in f.groups:
         c = cam.get(g.n_events)
+        a1, a2, a3 = (None, None, None) if c is None else (c.a1, c.a2, c.a3)  # the camera's, if computed
 
         def both(value: float, other: float | None) -> str:
             return f"{value:.2f}" + (f" [{other:.2f}]" if other is not None else "")
 
         lines.append(
-            f"  {g.n_events} events, {g.infants} infants: A1 {both(g.a1, c and c.a1)}, A2 {both(g.a2, c and c.a2)}, "
-            f"A3 {both(g.a3, c and c.a3)}, own every event {g.owns_all:.2f}"
+            f"  {g.n_events} events, {g.infants} infants: A1 {both(g.a1, a1)}, A2 {both(g.a2, a2)}, "
+            f"A3 {both(g.a3, a3)}, own every event {g.owns_all:.2f}"
         )
     lines.append(f"  visibility: {f.visibility:.1%} of {f.visibility_n} experience episodes ending with the toy on the table")
     lines.append(f"  toy at rest at the end: {f.at_rest:.1%} of the experience episodes")

@@ -44,7 +44,7 @@ def test_help_at_every_level(command, capsys):
     assert exit_.value.code == 0
     out = capsys.readouterr().out
     assert out.startswith("usage: mindseye")
-    if command not in (None, "inspect", "export"):
+    if command not in (None, "inspect"):
         assert "--config PATH" in out and "--profile NAME" in out and "--set KEY=VALUE" in out
 
 
@@ -220,3 +220,51 @@ def test_inspect_a_damaged_dataset_is_one_line_exit_1(write_config, tmp_path, ca
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith(f"mindseye: {shard}: corrupt or truncated MCAP file")
     assert main(["inspect", str(tmp_path / "missing")]) == 1
+
+
+def test_config_keys_list_every_leaf_of_the_resolved_yaml_with_its_range(write_config, tmp_path, capsys):
+    import yaml
+
+    assert main(["config", "--keys", "--config", str(write_config({"seed": 7}))]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    keys = {line.split(": ", 1)[0]: line.split(": ", 1)[1] for line in lines}
+
+    def leaves(tree, prefix=""):
+        for k, v in tree.items():
+            if isinstance(v, dict) and v:
+                yield from leaves(v, f"{prefix}{k}.")
+            else:
+                yield f"{prefix}{k}", v
+
+    capsys.readouterr()
+    assert main(["config", "--config", str(write_config({"seed": 7}))]) == 0
+    resolved = dict(leaves(yaml.safe_load(capsys.readouterr().out)))
+    # every key, and nothing else; a mapping of names (collect.fetch_sort.goals) is one key
+    owner = {leaf: next(k for k in keys if leaf == k or leaf.startswith(k + ".")) for leaf in resolved}
+    assert set(owner.values()) == set(keys)
+    for leaf, value in resolved.items():
+        if owner[leaf] == leaf:
+            assert keys[leaf].endswith(f"(here {json.dumps(value)})"), leaf
+    assert keys["collect.fetch_sort.goals"].startswith("a mapping of names to one of 'left', 'right' ")
+    assert keys["seed"] == "an integer >= 0 (here 7)"
+    assert keys["collect.workers"].startswith("an integer >= 1 and <= 64 ")
+    assert keys["collect.image_format"].startswith("one of 'png', 'raw' ")
+
+
+@pytest.mark.parametrize(("argv", "name"), [(["import", "lerobot", "SRC"], "../escape"), (["export", "lerobot"], "/abs")])
+def test_a_dataset_name_that_would_leave_data_dir_is_refused_before_anything(argv, name, tmp_path):
+    args = [*argv, name] + (["out"] if argv[0] == "export" else [])
+    out = _mindseye(*args, "--set", f"data_dir={tmp_path / 'data'}", cwd=tmp_path)
+    assert (out.returncode, out.stderr) == (2, f"mindseye: NAME: {name!r} is not a plain folder name under data_dir\n")
+    assert list(tmp_path.iterdir()) == []  # no data_dir, no out, nothing outside
+
+
+def test_quiet_prints_no_progress_lines_and_verbose_more(write_config, tmp_path):
+    cfg = str(write_config({"data_dir": str(tmp_path / "data")}))
+    quiet = _mindseye("collect", "-q", "--config", cfg, *TINY)
+    assert quiet.returncode == 0 and quiet.stderr == "", quiet.stderr
+    assert "collect: dataset written to" in quiet.stdout
+    loud = _mindseye("inspect", "-v", str(tmp_path / "data" / "icub_tool"))
+    assert loud.returncode == 0
+    normal = _mindseye("collect", "--config", cfg, *TINY, "--set", "seed=1")
+    assert "collect icub_tool:" in normal.stderr  # the progress lines a quiet run leaves out

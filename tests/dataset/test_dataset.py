@@ -157,14 +157,26 @@ def test_an_undeclared_column_is_refused(tmp_path):
 
 
 def test_json_messages_are_validated_in_debug_mode(tmp_path):
+    import json
+
+    from mcap.reader import make_reader
+
     shard = ShardWriter(tmp_path / "s.mcap", validate=True)
     rec = shard.begin_episode(0, scene=SCENE, individual=0, phase="babbling", skill="dmp")
+    action = {"kind": "dmp", "theta": [0.1] * 35, "y0": [0.0] * 7, "duration": 2.0}
+    outcome = {"label": "pull", "true_event": "pull", "reward": 0.5, "toy_displacement": [0.01, -0.02, 0.0],
+               "min_tool_toy_distance": 0.003, "contact": True}  # fmt: skip
+    rec.record("action", 0.0, action)  # valid messages are written ...
     with pytest.raises(jsonschema.ValidationError):
-        rec.record("action", 0.0, {"kind": "test"})
+        rec.record("action", 0.0, {"kind": "test"})  # ... and invalid ones refused, not written
     with pytest.raises(jsonschema.ValidationError):
-        rec.record("outcome", 0.0, {"label": "pulled"})  # not one of the labels
+        rec.record("outcome", 0.0, outcome | {"label": "pulled"})  # not one of the labels
+    rec.record("outcome", 0.5, outcome)
     rec.end("none")
     shard.close()
+    with open(tmp_path / "s.mcap", "rb") as f:
+        written = [(c.topic, json.loads(m.data)) for _, c, m in make_reader(f).iter_messages(topics=["/action", "/outcome"])]
+    assert written == [("/action", action), ("/outcome", outcome)]
 
 
 def test_plain_mcap_reader_decodes_with_protobuf(tmp_path):

@@ -232,7 +232,19 @@ def test_export_refuses_a_folder_that_is_not_empty(fetch_root, tmp_path):
         export_lerobot(fetch_root, tmp_path / "out")
     assert str(raised.value) == f"{tmp_path / 'out'}: exists and is not empty"
     out = subprocess.run(
-        [sys.executable, "-m", "mindseye", "export", "lerobot", str(fetch_root), str(tmp_path / "new"), "--fps", "0"],
+        [
+            sys.executable,
+            "-m",
+            "mindseye",
+            "export",
+            "lerobot",
+            fetch_root.name,
+            str(tmp_path / "new"),
+            "--fps",
+            "0",
+            "--set",
+            f"data_dir={fetch_root.parent}",
+        ],  # fmt: skip
         capture_output=True,
         text=True,
     )

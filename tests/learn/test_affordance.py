@@ -61,3 +61,27 @@ def test_ours_shuffles_the_order_and_the_paper_variant_keeps_it():
     one, other = _affordances(tr, 0), _affordances(tr, 1)  # two individuals' generators
     np.testing.assert_array_equal(one["paper"], other["paper"])  # the logged order: no generator involved
     assert np.abs(one["ours"] - other["ours"]).max() > 0.01  # each individual's own order
+
+
+def test_the_paper_variant_is_equation_1_in_closed_form_and_skips_what_had_no_effect():
+    """Five examples of action 3 from one situation x: the instar rule gives row 3 = x (1 - (1 - eta)^5),
+    the printed rule row 3 = 1 - (1 - eta x)^5 per input; the other rows stay 0, and two examples of
+    action 5 that had no effect are not learned from."""
+    rng = np.random.default_rng(3)
+    x, y = np.zeros(_LAYOUT.dim), np.zeros(_LAYOUT.dim)
+    x[: _LAYOUT.map_size] = rng.random(_LAYOUT.map_size) < 0.4
+    y[: _LAYOUT.map_size] = rng.random(_LAYOUT.map_size) < 0.4
+    x[_LAYOUT.map_size + 2] = y[_LAYOUT.map_size + 4] = x[_LAYOUT.map_size + 8] = y[_LAYOUT.map_size + 9] = 1.0
+    tr = transitions(_LAYOUT, [x] * 5 + [y] * 2, [3] * 5 + [5] * 2, [x] * 5 + [y] * 2, effect=[True] * 5 + [False] * 2)
+    for rule in ("instar", "printed"):
+        cfg = replace(_CFG, hebbian=replace(_CFG.hebbian, rule=rule))
+        eta = cfg.hebbian.eta
+        rng_of = lambda v, c: np.random.default_rng([0, len(v), 0 if c == "converged" else 1])  # noqa: E731
+        starts = {"red": x}
+        model = train_model(
+            tr, 8, np.ones(8, bool), {"tests": starts, "all": starts}, lambda s: 0.0, cfg, rng_of, [1], _LAYOUT.dim
+        )
+        w = model.affordance["paper"]
+        expected = x * (1 - (1 - eta) ** 5) if rule == "instar" else 1 - (1 - eta * x) ** 5
+        np.testing.assert_allclose(w[3], expected, rtol=1e-12, atol=1e-15)
+        assert not np.delete(w, 3, axis=0).any()  # action 5 had no effect; no other action was taken

@@ -49,10 +49,23 @@ def _blobs(root, rng, n=60, masks=False):
             )
 
 
-def test_a_generic_dataset_has_its_own_columns_and_no_config():
-    generic = {c.name for c in INDEX_COLUMNS["generic"]}
-    assert not generic & ({c.name for c in ICUB_COLUMNS} | {c.name for c in FETCH_COLUMNS}) - {"split", "action"}
-    assert {"action", "task", "split", "source_episode", "n_masks"} <= generic and "phase" not in generic
+def test_a_generic_dataset_is_written_with_exactly_its_own_columns_and_read_back(tmp_path):
+    import pyarrow.parquet as pq
+
+    rng = np.random.default_rng(5)
+    _blobs(tmp_path / "blobs", rng, n=6, masks=True)
+    table = pq.read_table(tmp_path / "blobs" / "index.parquet")
+    generic = [c.name for c in INDEX_COLUMNS["generic"]]
+    assert table.column_names == generic  # the declared columns, in order: none of a scene's own
+    assert not set(table.column_names) & {c.name for c in (*ICUB_COLUMNS, *FETCH_COLUMNS)} - {"split", "action"}
+    rows = Dataset(tmp_path / "blobs").rows
+    again = np.random.default_rng(5)  # the same draws as _blobs: each row holds what was added
+    for k, row in enumerate(rows):
+        int(again.choice([8, 16, 24, 32, 40]))
+        action = str(again.choice(list(STEP)))
+        assert (row["episode_id"], row["scene"], row["action"], row["task"]) == (k, "generic", action, f"move {action}")
+        assert (row["split"], row["n_images"], row["n_masks"], row["source_episode"]) == ("train", 2, 2, -1)
+    assert not (tmp_path / "blobs" / "config.yaml").exists()
 
 
 def test_the_learn_stage_learns_a_generic_dataset_and_scores_it_against_the_baselines(tmp_path):

@@ -29,10 +29,21 @@ def test_every_individual_gets_a_model_with_its_card(learned):
     names = sorted(p.name for p in (data / "models" / "icub_tool").iterdir())
     assert names == [f"infant-{r['infant']:03d}" for r in sorted(infants, key=lambda r: r["infant"])]
     assert [p.name for p in (data / "models" / "fetch_sort").iterdir()] == ["robot-000"]
+    from mindseye.learn.transitions import fetch_transitions, icub_transitions
+
+    icub = Dataset(data / "icub_tool")
     for folder in [*(data / "models" / "icub_tool").iterdir(), data / "models" / "fetch_sort" / "robot-000"]:
         card = json.loads((folder / "card.json").read_text())
-        assert card["format_version"] == FORMAT_VERSION and card["metrics"]["imagery"]["transitions"] >= 0
+        assert card["format_version"] == FORMAT_VERSION
         assert set(card["config"]) >= {"hebbian", "imagery", "q", "planning"}
+        # the card counts the transitions the dataset holds for this individual: trained on, held out
+        if folder.parent.name == "icub_tool":
+            tr = icub_transitions(icub, card["individual"], 32, 24)
+            tr = tr.select(np.isin(tr.action, card["neurons"]))
+        else:
+            tr = fetch_transitions(Dataset(data / "fetch_sort"), 0, 32, 24)
+        assert card["metrics"]["train_transitions"] == int((~tr.held_out).sum()) > 0
+        assert card["metrics"]["imagery"]["transitions"] == int(tr.held_out.sum()) > 0
 
 
 def test_a_model_read_back_is_identical_and_another_datasets_is_refused(learned):
