@@ -25,7 +25,9 @@ def _section(doc: str, title: str) -> str:
 
 def test_the_ci_runs_exactly_the_readme_test_command():
     blocks = re.findall(r"```bash\n(.*?)\n```", README, re.S)
-    assert blocks[0].endswith("&& mindseye run") and blocks[1].endswith('pip install -q -e ".[test]" && pytest')
+    assert blocks[0].endswith("&& mindseye run") and blocks[1].endswith(
+        'pip install -q -e ".[test]" && ruff check . && ruff format --check . && mypy && pytest'
+    )
     assert blocks[1] in (REPO / ".ci" / "run").read_text()
 
 
