@@ -34,8 +34,9 @@ settles, which the config refuses. A Kohonen unit starts holding the first next 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 import cv2
 import numpy as np
@@ -46,6 +47,7 @@ if TYPE_CHECKING:
     from mindseye.learn.imagined_world import Layout
 
 __all__ = [
+    "IMAGERY_KINDS",
     "ActionImagery",
     "Imagery",
     "KernelImagery",
@@ -54,6 +56,7 @@ __all__ = [
     "imagery_from_arrays",
     "kohonen_step",
     "make_imagery",
+    "register_imagery",
     "map_moments",
     "relative_distance",
     "translate",
@@ -563,24 +566,42 @@ class KernelImagery(RelativeImagery):
         self.validation = {(h, r): v for h, r, v in np.asarray(arrays["validation"], float).reshape(-1, 3).tolist()}
 
 
-_KINDS: dict[str, type[ActionImagery | SituatedImagery | RelativeImagery]] = {
+IMAGERY_KINDS: dict[str, Callable[[int, Layout, ImageryConfig], Any]] = {
     "action": ActionImagery,
     "situated": SituatedImagery,
     "relative": RelativeImagery,
     "kernel": KernelImagery,
-}
+}  # name -> the class (n_actions, layout, cfg) of that kind: ``learn.imagery.kind`` picks one
+
+
+def register_imagery(name: str) -> Callable[[type], type]:
+    """Register an imagery class under ``name`` (a class decorator, dm_control's ``@SUITE.add``):
+    :func:`make_imagery` builds it for ``learn.imagery.kind: name`` and :func:`imagery_from_arrays`
+    reads it back from a model. The class takes ``(n_actions, layout, cfg)``, sets ``kind = name``,
+    follows :class:`Imagery`, and restores itself from its :meth:`arrays` in ``_load(arrays)``.
+    docs/operations.md ("A new imagery kind") has the recipe."""
+
+    def add(cls: type) -> type:
+        if name in IMAGERY_KINDS:
+            raise ValueError(f"imagery kind {name!r} is registered already")
+        IMAGERY_KINDS[name] = cls
+        return cls
+
+    return add
 
 
 def make_imagery(n_actions: int, layout: Layout, cfg: ImageryConfig) -> Imagery:
     """An untrained imagery of the kind ``cfg.kind``."""
-    return _KINDS[cfg.kind](n_actions, layout, cfg)
+    if cfg.kind not in IMAGERY_KINDS:
+        raise ValueError(f"learn.imagery.kind: {cfg.kind!r} is not a registered imagery kind ({', '.join(IMAGERY_KINDS)})")
+    return cast(Imagery, IMAGERY_KINDS[cfg.kind](n_actions, layout, cfg))
 
 
 def imagery_from_arrays(arrays: dict[str, np.ndarray], n_actions: int, layout: Layout, cfg: ImageryConfig) -> Imagery:
     """The imagery a model's arrays hold (``kind`` among them), with ``cfg``'s other settings."""
     kind = str(arrays["kind"]) if "kind" in arrays else ""
-    if kind not in _KINDS:
-        raise ValueError(f"model arrays hold no imagery kind of {sorted(_KINDS)} (got {kind!r}): learn again")
-    out = _KINDS[kind](n_actions, layout, cfg)
+    if kind not in IMAGERY_KINDS:
+        raise ValueError(f"model arrays hold no imagery kind of {sorted(IMAGERY_KINDS)} (got {kind!r}): learn again")
+    out = IMAGERY_KINDS[kind](n_actions, layout, cfg)
     out._load(arrays)
     return out

@@ -109,7 +109,7 @@ def load_model(folder: Path, dataset: Dataset) -> tuple[dict[str, Any], dict[str
         raise DatasetError(
             f"{folder}: model of dataset format {card.get('format_version')}; this mindseye reads {FORMAT_VERSION}"
         )
-    if card.get("dataset") != dataset.scene or card.get("index_sha256") != index_hash(dataset.root):
+    if card.get("dataset") != Path(dataset.root).name or card.get("index_sha256") != index_hash(dataset.root):
         raise DatasetError(f"{folder}: the model card names another dataset than {dataset.root} (its index differs)")
     with np.load(folder / "weights.npz", allow_pickle=False) as z:
         arrays = {k: z[k] for k in z.files}
