@@ -43,7 +43,22 @@ __all__ = ["RESULTS_DIR", "Evaluation", "evaluate"]
 log = logging.getLogger("mindseye")
 
 RESULTS_DIR = "results"
-_RUNNERS: dict[str, Callable[[EvalTask], dict[str, Any]]] = {"icub_tool": run_icub, "fetch_sort": run_fetch}
+# scene -> the experiment its datasets are evaluated by: a worker function of one task (an explored
+# individual, a robot, a source) returning its rows, costs, camera, traces, replays and curves
+EXPERIMENTS: dict[str, Callable[[EvalTask], dict[str, Any]]] = {"icub_tool": run_icub, "fetch_sort": run_fetch}
+
+
+def register_experiment(scene: str) -> Callable[[Callable[[EvalTask], dict[str, Any]]], Callable[[EvalTask], dict[str, Any]]]:
+    """Register the experiment that evaluates ``scene``'s datasets (a decorator of its worker
+    function, ``run(task: EvalTask) -> dict``; docs/operations.md, "A new experiment")."""
+
+    def add(run: Callable[[EvalTask], dict[str, Any]]) -> Callable[[EvalTask], dict[str, Any]]:
+        if scene in EXPERIMENTS:
+            raise ValueError(f"scene {scene!r} has an experiment already")
+        EXPERIMENTS[scene] = run
+        return run
+
+    return add
 
 
 @dataclass(frozen=True)
@@ -74,8 +89,8 @@ def _recorded(ds: Dataset, per_group: int) -> dict[int, frozenset[int]]:
 def _tasks(cfg: PipelineConfig, data_dir: Path, name: str) -> list[EvalTask]:
     root = data_dir / name
     ds = Dataset(root)
-    if ds.scene not in _RUNNERS:
-        raise ConfigError("evaluate.datasets", f"{name} is a {ds.scene!r} dataset; evaluate runs icub_tool and fetch_sort")
+    if ds.scene not in EXPERIMENTS:
+        raise ConfigError("evaluate.datasets", f"{name} is a {ds.scene!r} dataset; evaluate runs {', '.join(EXPERIMENTS)}")
     # an explored infant is a task if it gave infants to evaluate; a robot, if it has episodes
     owners = ds.table("infants") if ds.scene == "icub_tool" else ds.rows
     individuals = sorted({r["individual"] for r in owners})
@@ -136,7 +151,7 @@ def _imagery_examples(data_dir: Path, cfg: PipelineConfig, name: str, n: int = 4
         ds = Dataset(data_dir / name)
         cards = [json.loads(p.read_text()) for p in sorted(models.glob("*/card.json"))]
         cards = [c for c in cards if c.get("individual") == min(c.get("individual", 0) for c in cards)]
-        if not cards or ds.scene not in _RUNNERS:
+        if not cards or ds.scene not in EXPERIMENTS:
             return []
         card = max(cards, key=lambda c: (len(c.get("neurons", ())), c["name"]))
         card, arrays = load_model(models / card["name"], ds)
@@ -167,7 +182,7 @@ def _imagery_examples(data_dir: Path, cfg: PipelineConfig, name: str, n: int = 4
 
 
 def _run(task: EvalTask) -> dict[str, Any]:
-    return _RUNNERS[task.scene](task)
+    return EXPERIMENTS[task.scene](task)
 
 
 # --- one task's outcome on disk: a killed evaluation, started again, keeps the tasks it finished ---
@@ -209,7 +224,9 @@ def _save_task(folder: Path, task: EvalTask, result: dict[str, Any]) -> None:
         "replays": result.get("replays", []),
         "curves": result.get("curves", []),
         "traces": traces,
-        "camera": {
+        "camera": None
+        if cam is None  # an experiment without a camera (one that runs in imagination only)
+        else {
             "width": cam.width,
             "height": cam.height,
             "fovy": cam.fovy,
@@ -251,7 +268,9 @@ def _load_task(folder: Path, task: EvalTask) -> dict[str, Any] | None:
             )  # fmt: skip
         )
     c = meta["camera"]
-    camera = CameraModel(c["width"], c["height"], c["fovy"], np.array(c["position"]), np.array(c["rotation"]))
+    camera = (
+        None if c is None else CameraModel(c["width"], c["height"], c["fovy"], np.array(c["position"]), np.array(c["rotation"]))
+    )
     out = {"rows": meta["rows"], "costs": meta["costs"], "replays": meta["replays"], "curves": meta["curves"]}
     return out | {"traces": traces, "camera": camera}
 

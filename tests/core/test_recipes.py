@@ -1,7 +1,9 @@
 """The recipes of docs/operations.md ("Extending"), each held by a toy one run through the stages.
 
 A new imagery kind: a class registered with ``register_imagery``, chosen by ``learn.imagery.kind``,
-trained and scored by the learn stage, written into the model and read back from it.
+trained and scored by the learn stage, written into the model and read back from it. A new
+experiment: a worker function registered with ``register_experiment`` for the scene whose datasets
+it evaluates, run by the evaluate stage on the learn stage's models, its rows in results.parquet.
 """
 
 from __future__ import annotations
@@ -109,3 +111,55 @@ def test_a_kind_is_registered_once_and_an_unknown_one_is_named():
         register_imagery("kernel")(MeanStep)
     with pytest.raises(ValueError, match="learn.imagery.kind: 'nothing' is not a registered imagery kind"):
         make_imagery(2, Layout(1, 4, 4), replace(ImageryConfig(), kind="nothing"))  # type: ignore[arg-type]
+
+
+# --- a new experiment ----------------------------------------------------------------------------
+def _toy_experiment(task):
+    """A toy experiment on a generic dataset: for every held-out episode of the source, whether the
+    mind's imagery moves the blob's centroid the way the real episode moved it."""
+    from mindseye.evaluate.mind import load_mind
+
+    ds = Dataset(task.root)
+    mind = load_mind(task, f"source-{task.individual:03d}", ds)
+    tr, names = generic_transitions(ds, task.individual, task.learn.map_width, task.learn.map_height, 1.0)
+    cols = np.arange(mind.layout.width)
+    rows = []
+    for i in np.flatnonzero(tr.held_out):
+        before, after = mind.layout.map(tr.before[i])[0], mind.layout.map(tr.after[i])[0]
+        imagined = mind.layout.map(mind.imagery.imagine(tr.before[i], int(tr.action[i])))[0]
+        x0, x1, xi = ((m.sum(axis=0) * cols).sum() / max(m.sum(), 1e-9) for m in (before, after, imagined))
+        rows.append({"experiment": "toy_direction", "individual": task.individual, "action": names[tr.action[i]],
+                     "success": bool(np.sign(round(x1 - x0, 3)) == np.sign(round(xi - x0, 3)))})  # fmt: skip
+    return {"rows": rows, "costs": [], "camera": None, "traces": [], "replays": [], "curves": []}
+
+
+@pytest.fixture
+def toy_experiment():
+    from mindseye.evaluate.stage import EXPERIMENTS, register_experiment
+
+    register_experiment("generic")(_toy_experiment)
+    yield
+    del EXPERIMENTS["generic"]
+
+
+def test_a_new_experiment_is_registered_and_run_by_the_evaluate_stage(toy_experiment, tmp_path):
+    import pyarrow.parquet as pq
+
+    from mindseye.config.pipeline import LoadedConfig, PipelineConfig
+    from mindseye.evaluate.stage import evaluate
+
+    rng = np.random.default_rng(6)
+    with GenericWriter(tmp_path / "blobs", [MapChannel("blob", hue=(172, 8))]) as w:
+        for k in range(40):
+            col, action = int(rng.choice([16, 24, 32])), str(rng.choice(list(STEP)))
+            w.add(_frame(col), _frame(col + STEP[action]), action, task=action, split="train" if k < 30 else "test")
+    cfg = PipelineConfig()
+    cfg = replace(cfg, learn=replace(cfg.learn, datasets=("blobs",), workers=1))
+    cfg = replace(cfg, evaluate=replace(cfg.evaluate, datasets=("blobs",), workers=1, run="toy"))
+    loaded = LoadedConfig.in_code(cfg, tmp_path)
+    learn(loaded, strict=True)
+    result = evaluate(loaded, strict=True)
+    rows = pq.read_table(result.folder / "results.parquet").to_pylist()
+    assert len(rows) == 10 and {r["experiment"] for r in rows} == {"toy_direction"}
+    assert sum(r["success"] for r in rows) == 10  # a blob that moves 4 cells per action is imagined moving that way
+    assert result.report.is_file() and result.problems == []
