@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from mindseye.config.params import check_folder_names
-from mindseye.errors import EXIT_INTERRUPTED, ConfigError, MindseyeError
+from mindseye.errors import EXIT_INTERRUPTED, ConfigError, DatasetError, MindseyeError
 
 if TYPE_CHECKING:
     from mindseye.config.pipeline import LoadedConfig
@@ -98,6 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("src", metavar="SRC", help="the LeRobot v3 dataset folder to read")
             p.add_argument("name", metavar="NAME", help="the dataset to write: data_dir/NAME")
             p.add_argument("--image", metavar="KEY", help="the camera feature (default: the first observation.images.*)")
+            p.add_argument("--strict", action="store_true", help="stop at the first episode that cannot be read, writing nothing")
             p.add_argument("--action", metavar="COLUMN", help="a discrete frame column as the action (default: the task text)")
             p.add_argument(
                 "--channel",
@@ -248,14 +249,23 @@ def main(argv: Sequence[str] | None = None) -> int:
                 channels = [parse_channel(c) for c in args.channels] or list(DEFAULT_CHANNELS)
             except ValueError as exc:
                 raise ConfigError("--channel", str(exc)) from None
-            path, n, skipped = import_lerobot(
-                Path(args.src), _dataset_path(loaded, args.name), image=args.image, action=args.action, channels=channels
+            src, dest = Path(args.src), _dataset_path(loaded, args.name)
+            if not src.is_dir():
+                raise DatasetError(f"{src}: no such folder (SRC is the LeRobot v3 dataset folder)")
+            path, n, short, failed = import_lerobot(
+                src, dest, image=args.image, action=args.action, channels=channels, strict=args.strict
             )
             print(
-                f"import: {n} episodes written to {path}"
-                + (f" ({skipped} with fewer than two frames left out)" if skipped else "")
+                f"import: {n} episodes written to {path}" + (f" ({short} with fewer than two frames left out)" if short else "")
             )
-            return 0
+            for line in failed:
+                print(f"mindseye: {line}", file=sys.stderr)
+            if failed:
+                print(
+                    f"mindseye import: {len(failed)} episodes could not be read (above); the others were imported",
+                    file=sys.stderr,
+                )
+            return 1 if failed else 0
         if args.command == "config":
             if args.keys:
                 from mindseye.config.params import config_keys

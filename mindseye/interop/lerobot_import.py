@@ -18,7 +18,7 @@ import json
 import shutil
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import cv2
 import numpy as np
@@ -29,7 +29,7 @@ import pyarrow.parquet as pq
 from mindseye.dataset.generic import MAX_SECONDS, GenericWriter, MapChannel
 from mindseye.errors import DatasetError
 
-__all__ = ["DEFAULT_CHANNELS", "import_lerobot", "parse_channel"]
+__all__ = ["DEFAULT_CHANNELS", "ImportResult", "import_lerobot", "parse_channel"]
 
 # The bands of this project's scenes (mindseye.config.collect.PCMapConfig's defaults).
 DEFAULT_CHANNELS = (MapChannel("red", hue=(172, 8)), MapChannel("green", hue=(40, 85)), MapChannel("blue", hue=(100, 130)))
@@ -48,11 +48,57 @@ def parse_channel(text: str) -> MapChannel:
         raise ValueError(f"{text!r}: expected NAME=LOW-HIGH[:SAT:VAL] ({exc})") from None
 
 
+class ImportResult(NamedTuple):
+    path: Path  # the generic dataset written
+    imported: int  # episodes written
+    short: int  # episodes left out for having fewer than two frames
+    failed: list[str]  # one line per episode that could not be read (left out), naming it and why
+
+
 def _read_json(path: Path) -> dict[str, Any]:
+    if not path.is_file():
+        raise DatasetError(f"{path}: missing (not a LeRobot v3 dataset folder?)")
     try:
         return json.loads(path.read_text())
     except (OSError, ValueError) as exc:
         raise DatasetError(f"{path}: unreadable ({exc})") from None
+
+
+def _check_info(info: Any, path: Path) -> dict[str, Any]:
+    """``meta/info.json``'s keys this importer reads, each of the type it needs: one line naming the
+    file and the key otherwise."""
+
+    def bad(key: str, want: str, got: Any) -> DatasetError:
+        return DatasetError(f"{path}: {key}: expected {want}, got {json.dumps(got)[:60]}")
+
+    if not isinstance(info, dict):
+        raise bad("(top level)", "a JSON object", info)
+    if not isinstance(info.get("codebase_version", ""), str):
+        raise bad("codebase_version", "a string", info["codebase_version"])
+    features = info.get("features", {})
+    if not isinstance(features, dict):
+        raise bad("features", "a mapping of feature names to their description", features)
+    for name, feature in features.items():
+        if not isinstance(feature, dict):
+            raise bad(f"features.{name}", "a mapping (dtype, shape, ...)", feature)
+        if not isinstance(feature.get("dtype", ""), str):
+            raise bad(f"features.{name}.dtype", "a string", feature["dtype"])
+        fps = (feature.get("info") or {}).get("video.fps") if isinstance(feature.get("info", {}), dict) else None
+        if fps is not None and (isinstance(fps, bool) or not isinstance(fps, (int, float)) or not fps > 0):
+            raise bad(f"features.{name}.info.video.fps", "a number above 0", fps)
+    fps = info.get("fps")
+    if fps is not None and (isinstance(fps, bool) or not isinstance(fps, (int, float)) or not fps > 0):
+        raise bad("fps", "a number above 0", fps)
+    for key in ("video_path", "data_path"):
+        if info.get(key) is not None and not isinstance(info[key], str):  # null where there are no videos
+            raise bad(key, "a path template (a string)", info[key])
+    splits = info.get("splits", {})
+    if not isinstance(splits, dict) or not all(isinstance(v, str) for v in splits.values()):
+        raise bad("splits", 'a mapping of split names to episode ranges ("a:b")', splits)
+    for part in str(splits.get("test", "")).split(","):
+        if part and not (len(part.split(":")) == 2 and all(x.strip().isdigit() for x in part.split(":"))):
+            raise bad("splits.test", 'episode ranges "a:b[,c:d]"', splits["test"])
+    return info
 
 
 def _table(paths: Sequence[Path], columns: list[str] | None = None, where=None) -> pa.Table:
@@ -147,11 +193,16 @@ def import_lerobot(
     image: str | None = None,
     action: str | None = None,
     channels: Sequence[MapChannel] = DEFAULT_CHANNELS,
-) -> tuple[Path, int, int]:
-    """Write the LeRobot v3 dataset ``src`` as a generic dataset ``out``; returns (out, episodes
-    imported, episodes left out for having fewer than two frames)."""
+    strict: bool = False,
+) -> ImportResult:
+    """Write the LeRobot v3 dataset ``src`` as a generic dataset ``out``.
+
+    ``meta/info.json``, the episodes table and the data files' columns are checked first (one line
+    naming the file and key that is wrong). An episode that cannot be read (a missing video file, an
+    undecodable frame, frames of another size) is left out and named in :attr:`ImportResult.failed`;
+    with ``strict`` the first one is raised and nothing is written."""
     src, out = Path(src), Path(out)
-    info = _read_json(src / "meta" / "info.json")
+    info = _check_info(_read_json(src / "meta" / "info.json"), src / "meta" / "info.json")
     version = str(info.get("codebase_version", ""))
     if not version.startswith("v3"):
         raise DatasetError(f"{src}: LeRobot codebase_version {version or '(none)'}; mindseye imports v3.0 datasets")
@@ -159,9 +210,21 @@ def import_lerobot(
     if action is not None and action not in info.get("features", {}):
         raise DatasetError(f"{src}: no feature {action!r} to take the action from")
     tasks = _tasks(src)
-    episodes = _table(sorted((src / "meta" / "episodes").glob("chunk-*/file-*.parquet"))).to_pylist()
+    episode_files = sorted((src / "meta" / "episodes").glob("chunk-*/file-*.parquet"))
+    if not episode_files:
+        raise DatasetError(f"{src / 'meta' / 'episodes'}: no episode tables (chunk-*/file-*.parquet)")
+    episodes = _table(episode_files).to_pylist()
     if not episodes:
         raise DatasetError(f"{src}: no episodes in meta/episodes")
+    need = ["episode_index", "dataset_from_index", "dataset_to_index"]
+    if dtype == "video":
+        need += [f"videos/{key}/chunk_index", f"videos/{key}/file_index"]
+    for e in episodes:
+        for column in need:
+            value = e.get(column)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                where = f"{src / 'meta' / 'episodes'}: episode {e.get('episode_index')}"
+                raise DatasetError(f"{where}: {column}: expected an integer >= 0, got {value!r}")
     data_files = sorted((src / "data").glob("chunk-*/file-*.parquet"))
     if not data_files:
         raise DatasetError(f"{src}: no data files (data/chunk-*/file-*.parquet)")
@@ -173,7 +236,31 @@ def import_lerobot(
     wanted = pa.array(sorted({i for pair in ends.values() for i in pair}), pa.int64())
     columns = ["index", "episode_index", "frame_index", "timestamp", "task_index"]
     columns += [c for c in (key if dtype == "image" else None, action) if c and c not in columns]
+    for path in data_files:
+        try:
+            present = set(pq.read_schema(path).names)
+        except Exception as exc:  # pyarrow raises several types for a damaged file
+            raise DatasetError(f"{path}: unreadable Parquet file ({exc})") from None
+        if missing := [c for c in columns if c not in present]:
+            raise DatasetError(f"{path}: no column {', '.join(missing)}")
     frames = {int(r["index"]): r for r in _table(data_files, columns, lambda t: pc.is_in(t["index"], wanted)).to_pylist()}
+    if dtype == "video":
+        template = info.get("video_path")
+        if not template:
+            raise DatasetError(f"{src / 'meta' / 'info.json'}: video_path: missing (the video feature {key!r} needs it)")
+        try:
+            videos = {
+                int(e["episode_index"]): src
+                / template.format(
+                    video_key=key, chunk_index=e[f"videos/{key}/chunk_index"], file_index=e[f"videos/{key}/file_index"]
+                )
+                for e in episodes
+            }
+        except (KeyError, IndexError, ValueError) as exc:
+            what = "not a template of video_key, chunk_index, file_index"
+            raise DatasetError(f"{src / 'meta' / 'info.json'}: video_path {template!r}: {what} ({exc})") from None
+        if not any(v.is_file() for v in videos.values()):
+            raise DatasetError(f"{src / 'meta' / 'info.json'}: video_path {template!r} matches no file under {src}")
     test = _splits(info)
     fps = float(info.get("features", {}).get(key, {}).get("info", {}).get("video.fps") or info.get("fps") or 0)
     if dtype == "video" and fps <= 0:
@@ -184,8 +271,43 @@ def import_lerobot(
     if partial.exists():
         shutil.rmtree(partial)
 
+    failed: list[str] = []
+    size: list[tuple[int, ...]] = []  # the first imported episode's frame shape: every one must match
+
+    def frames_of(e: dict[str, Any], f0: dict[str, Any], f1: dict[str, Any], where: str) -> tuple[np.ndarray, np.ndarray]:
+        if dtype == "image":
+            before, after = _decode(f0[key], src, where), _decode(f1[key], src, where)
+        else:
+            video = videos[int(e["episode_index"])]
+            if not video.is_file():
+                raise DatasetError(f"{where}: video file {video} missing")
+            offset = float(e.get(f"videos/{key}/from_timestamp", 0.0) or 0.0)
+            before = _video_frame(video, offset + float(f0["timestamp"]), fps)
+            after = _video_frame(video, offset + float(f1["timestamp"]), fps)
+        for img in (before, after):
+            if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
+                raise DatasetError(f"{where}: a frame of shape {img.shape} and dtype {img.dtype}, not (H, W, 3) uint8")
+            if size and img.shape != size[0]:
+                raise DatasetError(f"{where}: a frame of {img.shape[1]}x{img.shape[0]}, the others' {size[0][1]}x{size[0][0]}")
+        size[:] = size or [before.shape]
+        return before, after
+
+    def labels_of(f0: dict[str, Any], f1: dict[str, Any], where: str) -> tuple[str, str, float]:
+        """The episode's task text, its action label and the time from its first to its last frame."""
+        try:
+            task = tasks.get(int(f0["task_index"]), "")
+            span = float(f1["timestamp"]) - float(f0["timestamp"])
+        except (TypeError, ValueError) as exc:
+            raise DatasetError(f"{where}: task_index or timestamp unreadable ({exc})") from None
+        label = task if action is None else f0[action]
+        if isinstance(label, (list, tuple, np.ndarray)):
+            if len(label) != 1:
+                raise DatasetError(f"{src}: feature {action!r} holds vectors; choose a discrete column for the action")
+            label = label[0]
+        return task, str(label), span if np.isfinite(span) else 0.0
+
     def write(out: Path) -> int:
-        """Write the generic dataset ``out``; returns how many episodes were left out."""
+        """Write the generic dataset ``out``; returns how many episodes were left out for being short."""
         left_out = 0
         with GenericWriter(out, channels) as w:
             for e in sorted(episodes, key=lambda e: int(e["episode_index"])):
@@ -196,27 +318,19 @@ def import_lerobot(
                     continue
                 f0, f1 = frames[first], frames[last]
                 where = f"{src}: episode {k}"
-                if dtype == "image":
-                    before, after = _decode(f0[key], src, where), _decode(f1[key], src, where)
-                else:
-                    video = src / info["video_path"].format(
-                        video_key=key, chunk_index=e[f"videos/{key}/chunk_index"], file_index=e[f"videos/{key}/file_index"]
-                    )
-                    offset = float(e.get(f"videos/{key}/from_timestamp", 0.0))
-                    before = _video_frame(video, offset + float(f0["timestamp"]), fps)
-                    after = _video_frame(video, offset + float(f1["timestamp"]), fps)
-                task = tasks.get(int(f0["task_index"]), "")
-                label = task if action is None else f0[action]
-                if isinstance(label, (list, tuple, np.ndarray)):
-                    if len(label) != 1:
-                        raise DatasetError(f"{src}: feature {action!r} holds vectors; choose a discrete column for the action")
-                    label = label[0]
+                try:
+                    before, after = frames_of(e, f0, f1, where)
+                    task, label, span = labels_of(f0, f1, where)
+                except DatasetError as exc:
+                    if strict:
+                        raise
+                    failed.append(str(exc))
+                    continue
                 # the frames' times from the episode's start, where they fit its log-time slot
-                span = float(f1["timestamp"]) - float(f0["timestamp"])
                 w.add(
                     before,
                     after,
-                    str(label),
+                    label,
                     task=task,
                     split=("test" if any(a <= k < b for a, b in test) else "train") if test else "",
                     source_episode=k,
@@ -226,8 +340,10 @@ def import_lerobot(
 
     try:
         left_out = write(partial)
+        if failed and len(failed) + left_out == len(episodes):
+            raise DatasetError(f"{failed[0]} (and every other episode could not be read either: nothing imported)")
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
         raise
     partial.rename(out)
-    return out, len(episodes) - left_out, left_out
+    return ImportResult(out, len(episodes) - left_out - len(failed), left_out, failed)

@@ -313,7 +313,7 @@ def test_an_export_imports_back_as_a_generic_dataset_and_learns(fetch_root, expo
     from mindseye.interop.lerobot_import import import_lerobot
     from mindseye.learn.stage import learn
 
-    out, n, skipped = import_lerobot(exported, tmp_path / "back")
+    out, n, skipped, _ = import_lerobot(exported, tmp_path / "back")
     original = {r["episode_id"]: r for r in Dataset(fetch_root).rows}
     meta = {e["episode_index"]: e["mindseye/episode_id"] for e in _lerobot_episodes(exported)}
     back = Dataset(out)

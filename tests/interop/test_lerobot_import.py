@@ -4,6 +4,8 @@ size, text tasks, a test split; images in the data files, or a video) imported a
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import cv2
@@ -33,9 +35,12 @@ def _png(rgb: np.ndarray) -> bytes:
     return cv2.imencode(".png", rgb[:, :, ::-1])[1].tobytes()
 
 
-def write_lerobot(root: Path, n: int = 30, frames: int = 4, video: bool = False, dt: float = 0.1, files: int = 1) -> Path:
+def write_lerobot(
+    root: Path, n: int = 30, frames: int = 4, video: bool = False, dt: float = 0.1, files: int = 1, per_video: int = 0
+) -> Path:
     """A LeRobot v3.0 folder: ``n`` episodes of ``frames`` frames of a green cube pushed per task,
-    ``dt`` s apart, the frames over ``files`` data files (in two chunks when more than one)."""
+    ``dt`` s apart, the frames over ``files`` data files (in two chunks when more than one); with
+    ``video``, ``per_video`` episodes to a video file (0: all in one)."""
     rng = np.random.default_rng(0)
     key = "observation.images.top"
     rows, episodes, index = [], [], 0
@@ -55,9 +60,10 @@ def write_lerobot(root: Path, n: int = 30, frames: int = 4, video: bool = False,
         ep = {"episode_index": k, "tasks": [TASKS[task]], "length": frames, "dataset_from_index": index - frames}
         ep |= {"dataset_to_index": index, "data/chunk_index": 0, "data/file_index": 0}
         if video:
-            start = (index - frames) / 10
-            ep |= {f"videos/{key}/chunk_index": 0, f"videos/{key}/file_index": 0}
-            ep |= {f"videos/{key}/from_timestamp": start, f"videos/{key}/to_timestamp": index / 10}
+            file = k // per_video if per_video else 0
+            start = (index - frames - (file * per_video * frames)) / 10  # from the start of its own file
+            ep |= {f"videos/{key}/chunk_index": 0, f"videos/{key}/file_index": file}
+            ep |= {f"videos/{key}/from_timestamp": start, f"videos/{key}/to_timestamp": start + frames / 10}
         episodes.append(ep)
     (root / "meta" / "episodes" / "chunk-000").mkdir(parents=True)
     camera = {"dtype": "video" if video else "image", "shape": [H, W, 3], "names": ["height", "width", "channel"]}
@@ -66,7 +72,7 @@ def write_lerobot(root: Path, n: int = 30, frames: int = 4, video: bool = False,
         "robot_type": "so100",
         "fps": 10,
         "total_episodes": n,
-        "splits": {"train": f"0:{n - 6}", "test": f"{n - 6}:{n}"},
+        "splits": {"train": f"0:{max(n - 6, 0)}", "test": f"{max(n - 6, 0)}:{n}"},
         "data_path": "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet",
         "video_path": "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4",
         "features": {key: camera, "observation.state": {"dtype": "float32", "shape": [2], "names": None}},
@@ -79,14 +85,16 @@ def write_lerobot(root: Path, n: int = 30, frames: int = 4, video: bool = False,
         path.parent.mkdir(parents=True, exist_ok=True)
         pq.write_table(pa.Table.from_pylist(rows[part::files]), path)
     if video:
-        path = root / "videos" / key / "chunk-000" / "file-000.mp4"
-        path.parent.mkdir(parents=True)
-        out = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 10, (W, H))
-        if not out.isOpened():
-            pytest.skip("this OpenCV build cannot write an mp4v video")
-        for img in clips:
-            out.write(img[:, :, ::-1])
-        out.release()
+        step = (per_video or n) * frames
+        for file, at in enumerate(range(0, len(clips), step)):
+            path = root / "videos" / key / "chunk-000" / f"file-{file:03d}.mp4"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            out = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 10, (W, H))
+            if not out.isOpened():
+                pytest.skip("this OpenCV build cannot write an mp4v video")
+            for img in clips[at : at + step]:
+                out.write(img[:, :, ::-1])
+            out.release()
     return root
 
 
@@ -119,7 +127,7 @@ def test_a_hand_written_lerobot_dataset_imports_and_learns_end_to_end(tmp_path, 
 
 def test_the_task_text_is_the_action_and_its_images_are_the_first_and_last_frames(tmp_path):
     src = write_lerobot(tmp_path / "so100", n=6)
-    out, n, skipped = import_lerobot(src, tmp_path / "pushes", channels=[parse_channel("cube=40-85")])
+    out, n, skipped, _ = import_lerobot(src, tmp_path / "pushes", channels=[parse_channel("cube=40-85")])
     assert (n, skipped) == (6, 0)
     ds = Dataset(out)
     episodes = pq.read_table(src / "meta" / "episodes" / "chunk-000" / "file-000.parquet").to_pylist()
@@ -136,7 +144,7 @@ def test_the_task_text_is_the_action_and_its_images_are_the_first_and_last_frame
 
 def test_a_video_dataset_imports_its_first_and_last_frames(tmp_path):
     src = write_lerobot(tmp_path / "so100", n=4, video=True)
-    out, n, _ = import_lerobot(src, tmp_path / "pushes", channels=[parse_channel("cube=40-85")])
+    out, n, _, _ = import_lerobot(src, tmp_path / "pushes", channels=[parse_channel("cube=40-85")])
     ds = Dataset(out)
     frames = pq.read_table(src / "data" / "chunk-000" / "file-000.parquet").to_pylist()
     for row in ds.rows:
@@ -152,7 +160,7 @@ def test_frames_spread_over_files_and_chunks_and_long_episodes_import(tmp_path):
     # 40 s between frames: an episode of 120 s, longer than an episode's log-time slot
     src = write_lerobot(tmp_path / "so100", n=5, dt=40.0, files=3)
     assert len(list((src / "data").glob("chunk-*/file-*.parquet"))) == 3
-    out, n, skipped = import_lerobot(src, tmp_path / "long", channels=[parse_channel("cube=40-85")])
+    out, n, skipped, _ = import_lerobot(src, tmp_path / "long", channels=[parse_channel("cube=40-85")])
     ds = Dataset(out)
     assert (n, skipped) == (5, 0) and not (tmp_path / "long.partial").exists()
     assert ds.episode(ds.rows[0]["episode_id"]).image_time.tolist() == [0.0, 1.0]  # too long for the slot: 0 and 1 s
@@ -165,8 +173,12 @@ def test_a_failed_import_leaves_no_dataset(tmp_path):
     rows[-1]["observation.images.top"] = {"bytes": b"not a png", "path": None}
     pq.write_table(pa.Table.from_pylist(rows), path)
     with pytest.raises(DatasetError, match="undecodable image"):
-        import_lerobot(src, tmp_path / "broken")
+        import_lerobot(src, tmp_path / "broken", strict=True)
     assert not (tmp_path / "broken").exists() and not (tmp_path / "broken.partial").exists()
+    # without --strict the readable episodes are imported and the other one named
+    out, n, short, failed = import_lerobot(src, tmp_path / "kept")
+    assert (n, short) == (2, 0) and failed == [f"{src}: episode 2: undecodable image"]
+    assert [r["source_episode"] for r in Dataset(out).rows] == [0, 1]
 
 
 def test_import_refuses_what_it_cannot_read(tmp_path):
@@ -179,3 +191,67 @@ def test_import_refuses_what_it_cannot_read(tmp_path):
         import_lerobot(src, tmp_path / "b")
     with pytest.raises(ValueError, match="expected NAME=LOW-HIGH"):
         parse_channel("cube")
+
+
+def _import(tmp_path, src, *extra, name="x"):
+    cfg = _config(tmp_path)
+    return subprocess.run(
+        [sys.executable, "-m", "mindseye", "import", "lerobot", str(src), name, "--config", cfg,
+         "--set", f"data_dir={tmp_path / 'data'}", "--channel", "cube=40-85", *extra],
+        capture_output=True, text=True,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("change", "line"),
+    [
+        ({"features": 3}, "features: expected a mapping of feature names to their description, got 3"),
+        ({"fps": "ten"}, 'fps: expected a number above 0, got "ten"'),
+        ({"splits": {"test": "5-8"}}, 'splits.test: expected episode ranges "a:b[,c:d]", got "5-8"'),
+        ([1, 2], "(top level): expected a JSON object, got [1, 2]"),
+    ],
+)
+def test_a_malformed_info_json_is_one_line_naming_file_and_key_and_writes_nothing(tmp_path, change, line):
+    src = write_lerobot(tmp_path / "so100", n=3)
+    info = json.loads((src / "meta" / "info.json").read_text())
+    (src / "meta" / "info.json").write_text(json.dumps(info | change if isinstance(change, dict) else change))
+    out = _import(tmp_path, src)
+    assert (out.returncode, out.stderr) == (1, f"mindseye: {src / 'meta' / 'info.json'}: {line}\n")
+    assert not (tmp_path / "data").exists()
+
+
+def test_a_video_path_template_that_matches_no_file_is_named(tmp_path):
+    src = write_lerobot(tmp_path / "so100", n=4, video=True)
+    (src / "videos").rename(src / "video")  # the files lie elsewhere than info.json's template says
+    out = _import(tmp_path, src)
+    template = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
+    assert (out.returncode, out.stderr) == (
+        1,
+        f"mindseye: {src / 'meta' / 'info.json'}: video_path {template!r} matches no file under {src}\n",
+    )
+    assert not (tmp_path / "data").exists()
+
+
+def test_missing_video_files_leave_their_episodes_out_named_and_exit_1(tmp_path):
+    src = write_lerobot(tmp_path / "so100", n=6, video=True, per_video=2)  # three video files
+    missing = src / "videos" / "observation.images.top" / "chunk-000" / "file-001.mp4"
+    missing.unlink()  # episodes 2 and 3
+    out = _import(tmp_path, src)
+    assert out.returncode == 1 and "import: 4 episodes written to" in out.stdout
+    assert out.stderr.splitlines() == [
+        f"mindseye: {src}: episode 2: video file {missing} missing",
+        f"mindseye: {src}: episode 3: video file {missing} missing",
+        "mindseye import: 2 episodes could not be read (above); the others were imported",
+    ]
+    assert [r["source_episode"] for r in Dataset(tmp_path / "data" / "x").rows] == [0, 1, 4, 5]
+    strict = _import(tmp_path, src, "--strict", name="y")
+    assert strict.returncode == 1 and strict.stderr == f"mindseye: {src}: episode 2: video file {missing} missing\n"
+    assert not (tmp_path / "data" / "y").exists() and not (tmp_path / "data" / "y.partial").exists()
+
+
+def test_an_import_source_that_is_not_a_folder_is_one_line(tmp_path):
+    out = _import(tmp_path, tmp_path / "nowhere")
+    assert (out.returncode, out.stderr) == (
+        1,
+        f"mindseye: {tmp_path / 'nowhere'}: no such folder (SRC is the LeRobot v3 dataset folder)\n",
+    )
