@@ -66,6 +66,12 @@ class MapChannel:
     min_value: int = 25
 
     def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not isinstance(self.masks, bool):
+            raise ValueError(f"map channel {self.name!r}: a name (a string) and masks (true or false)")
+        if self.hue is not None and not (len(self.hue) == 2 and all(type(h) is int for h in self.hue)):
+            raise ValueError(f"map channel {self.name}: hue {list(self.hue)}: two integers")
+        if not all(type(v) is int and 0 <= v <= 255 for v in (self.min_saturation, self.min_value)):
+            raise ValueError(f"map channel {self.name}: min_saturation and min_value: integers 0-255")
         if not self.name or "/" in self.name:
             raise ValueError(f"map channel name {self.name!r}: a non-empty name without '/'")
         if self.masks == (self.hue is not None):
@@ -93,7 +99,7 @@ def map_channels(info: Mapping[str, Any], where: str = INFO_PATH) -> tuple[MapCh
             MapChannel(**cast("dict[str, Any]", {k: tuple(v) if k == "hue" and v is not None else v for k, v in c.items()}))
             for c in info["map_channels"]
         )
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
         raise DatasetError(f"{where}: no usable map_channels ({exc})") from None
     if not out:
         raise DatasetError(f"{where}: map_channels is empty")

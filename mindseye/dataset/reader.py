@@ -36,9 +36,11 @@ from mindseye.dataset.format import (
     CHANNELS,
     CONFIG_PATH,
     FORMAT_VERSION,
+    INDEX_COLUMNS,
     INDEX_PATH,
     INFO_PATH,
     SIDE_TABLES,
+    index_schema,
 )
 from mindseye.errors import DatasetError, FormatVersionError
 from mindseye.perception.camera import Calibration, CameraModel, from_calibration
@@ -86,6 +88,7 @@ def read_info(root: Path) -> dict[str, Any]:
         raise DatasetError(f"{path}: unreadable dataset info ({type(exc).__name__}: {exc})") from None
     if version != FORMAT_VERSION:
         raise FormatVersionError(f"{root}: dataset format {version}; this mindseye reads format {FORMAT_VERSION}")
+    _check_info(info, path)
     return info
 
 
@@ -98,6 +101,45 @@ def _decode_image(schema_name: str, data: bytes) -> np.ndarray:
         return bgr[:, :, ::-1].copy()
     msg = RawImage.FromString(data)
     return np.frombuffer(msg.data, np.uint8).reshape(msg.height, msg.width, 3).copy()
+
+
+# every episode has these, whatever its scene and phase
+_REQUIRED = ("episode_id", "file", "start_ns", "end_ns", "scene", "individual", "failed")
+
+
+def _check_info(info: Any, path: Path) -> None:
+    """The keys of ``info.json`` the reader relies on, each of its type (one line naming the key)."""
+
+    def bad(key: str, want: str) -> DatasetError:
+        got = json.dumps(info.get(key) if isinstance(info, dict) else info)[:60]
+        return DatasetError(f"{path}: {key}: expected {want}, got {got}")
+
+    if not isinstance(info, dict):
+        raise bad("(top level)", "a JSON object")
+    if info.get("scene") not in INDEX_COLUMNS:
+        raise bad("scene", f"one of {', '.join(INDEX_COLUMNS)}")
+    if not isinstance(info.get("channels", {}), dict):
+        raise bad("channels", "a mapping of topics to their schemas")
+    side = info.get("side_tables", {})
+    if not isinstance(side, dict) or any(k not in SIDE_TABLES or not isinstance(v, str) for k, v in side.items()):
+        raise bad("side_tables", f"a mapping of side tables ({', '.join(SIDE_TABLES)}) to their files")
+
+
+def _check_index(table: pa.Table, scene: str, path: Path) -> None:
+    """The index holds the scene's declared columns of their declared types, the columns every
+    episode has without a null, and shard names that stay inside the dataset folder."""
+    declared = index_schema(scene)
+    for f in declared:
+        if f.name not in table.column_names:
+            raise DatasetError(f"{path}: no column {f.name} (a {scene} index declares it)")
+        if not table.schema.field(f.name).type.equals(f.type):
+            raise DatasetError(f"{path}: {f.name}: a column of {table.schema.field(f.name).type}, declared {f.type}")
+    for name in _REQUIRED:
+        if table[name].null_count:
+            raise DatasetError(f"{path}: {name}: {table[name].null_count} rows without a value")
+    for name in set(table["file"].to_pylist()):
+        if not name or "/" in name or "\\" in name or name.startswith(".") or not name.endswith(".mcap"):
+            raise DatasetError(f"{path}: file: {name!r} is not a shard name in the dataset folder")
 
 
 class Dataset:
@@ -116,6 +158,7 @@ class Dataset:
             self.index: pa.Table = pq.read_table(index)
         except Exception as exc:  # pyarrow raises several types for a damaged file
             raise DatasetError(f"{index}: unreadable Parquet index ({exc})") from None
+        _check_index(self.index, self.scene, index)
         self.rows: list[dict[str, Any]] = self.index.to_pylist()
 
     def __len__(self) -> int:

@@ -108,8 +108,14 @@ def _table(paths: Sequence[Path], columns: list[str] | None = None, where=None) 
             t = pq.read_table(p, columns=columns)
         except Exception as exc:  # pyarrow raises several types for a damaged file
             raise DatasetError(f"{p}: unreadable Parquet file ({exc})") from None
-        parts.append(t.filter(where(t)) if where is not None else t)
-    return pa.concat_tables(parts) if parts else pa.table({})
+        try:
+            parts.append(t.filter(where(t)) if where is not None else t)
+        except (pa.ArrowException, TypeError, ValueError) as exc:
+            raise DatasetError(f"{p}: a column of an unexpected type ({exc})") from None
+    try:
+        return pa.concat_tables(parts) if parts else pa.table({})
+    except pa.ArrowException as exc:
+        raise DatasetError(f"{paths[0].parent}: tables whose columns do not match ({exc})") from None
 
 
 def _tasks(src: Path) -> dict[int, str]:
@@ -117,12 +123,26 @@ def _tasks(src: Path) -> dict[int, str]:
     path = src / "meta" / "tasks.parquet"
     if not path.is_file():
         return {}
-    rows = _table([path]).to_pylist()
+    table = _table([path])
+    _integer_columns(table.schema, ["task_index"], path)
     out = {}
-    for r in rows:
+    for r in table.to_pylist():
         text = next((v for k, v in r.items() if k != "task_index" and isinstance(v, str)), "")
+        if r["task_index"] is None:
+            raise DatasetError(f"{path}: task_index: a row without one")
         out[int(r["task_index"])] = text
     return out
+
+
+def _integer_columns(schema: pa.Schema, columns: Sequence[str], path: Path, numbers: Sequence[str] = ()) -> None:
+    """``columns`` present and of an integer type (``numbers``: of any numeric type) in ``schema``."""
+    for name in [*columns, *numbers]:
+        if name not in schema.names:
+            raise DatasetError(f"{path}: no column {name}")
+        kind = schema.field(name).type
+        ok = pa.types.is_integer(kind) if name in columns else pa.types.is_integer(kind) or pa.types.is_floating(kind)
+        if not ok:
+            raise DatasetError(f"{path}: {name}: a column of {kind}, expected {'integers' if name in columns else 'numbers'}")
 
 
 def _image_key(info: dict[str, Any], wanted: str | None, src: Path) -> tuple[str, str]:
@@ -243,6 +263,7 @@ def import_lerobot(
             raise DatasetError(f"{path}: unreadable Parquet file ({exc})") from None
         if missing := [c for c in columns if c not in present]:
             raise DatasetError(f"{path}: no column {', '.join(missing)}")
+        _integer_columns(pq.read_schema(path), ["index", "episode_index", "frame_index", "task_index"], path, ["timestamp"])
     frames = {int(r["index"]): r for r in _table(data_files, columns, lambda t: pc.is_in(t["index"], wanted)).to_pylist()}
     if dtype == "video":
         template = info.get("video_path")

@@ -209,6 +209,68 @@ def test_no_dataset_or_run_name_reaches_outside_data_dir(copy, capsys):
     assert "evaluate.run: '/tmp/x' is not a plain folder name under data_dir" in capsys.readouterr().err
 
 
+_MAGIC = {
+    ".mcap": b"\x89MCAP0\r\n",
+    ".parquet": b"PAR1",
+    ".npz": b"PK\x03\x04",  # a zip of .npy arrays, read above without pickles
+    ".png": b"\x89PNG\r\n\x1a\n",
+    ".rrd": b"RRF2",
+}
+
+
+def known_format(path) -> bool:
+    """Whether ``path`` is a file of a format the project writes, judged by its bytes: the magic of
+    a binary format (both ends of a Parquet file), or UTF-8 text that parses (JSON, a YAML mapping)
+    or reads (Markdown, a lock's process id) for the text ones; and never a whole pickle of any
+    protocol (its opcodes parsed, not run: protocol 0 is text)."""
+    import pickletools
+    import warnings
+
+    import yaml
+
+    raw = path.read_bytes()
+    try:
+        with warnings.catch_warnings():  # pickletools warns about the escapes of non-pickles
+            warnings.simplefilter("ignore")
+            list(pickletools.genops(raw))
+        return False  # it parses as a pickle to its STOP opcode
+    except Exception:  # noqa: BLE001 (any failure to parse: not a pickle)
+        pass
+    if path.suffix in _MAGIC:
+        return raw.startswith(_MAGIC[path.suffix]) and (path.suffix != ".parquet" or raw.endswith(b"PAR1"))
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        return False
+    if path.suffix == ".json":
+        try:
+            json.loads(text)
+        except ValueError:
+            return False
+        return True
+    if path.suffix == ".lock":
+        return text == "" or text.strip().isdigit()
+    if path.suffix == ".yaml":
+        try:
+            return isinstance(yaml.safe_load(text), dict)
+        except yaml.YAMLError:
+            return False
+    return path.suffix == ".md" and "\x00" not in text
+
+
+def test_known_format_tells_a_pickle_of_every_protocol_from_the_files_we_write(tmp_path):
+    import pickle
+
+    for protocol in range(pickle.HIGHEST_PROTOCOL + 1):
+        for suffix in (".npz", ".json", ".parquet", ".yaml", ".mcap", ".lock"):
+            path = tmp_path / f"p{protocol}{suffix}"
+            path.write_bytes(pickle.dumps({"a": [1, 2]}, protocol=protocol))
+            assert not known_format(path), (protocol, suffix)
+    (tmp_path / "ok.json").write_text('{"a": 1}')
+    (tmp_path / "ok.lock").write_text("123\n")
+    assert known_format(tmp_path / "ok.json") and known_format(tmp_path / "ok.lock")
+
+
 def test_no_file_the_project_reads_or_writes_is_a_pickle(copy):
     data, path, sets = copy
     assert main(["evaluate", "--config", path, *sets]) == 0
@@ -216,5 +278,5 @@ def test_no_file_the_project_reads_or_writes_is_a_pickle(copy):
         with np.load(npz, allow_pickle=False) as z:  # raises on an object array
             assert all(z[k].dtype != object for k in z.files)
     for p in data.rglob("*"):
-        if p.is_file():
-            assert not p.read_bytes()[:2] == b"\x80\x04", p  # a pickle's protocol-4 header
+        if p.is_file():  # every file is of a known format by its magic bytes: none can be a pickle
+            assert known_format(p), p
