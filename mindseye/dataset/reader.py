@@ -116,7 +116,7 @@ def _check_info(info: Any, path: Path) -> None:
 
     if not isinstance(info, dict):
         raise bad("(top level)", "a JSON object")
-    if info.get("scene") not in INDEX_COLUMNS:
+    if not isinstance(info.get("scene"), str) or info["scene"] not in INDEX_COLUMNS:
         raise bad("scene", f"one of {', '.join(INDEX_COLUMNS)}")
     if not isinstance(info.get("channels", {}), dict):
         raise bad("channels", "a mapping of topics to their schemas")
