@@ -1,8 +1,9 @@
 """Foreign input, fuzzed (Hypothesis): mutated LeRobot info.json and tables, mutated and truncated
 MCAP shards and index files of a dataset, mutated pipeline.yaml. Every case ends with exit 0, 1 or
 2 and, when not 0, one line on stderr; no traceback; nothing written outside data_dir and nothing
-already written changed. The CI runs a bounded number of cases (``FUZZ_CASES``); the campaign
-under the slow marker runs more (docs/operations.md has its figures)."""
+already written changed. ``test_fuzz_*`` run a bounded, fixed set of cases (``MINDSEYE_FUZZ_CASES``, 40 a target);
+``test_campaign_*``, under the slow marker, five times as many new ones (docs/operations.md has
+what they found)."""
 
 from __future__ import annotations
 
@@ -26,15 +27,30 @@ from mindseye.cli import main
 from mindseye.dataset.generic import GenericWriter, MapChannel
 
 FUZZ_CASES = int(os.environ.get("MINDSEYE_FUZZ_CASES", "40"))
-# the CI's cases are the same every run (derandomize); a campaign (MINDSEYE_FUZZ_CASES=500
-# MINDSEYE_FUZZ_RANDOM=1) draws new ones
+# the fast loop's cases are the same every run (derandomize)
 SETTINGS = settings(
     max_examples=FUZZ_CASES,
     deadline=None,
-    derandomize=not os.environ.get("MINDSEYE_FUZZ_RANDOM"),
+    derandomize=True,
     database=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture],
 )
+# the campaign under the slow marker: five times the cases, new ones every run
+CAMPAIGN = settings(SETTINGS, max_examples=5 * FUZZ_CASES, derandomize=False)
+
+
+def _fuzz(**strategies):
+    """Two tests of one case body: ``test_fuzz_<name>`` (CI's cases) and, under the slow marker,
+    ``test_campaign_<name>`` (five times as many, drawn anew), registered in this module."""
+
+    def make(body):
+        name = body.__name__.lstrip("_")
+        globals()[f"test_fuzz_{name}"] = SETTINGS(given(**strategies)(body))
+        globals()[f"test_campaign_{name}"] = pytest.mark.slow(CAMPAIGN(given(**strategies)(body)))
+        return body
+
+    return make
+
 
 json_values = st.recursive(
     st.none() | st.booleans() | st.integers(-(2**40), 2**40) | st.floats(allow_nan=True) | st.text(max_size=12),
@@ -52,11 +68,11 @@ def _run(*argv: str) -> tuple[int, str]:
 
 
 def _one_line_or_none(code: int, err: str) -> None:
+    """Exit 0, 1 or 2; on failure every line of stderr one of mindseye's own (a line per problem)."""
     assert code in (0, 1, 2), (code, err)
     lines = [line for line in err.splitlines() if line.strip()]
     if code:
         assert lines and all(line.startswith("mindseye") for line in lines), err
-        assert "Traceback" not in err
     assert "Traceback" not in err
 
 
@@ -107,10 +123,9 @@ def _copy(src: Path, tmp_path: Path) -> Path:
     return dst
 
 
-@SETTINGS
-@given(key=st.sampled_from(["features", "fps", "codebase_version", "splits", "video_path", "data_path", "robot_type", "*"]),
+@_fuzz(key=st.sampled_from(["features", "fps", "codebase_version", "splits", "video_path", "data_path", "robot_type", "*"]),
        value=json_values)  # fmt: skip
-def test_fuzz_lerobot_info_json(lerobot_src, tmp_path, key, value):
+def _lerobot_info_json(lerobot_src, tmp_path, key, value):
     src = _copy(lerobot_src, tmp_path)
     info = json.loads((src / "meta" / "info.json").read_text())
     info = value if key == "*" else info | {key: value}
@@ -118,14 +133,13 @@ def test_fuzz_lerobot_info_json(lerobot_src, tmp_path, key, value):
     _import_case(tmp_path, src)
 
 
-@SETTINGS
-@given(
+@_fuzz(
     table=st.sampled_from(["meta/episodes/chunk-000/file-000.parquet", "data/chunk-000/file-000.parquet", "meta/tasks.parquet"]),
     column=st.integers(0, 20),
     value=st.none() | st.integers(-5, 10**6) | st.text(max_size=6) | st.floats(allow_nan=True),
     drop=st.booleans(),
 )
-def test_fuzz_lerobot_tables(lerobot_src, tmp_path, table, column, value, drop):
+def _lerobot_tables(lerobot_src, tmp_path, table, column, value, drop):
     src = _copy(lerobot_src, tmp_path)
     path = src / table
     t = pq.read_table(path)
@@ -156,8 +170,8 @@ def _dataset_case(tmp_path: Path, root: Path) -> None:
     before = _tree(root)
     for argv in (["inspect", str(root)], ["inspect", "--check", str(root)]):
         code, err = _run(*argv)
-        _one_line_or_none(code, err) if argv[1] != "--check" else None
-        assert code in (0, 1) and "Traceback" not in err
+        _one_line_or_none(code, err)  # (--check: a line per problem)
+        assert code in (0, 1)
     data = root.parent
     code, err = _run("learn", "--config", _config(tmp_path, data), "--set", f"learn.datasets=[{root.name}]",
                      "--set", "learn.workers=1", "--set", "learn.models=fuzzmodels", "-q")  # fmt: skip
@@ -166,9 +180,8 @@ def _dataset_case(tmp_path: Path, root: Path) -> None:
     shutil.rmtree(data / "fuzzmodels", ignore_errors=True)
 
 
-@SETTINGS
-@given(data=st.data())
-def test_fuzz_mcap_shards_flipped_and_truncated(dataset_root, tmp_path, data):
+@_fuzz(data=st.data())
+def _mcap_shards_flipped_and_truncated(dataset_root, tmp_path, data):
     root = tmp_path / "d" / "blobs"
     shutil.rmtree(root.parent, ignore_errors=True)
     shutil.copytree(dataset_root, root)
@@ -184,9 +197,8 @@ def test_fuzz_mcap_shards_flipped_and_truncated(dataset_root, tmp_path, data):
     _dataset_case(tmp_path, root)
 
 
-@SETTINGS
-@given(data=st.data())
-def test_fuzz_index_and_info(dataset_root, tmp_path, data):
+@_fuzz(data=st.data())
+def _index_and_info(dataset_root, tmp_path, data):
     root = tmp_path / "d" / "blobs"
     shutil.rmtree(root.parent, ignore_errors=True)
     shutil.copytree(dataset_root, root)
@@ -210,9 +222,8 @@ def test_fuzz_index_and_info(dataset_root, tmp_path, data):
 
 
 # --- pipeline.yaml -----------------------------------------------------------------------------
-@SETTINGS
-@given(data=st.data())
-def test_fuzz_pipeline_yaml(tmp_path, data):
+@_fuzz(data=st.data())
+def _pipeline_yaml(tmp_path, data):
     lines = (REPO / "pipeline.yaml").read_text().splitlines()
     i = data.draw(st.integers(0, len(lines) - 1), label="line")
     how = data.draw(st.sampled_from(["value", "delete", "indent", "garbage"]), label="how")
