@@ -114,7 +114,7 @@ def _collect_locked(
     partial = final.with_name(final.name + ".partial")
     items = exp.plan(cfg, seed)
     todo = _prepare(partial, scene, items, resolved_config)
-    write_info(partial, scene, cfg.image_format, exp.side_tables)
+    write_info(partial, scene, cfg.image_format, exp.side_tables, **dict(exp.info or {}))
     write_config(partial, resolved_config)
     log.info("collect %s: %d %s on %d workers -> %s", scene, len(todo), exp.individuals, cfg.workers, final)
     try:

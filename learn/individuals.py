@@ -28,7 +28,7 @@ from mindseye.perception.camera import CameraModel
 from mindseye.runtime.seeds import learn_rng
 from mindseye.vocab import ACTIONS, COLORS, EVENTS, POSTURES, TOOL_BEHIND_TOY, TOOL_FAR_FROM_TOY
 
-__all__ = ["Task", "run_task"]
+__all__ = ["LEARNERS", "Task", "generic_learner", "register_learner", "run_task"]
 
 
 @dataclass(frozen=True)
@@ -209,9 +209,26 @@ def _run_generic(task: Task) -> list[dict[str, Any]]:
     return [write_model(task.out, f"{PRODUCERS[GENERIC]}-{task.individual:03d}", model, card, **_card_of(task))]
 
 
-_RUNNERS = {"icub_tool": _run_icub, "fetch_sort": _run_fetch, GENERIC: _run_generic}
+# scene -> how one task of its datasets is learned (an explored iCub, a robot, a generic source)
+LEARNERS: dict[str, Callable[[Task], list[dict[str, Any]]]] = {
+    "icub_tool": _run_icub,
+    "fetch_sort": _run_fetch,
+    GENERIC: _run_generic,
+}
+
+
+def register_learner(scene: str, learner: Callable[[Task], list[dict[str, Any]]]) -> None:
+    """Learn ``scene``'s datasets with ``learner`` (one task: its model cards, written with
+    :func:`~mindseye.learn.models.write_model`); a scene whose datasets are before/after episodes
+    with map channels may take :data:`generic_learner` (docs/operations.md, "A new scene")."""
+    if scene in LEARNERS:
+        raise ValueError(f"scene {scene!r} has a learner already")
+    LEARNERS[scene] = learner
+
+
+generic_learner = _run_generic
 
 
 def run_task(task: Task) -> list[dict[str, Any]]:
     """Train and write the task's models; their cards."""
-    return _RUNNERS[task.scene](task)
+    return LEARNERS[task.scene](task)

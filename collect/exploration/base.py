@@ -9,7 +9,7 @@ scene name.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -29,6 +29,7 @@ class Exploration(NamedTuple):
     run: Callable[[CollectConfig, Any, Path, Callable[[], None] | None], dict[str, list[dict[str, Any]]]]
     side_tables: tuple[str, ...] = ()
     annotate: Callable[[list[dict[str, Any]], dict[str, list[dict[str, Any]]]], None] | None = None  # (index rows, side rows)
+    info: Mapping[str, Any] | None = None  # further info.json entries the dataset declares (e.g. map_channels)
 
 
 EXPLORATIONS: dict[str, Exploration] = {}

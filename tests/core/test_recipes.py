@@ -3,7 +3,9 @@
 A new imagery kind: a class registered with ``register_imagery``, chosen by ``learn.imagery.kind``,
 trained and scored by the learn stage, written into the model and read back from it. A new
 experiment: a worker function registered with ``register_experiment`` for the scene whose datasets
-it evaluates, run by the evaluate stage on the learn stage's models, its rows in results.parquet.
+it evaluates, run by the evaluate stage on the learn stage's models, its rows in results.parquet. A
+new scene: a MuJoCo scene in the shared arena, its exploration, dataset declarations and learner
+registered, collected, learned and evaluated through the three stages.
 """
 
 from __future__ import annotations
@@ -163,3 +165,125 @@ def test_a_new_experiment_is_registered_and_run_by_the_evaluate_stage(toy_experi
     assert len(rows) == 10 and {r["experiment"] for r in rows} == {"toy_direction"}
     assert sum(r["success"] for r in rows) == 10  # a blob that moves 4 cells per action is imagined moving that way
     assert result.report.is_file() and result.problems == []
+
+
+# --- a new scene -----------------------------------------------------------------------------------
+TOY = "toy_slide"
+
+
+def _toy_scene_class():
+    """A toy scene in the shared arena: a red puck on the table, slid left or right, seen from above."""
+    import mujoco
+
+    from mindseye.collect.sim.arena import Table, add_arena, add_pairs, start_spec
+    from mindseye.collect.sim.base import ArmScene
+
+    class ToySlide(ArmScene):
+        name = TOY
+
+        def __init__(self, cfg: object = None) -> None:
+            spec = mujoco.MjSpec()
+            start_spec(spec, TOY, 0.005, 64, 48)
+            add_arena(spec, Table((0.0, 0.0), (0.4, 0.3), 0.4), (0.0, 0.0, 2.0), 3.0, ambient=(0.4, 0.4, 0.4))
+            puck = spec.worldbody.add_body(name="puck_body", pos=[0.0, 0.0, 0.42])
+            puck.add_freejoint(name="puck")
+            puck.add_geom(name="puck", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.04, 0.04, 0.02], rgba=[0.9, 0.1, 0.1, 1],
+                          contype=0, conaffinity=0, mass=0.1)  # fmt: skip
+            spec.worldbody.add_camera(name="top", pos=[0.0, 0.0, 1.4], xyaxes=[1, 0, 0, 0, 1, 0], fovy=45)
+            add_pairs(spec, [("puck", "table_top", 0.6)], "puck", 0.6)
+            self._compile(spec, ("puck",), "top", 64, 48)
+
+        def slide(self, x0: float, speed: float) -> None:
+            """The puck at ``x0`` given a push of ``speed`` m/s along x, then left to rest."""
+            mujoco.mj_resetData(self.model, self.data)
+            self.data.qpos[:3] = [x0, 0.0, 0.42]
+            mujoco.mj_forward(self.model, self.data)
+            self.step(40)  # settle onto the table
+            self.data.qvel[0] = speed
+            self.step(300)
+
+    return ToySlide
+
+
+def _toy_exploration():
+    from typing import NamedTuple
+
+    from mindseye.collect.exploration.base import Exploration, shard_writer
+
+    class Item(NamedTuple):
+        index: int
+        seed: int
+
+    def plan(cfg, seed):
+        return [Item(0, seed)]
+
+    def run(cfg, item, folder, tick):
+        scene = make_scene(TOY, None)
+        rng = np.random.default_rng(item.seed)
+        writer = shard_writer(cfg, folder, TOY, item.index, tick, scene.camera_model())
+        try:
+            for k in range(24):
+                action = str(rng.choice(["left", "right"]))
+                scene.slide(float(rng.uniform(-0.1, 0.1)), 0.0)
+                before = scene.render()
+                scene.slide(float(scene.data.qpos[0]), {"left": -1.5, "right": 1.5}[action])
+                rec = writer.begin_episode()
+                rec.image(0.0, before)
+                rec.image(1.0, scene.render())
+                rec.end("", action=action, task=action, split="train" if k < 18 else "test", source_episode=-1, n_masks=0)
+        finally:
+            writer.close()
+            scene.close()
+        return {}
+
+    info = {"map_channels": [{"name": "puck", "masks": False, "hue": [172, 8], "min_saturation": 120, "min_value": 25}]}
+    return Exploration(TOY, "sources", plan, run, info=info)
+
+
+def make_scene(name, cfg):
+    from mindseye.collect.sim.base import make_scene as make
+
+    return make(name, cfg)
+
+
+@pytest.fixture
+def toy_scene():
+    from mindseye.collect.exploration.base import EXPLORATIONS, register_exploration
+    from mindseye.collect.sim.base import SCENE_CLASSES, register_scene
+    from mindseye.dataset import format as fmt
+    from mindseye.evaluate.stage import EXPERIMENTS, register_experiment
+    from mindseye.learn.individuals import LEARNERS, generic_learner, register_learner
+
+    register_scene(TOY)(_toy_scene_class())
+    register_exploration(_toy_exploration())
+    fmt.INDEX_COLUMNS[TOY], fmt.PRODUCERS[TOY], fmt.SCENE_CHANNELS[TOY] = fmt.INDEX_COLUMNS["generic"], "source", ()
+    register_learner(TOY, generic_learner)
+    register_experiment(TOY)(_toy_experiment)
+    yield TOY
+    for table in (SCENE_CLASSES, EXPLORATIONS, fmt.INDEX_COLUMNS, fmt.PRODUCERS, fmt.SCENE_CHANNELS, LEARNERS, EXPERIMENTS):
+        del table[TOY]
+
+
+@pytest.mark.slow
+def test_a_new_scene_is_collected_learned_and_evaluated_through_the_stages(toy_scene, tmp_path):
+    import pyarrow.parquet as pq
+
+    from mindseye.collect.stage import collect
+    from mindseye.config.pipeline import LoadedConfig, PipelineConfig
+    from mindseye.evaluate.stage import evaluate
+
+    cfg = PipelineConfig()
+    cfg = replace(cfg, collect=replace(cfg.collect, scenes=(toy_scene,), workers=1))  # type: ignore[arg-type]
+    cfg = replace(cfg, learn=replace(cfg.learn, datasets=(toy_scene,), workers=1))
+    cfg = replace(cfg, evaluate=replace(cfg.evaluate, datasets=(toy_scene,), workers=1, run="toy"))
+    loaded = LoadedConfig.in_code(cfg, tmp_path)
+    (root,) = collect(loaded)
+    ds = Dataset(root)
+    assert ds.scene == toy_scene and len(ds) == 24 and {r["action"] for r in ds.rows} == {"left", "right"}
+    (card,) = learn(loaded, strict=True).cards[toy_scene]
+    m = card["metrics"]["imagery"]
+    assert m["transitions"] == 6 and m["all"]["iou"] > m["all"]["no_change_iou"]  # the slide is imagined
+    result = evaluate(loaded, strict=True)
+    rows = pq.read_table(result.folder / "results.parquet").to_pylist()
+    assert len(rows) == 6 and {r["experiment"] for r in rows} == {"toy_direction"}
+    assert sum(r["success"] for r in rows) >= 5  # imagined moving the way it moved
