@@ -367,7 +367,7 @@ def _ceiling_section(figs: list[CeilingFigures], headline: list[str]) -> list[st
         "",
         "Experiment 1, converged, greedy. A test's *ceiling* is the best replay success rate (`replays.parquet`: the "
         "plan played `evaluate.replays` times with the tests' motor noise) of the plans of its infant that retrieved "
-        "the toy in the majority of their logged repeats, one skill or two, 0 where it has none: what a choice that "
+        "the toy in at least one of their logged repeats, one skill or two, 0 where it has none: what a choice that "
         "always took the best logged plan would expect. *Ratio*: success / ceiling; events 'all' pools the ages.",
         "",
         "| variant | strategy | situation | events | tests | success | ceiling | ratio |",
