@@ -83,12 +83,17 @@ def _frame(col: int) -> np.ndarray:
     return img
 
 
-def test_a_new_imagery_kind_is_trained_scored_written_and_read_back(mean_step_kind, tmp_path):
-    rng = np.random.default_rng(4)
-    with GenericWriter(tmp_path / "blobs", [MapChannel("blob", hue=(172, 8))]) as w:
+def _blobs(root, seed: int) -> None:
+    """A generic dataset of 40 episodes: a red blob moved 8 px left or right, the last 10 held out."""
+    rng = np.random.default_rng(seed)
+    with GenericWriter(root, [MapChannel("blob", hue=(172, 8))]) as w:
         for k in range(40):
             col, action = int(rng.choice([16, 24, 32])), str(rng.choice(list(STEP)))
             w.add(_frame(col), _frame(col + STEP[action]), action, task=action, split="train" if k < 30 else "test")
+
+
+def test_a_new_imagery_kind_is_trained_scored_written_and_read_back(mean_step_kind, tmp_path):
+    _blobs(tmp_path / "blobs", seed=4)
     base = LearnConfig(datasets=("blobs",), workers=1)
     cfg = replace(base, imagery=replace(base.imagery, kind=mean_step_kind))
     (card,) = learn(in_code(cfg, tmp_path), strict=True).cards["blobs"]
@@ -150,11 +155,7 @@ def test_a_new_experiment_is_registered_and_run_by_the_evaluate_stage(toy_experi
     from mindseye.config.pipeline import LoadedConfig, PipelineConfig
     from mindseye.evaluate.stage import evaluate
 
-    rng = np.random.default_rng(6)
-    with GenericWriter(tmp_path / "blobs", [MapChannel("blob", hue=(172, 8))]) as w:
-        for k in range(40):
-            col, action = int(rng.choice([16, 24, 32])), str(rng.choice(list(STEP)))
-            w.add(_frame(col), _frame(col + STEP[action]), action, task=action, split="train" if k < 30 else "test")
+    _blobs(tmp_path / "blobs", seed=6)
     cfg = PipelineConfig()
     cfg = replace(cfg, learn=replace(cfg.learn, datasets=("blobs",), workers=1))
     cfg = replace(cfg, evaluate=replace(cfg.evaluate, datasets=("blobs",), workers=1, run="toy"))
