@@ -36,4 +36,4 @@ def die_with_parent(period: float = 1.0) -> None:
         libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
     if os.getppid() != parent:  # the parent died before the request took effect
         os._exit(1)
-    threading.Thread(target=_watch, args=(parent, period), daemon=True, name="mindseye-lifeline").start()
+    threading.Thread(target=_watch, args=(parent, period), daemon=True, name="mindseye-parent-watch").start()
