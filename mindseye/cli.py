@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -29,6 +30,15 @@ __all__ = ["main"]
 log = logging.getLogger("mindseye")
 
 STAGES = ("collect", "learn", "evaluate")
+
+
+# what str.splitlines breaks a line at: a problem is printed on one line whatever text it quotes
+_LINE_BREAKS = re.compile("[\n\r\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029]")
+
+
+def _one_line(text: str) -> str:
+    """``text`` with every line break escaped (a foreign file's text may hold one)."""
+    return _LINE_BREAKS.sub(lambda m: repr(m.group(0))[1:-1], text)
 
 
 def _verbosity(p: argparse.ArgumentParser) -> None:
@@ -226,7 +236,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             problems = check_dataset(Path(args.path))
             for line in problems:
-                print(f"mindseye: {line}", file=sys.stderr)
+                print(f"mindseye: {_one_line(line)}", file=sys.stderr)
             n = len(problems)
             print(f"{args.path}: {n} problem{'' if n == 1 else 's'}" if n else f"{args.path}: every file checked, no problem")
             return 1 if problems else 0
@@ -259,7 +269,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"import: {n} episodes written to {path}" + (f" ({short} with fewer than two frames left out)" if short else "")
             )
             for line in failed:
-                print(f"mindseye: {line}", file=sys.stderr)
+                print(f"mindseye: {_one_line(line)}", file=sys.stderr)
             if failed:
                 print(
                     f"mindseye import: {len(failed)} episodes could not be read (above); the others were imported",
@@ -289,18 +299,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             problems, done = _stage(name, loaded, strict)
             if problems:  # what was done is written; the run stops here
                 for line in problems:
-                    print(f"mindseye: {line}", file=sys.stderr)
+                    print(f"mindseye: {_one_line(line)}", file=sys.stderr)
                 n = len(problems)
                 rest = "the rest was done and written" if done else "nothing was done"
                 print(f"mindseye {name}: {n} problem{'' if n == 1 else 's'} (above); {rest}", file=sys.stderr)
                 return 1
         return 0
     except MindseyeError as exc:
-        print(f"mindseye: {exc}", file=sys.stderr)
+        print(f"mindseye: {_one_line(str(exc))}", file=sys.stderr)
         return exc.exit_code
     except OSError as exc:  # a folder that cannot be made or written, a full disk: named, in one line
         where = f"{exc.filename}: " if exc.filename else ""
-        print(f"mindseye: {where}{exc.strerror or exc}", file=sys.stderr)
+        print(f"mindseye: {_one_line(f'{where}{exc.strerror or exc}')}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("mindseye: interrupted", file=sys.stderr)

@@ -225,7 +225,7 @@ def import_lerobot(
     info = _check_info(_read_json(src / "meta" / "info.json"), src / "meta" / "info.json")
     version = str(info.get("codebase_version", ""))
     if not version.startswith("v3"):
-        raise DatasetError(f"{src}: LeRobot codebase_version {version or '(none)'}; mindseye imports v3.0 datasets")
+        raise DatasetError(f"{src}: LeRobot codebase_version {version!r}; mindseye imports v3.0 datasets")
     key, dtype = _image_key(info, image, src)
     if action is not None and action not in info.get("features", {}):
         raise DatasetError(f"{src}: no feature {action!r} to take the action from")

@@ -268,3 +268,14 @@ def test_quiet_prints_no_progress_lines_and_verbose_more(write_config, tmp_path)
     assert loud.returncode == 0
     normal = _mindseye("collect", "--config", cfg, *TINY, "--set", "seed=1")
     assert "collect icub_tool:" in normal.stderr  # the progress lines a quiet run leaves out
+
+
+@pytest.mark.parametrize("brk", ["\n", "\r", "\x0b", "\x0c", "\x1c", "\x85", "\u2028"])
+def test_a_problem_quoting_a_line_break_is_still_one_line(monkeypatch, capsys, brk):
+    def fail(*_args, **_kwargs):
+        raise DatasetError(f"a foreign file's text: a{brk}b")
+
+    monkeypatch.setattr(cli, "_stage", fail)
+    assert main(["learn"]) == 1
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and err.startswith("mindseye: a foreign file's text: a") and err.endswith("b\n")

@@ -187,7 +187,7 @@ def test_import_refuses_what_it_cannot_read(tmp_path):
     with pytest.raises(DatasetError, match="no image or video feature 'cam'"):
         import_lerobot(src, tmp_path / "a", image="cam")
     (src / "meta" / "info.json").write_text(json.dumps(info | {"codebase_version": "v2.1"}))
-    with pytest.raises(DatasetError, match="v2.1; mindseye imports v3.0"):
+    with pytest.raises(DatasetError, match="codebase_version 'v2.1'; mindseye imports v3.0"):
         import_lerobot(src, tmp_path / "b")
     with pytest.raises(ValueError, match="expected NAME=LOW-HIGH"):
         parse_channel("cube")
