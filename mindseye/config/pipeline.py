@@ -150,6 +150,8 @@ def load_pipeline(path: str | Path | None = None, profile: str | None = None, ov
             if tree is not None and not isinstance(tree, Mapping):
                 raise ConfigError(f"profiles.{name}", f"expected a mapping, got {tree!r}")
             check_known_keys(PipelineConfig, tree or {}, f"profiles.{name}")
+        if default is not None and not isinstance(default, str):
+            raise ConfigError("default_profile", f"expected a profile's name, got {default!r}")
         chosen = profile or default
         if chosen is not None and chosen not in profiles:
             names = ", ".join(profiles) or "none defined"

@@ -96,10 +96,12 @@ def _decode_image(schema_name: str, data: bytes) -> np.ndarray:
     if schema_name == "foxglove.CompressedImage":
         msg = CompressedImage.FromString(data)
         bgr = cv2.imdecode(np.frombuffer(msg.data, np.uint8), cv2.IMREAD_COLOR)
-        if bgr is None:
+        if bgr is None or bgr.size == 0:
             raise DatasetError(f"undecodable {msg.format} image")
         return bgr[:, :, ::-1].copy()
     msg = RawImage.FromString(data)
+    if msg.width * msg.height == 0 or len(msg.data) != 3 * msg.width * msg.height:
+        raise DatasetError(f"a {msg.width}x{msg.height} raw image of {len(msg.data)} bytes")
     return np.frombuffer(msg.data, np.uint8).reshape(msg.height, msg.width, 3).copy()
 
 
@@ -220,6 +222,9 @@ class Dataset:
         with f:
             s = reader.get_summary()
             stats = s.statistics
+            for cid, c in s.channels.items():  # a damaged summary section (it has no CRC of its own)
+                if c.schema_id and c.schema_id not in s.schemas:
+                    raise DatasetError(f"{self.root / name}: corrupt MCAP summary (channel {cid} names a schema it lacks)")
             channels = {
                 c.topic: (
                     s.schemas[c.schema_id].name if c.schema_id else "",
@@ -313,5 +318,10 @@ class Dataset:
                 raise DatasetError(
                     f"{self.root / row['file']}: episode {row['episode_id']}: unusable camera calibration ({exc})"
                 ) from None
+        where = f"{self.root / row['file']}: episode {row['episode_id']}"
+        if row.get("n_images") is not None and len(images) != row["n_images"]:
+            raise DatasetError(f"{where}: {len(images)} images read where the index says {row['n_images']} (a damaged shard?)")
+        if images and any(img.shape != images[0].shape for img in images):
+            raise DatasetError(f"{where}: images of different sizes")
         stacked = np.stack(images) if images else np.zeros((0, 0, 0, 3), np.uint8)
         return Episode(dict(row), np.asarray(image_t), stacked, joint_arrays, tracks, records, camera, masks)

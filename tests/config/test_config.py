@@ -189,3 +189,11 @@ def test_data_dir_is_beside_a_symlinked_config_not_its_target(tmp_path):
     loaded = load_pipeline(link)
     assert loaded.data_dir == (tmp_path / "work" / "data").resolve()
     assert load_pipeline(target).data_dir == (tmp_path / "package" / "data").resolve()
+
+
+@pytest.mark.parametrize("value", ["[]", "{}", "3", "[quick]"])
+def test_a_default_profile_that_is_not_a_name_is_one_config_error(tmp_path, value):
+    path = tmp_path / "pipeline.yaml"
+    path.write_text(f"default_profile: {value}\nprofiles:\n  quick: {{}}\n")
+    with pytest.raises(ConfigError, match="default_profile: expected a profile's name, got"):
+        load_pipeline(path)

@@ -241,3 +241,30 @@ def _pipeline_yaml(tmp_path, data):
     code, err = _run("config", "--config", str(path), "--set", f"data_dir={tmp_path / 'data'}")
     _one_line_or_none(code, err)
     assert code in (0, 2) and not (tmp_path / "data").exists()
+
+
+def test_every_byte_of_a_shards_summary_section_flipped_is_one_dataset_error(dataset_root, tmp_path):
+    """Exhaustive, not drawn: the MCAP summary section has no CRC the reader checks, so each of its
+    bytes is flipped in turn (the campaign found a channel naming a schema it lacks: a KeyError)."""
+    import struct
+
+    from mindseye.dataset.inspection import summarize
+    from mindseye.errors import DatasetError
+
+    root = tmp_path / "blobs"
+    shutil.copytree(dataset_root, root)
+    shard = sorted(root.glob("*.mcap"))[0]
+    clean = shard.read_bytes()
+    footer = len(clean) - 8 - 29  # the footer record (opcode, length, summary start, offset start, crc), then the magic
+    assert clean[footer] == 0x02
+    (summary_start,) = struct.unpack_from("<Q", clean, footer + 9)
+    assert 0 < summary_start < footer
+    for i in range(summary_start, footer):
+        raw = bytearray(clean)
+        raw[i] ^= 0x01
+        shard.write_bytes(bytes(raw))
+        try:
+            summarize(root)
+        except DatasetError as exc:
+            assert "\n" not in str(exc)
+    shard.write_bytes(clean)
