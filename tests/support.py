@@ -170,3 +170,16 @@ def in_code(learn_cfg, data_dir: Path, seed: int = 0):
     from mindseye.config.pipeline import LoadedConfig, PipelineConfig
 
     return LoadedConfig.in_code(PipelineConfig(seed=seed, learn=learn_cfg), data_dir)
+
+
+def assert_loads_no_simulator(code: str) -> None:
+    """Run ``code`` in a fresh interpreter and fail if it left mujoco, mink or rerun imported."""
+    import subprocess
+    import sys
+
+    check = (
+        code
+        + "\nimport sys\nbad = [m for m in ('mujoco', 'mink', 'rerun') if m in sys.modules]; print(bad); sys.exit(bool(bad))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr

@@ -71,6 +71,10 @@ def _check_info(info: Any, path: Path) -> dict[str, Any]:
     def bad(key: str, want: str, got: Any) -> DatasetError:
         return DatasetError(f"{path}: {key}: expected {want}, got {json.dumps(got)[:60]}")
 
+    def rate(key: str, value: Any) -> None:
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0):
+            raise bad(key, "a number above 0", value)
+
     if not isinstance(info, dict):
         raise bad("(top level)", "a JSON object", info)
     if not isinstance(info.get("codebase_version", ""), str):
@@ -83,12 +87,11 @@ def _check_info(info: Any, path: Path) -> dict[str, Any]:
             raise bad(f"features.{name}", "a mapping (dtype, shape, ...)", feature)
         if not isinstance(feature.get("dtype", ""), str):
             raise bad(f"features.{name}.dtype", "a string", feature["dtype"])
-        fps = (feature.get("info") or {}).get("video.fps") if isinstance(feature.get("info", {}), dict) else None
-        if fps is not None and (isinstance(fps, bool) or not isinstance(fps, (int, float)) or not fps > 0):
-            raise bad(f"features.{name}.info.video.fps", "a number above 0", fps)
-    fps = info.get("fps")
-    if fps is not None and (isinstance(fps, bool) or not isinstance(fps, (int, float)) or not fps > 0):
-        raise bad("fps", "a number above 0", fps)
+        extra = feature.get("info") or {}
+        if not isinstance(extra, dict):
+            raise bad(f"features.{name}.info", "a mapping", extra)
+        rate(f"features.{name}.info.video.fps", extra.get("video.fps"))
+    rate("fps", info.get("fps"))
     for key in ("video_path", "data_path"):
         if info.get(key) is not None and not isinstance(info[key], str):  # null where there are no videos
             raise bad(key, "a path template (a string)", info[key])
@@ -258,12 +261,12 @@ def import_lerobot(
     columns += [c for c in (key if dtype == "image" else None, action) if c and c not in columns]
     for path in data_files:
         try:
-            present = set(pq.read_schema(path).names)
+            schema = pq.read_schema(path)
         except Exception as exc:  # pyarrow raises several types for a damaged file
             raise DatasetError(f"{path}: unreadable Parquet file ({exc})") from None
-        if missing := [c for c in columns if c not in present]:
+        if missing := [c for c in columns if c not in schema.names]:
             raise DatasetError(f"{path}: no column {', '.join(missing)}")
-        _integer_columns(pq.read_schema(path), ["index", "episode_index", "frame_index", "task_index"], path, ["timestamp"])
+        _integer_columns(schema, ["index", "episode_index", "frame_index", "task_index"], path, ["timestamp"])
     frames = {int(r["index"]): r for r in _table(data_files, columns, lambda t: pc.is_in(t["index"], wanted)).to_pylist()}
     if dtype == "video":
         template = info.get("video_path")
@@ -283,7 +286,7 @@ def import_lerobot(
         if not any(v.is_file() for v in videos.values()):
             raise DatasetError(f"{src / 'meta' / 'info.json'}: video_path {template!r} matches no file under {src}")
     test = _splits(info)
-    fps = float(info.get("features", {}).get(key, {}).get("info", {}).get("video.fps") or info.get("fps") or 0)
+    fps = float((info.get("features", {})[key].get("info") or {}).get("video.fps") or info.get("fps") or 0)
     if dtype == "video" and fps <= 0:
         raise DatasetError(f"{src}: no fps for the video feature {key!r}")
     if out.exists():
@@ -293,9 +296,10 @@ def import_lerobot(
         shutil.rmtree(partial)
 
     failed: list[str] = []
-    size: list[tuple[int, ...]] = []  # the first imported episode's frame shape: every one must match
+    shape: tuple[int, ...] | None = None  # the first imported episode's frame shape: every one must match
 
     def frames_of(e: dict[str, Any], f0: dict[str, Any], f1: dict[str, Any], where: str) -> tuple[np.ndarray, np.ndarray]:
+        nonlocal shape
         if dtype == "image":
             before, after = _decode(f0[key], src, where), _decode(f1[key], src, where)
         else:
@@ -308,9 +312,9 @@ def import_lerobot(
         for img in (before, after):
             if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
                 raise DatasetError(f"{where}: a frame of shape {img.shape} and dtype {img.dtype}, not (H, W, 3) uint8")
-            if size and img.shape != size[0]:
-                raise DatasetError(f"{where}: a frame of {img.shape[1]}x{img.shape[0]}, the others' {size[0][1]}x{size[0][0]}")
-        size[:] = size or [before.shape]
+            if shape is not None and img.shape != shape:
+                raise DatasetError(f"{where}: a frame of {img.shape[1]}x{img.shape[0]}, the others' {shape[1]}x{shape[0]}")
+        shape = shape or before.shape
         return before, after
 
     def labels_of(f0: dict[str, Any], f1: dict[str, Any], where: str) -> tuple[str, str, float]:

@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
+from support import assert_loads_no_simulator
 
 import mindseye
 
@@ -25,13 +24,9 @@ def test_every_public_name_is_the_object_of_its_module():
 
 
 def test_importing_the_package_and_its_light_api_loads_no_simulator():
-    code = (
-        "import sys, mindseye\n"
-        "mindseye.load_pipeline, mindseye.Dataset, mindseye.ConfigError, mindseye.run_learn\n"
-        "bad = [m for m in ('mujoco', 'mink', 'rerun') if m in sys.modules]; print(bad); sys.exit(bool(bad))\n"
+    assert_loads_no_simulator(
+        "import mindseye\nmindseye.load_pipeline, mindseye.Dataset, mindseye.ConfigError, mindseye.run_learn"
     )
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert result.returncode == 0, result.stdout + result.stderr
 
 
 def test_an_unknown_name_is_an_attribute_error():

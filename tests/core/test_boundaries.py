@@ -5,9 +5,9 @@ from __future__ import annotations
 import ast
 import os
 import pkgutil
-import subprocess
-import sys
 from pathlib import Path
+
+from support import assert_loads_no_simulator
 
 import mindseye
 
@@ -28,24 +28,14 @@ def _modules(package: str) -> list[str]:
 def test_every_core_and_learn_module_imports_no_simulator():
     modules = _modules("mindseye") + _modules("mindseye.learn")
     assert {"mindseye.config.collect", "mindseye.dataset.reader", "mindseye.events", "mindseye.cli"} <= set(modules)
-    code = (
-        "import importlib, sys\n"
-        f"for m in {modules!r}: importlib.import_module(m)\n"
-        "bad = [m for m in ('mujoco', 'mink', 'rerun') if m in sys.modules]\n"
-        "print(bad); sys.exit(bool(bad))\n"
-    )
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert result.returncode == 0, result.stdout + result.stderr
+    assert_loads_no_simulator(f"import importlib\nfor m in {modules!r}: importlib.import_module(m)")
 
 
 def test_the_simulator_free_controllers_and_the_tested_mind_import_no_simulator():
-    code = (
-        "import sys, mindseye.collect, mindseye.collect.control.dmp, mindseye.collect.control.pibb\n"
-        "import mindseye.evaluate.mind, mindseye.evaluate.cell_figures\n"
-        "bad = [m for m in ('mujoco', 'mink', 'rerun') if m in sys.modules]; print(bad); sys.exit(bool(bad))\n"
+    assert_loads_no_simulator(
+        "import mindseye.collect, mindseye.collect.control.dmp, mindseye.collect.control.pibb\n"
+        "import mindseye.evaluate.mind, mindseye.evaluate.cell_figures"
     )
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert result.returncode == 0, result.stdout + result.stderr
 
 
 def _imports(module_file: Path, top_level_only: bool = False) -> set[str]:

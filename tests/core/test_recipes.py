@@ -210,6 +210,7 @@ def _toy_exploration():
     from typing import NamedTuple
 
     from mindseye.collect.exploration.base import Exploration, shard_writer
+    from mindseye.collect.sim.base import make_scene
 
     class Item(NamedTuple):
         index: int
@@ -239,12 +240,6 @@ def _toy_exploration():
 
     info = {"map_channels": [{"name": "puck", "masks": False, "hue": [172, 8], "min_saturation": 120, "min_value": 25}]}
     return Exploration(TOY, "sources", plan, run, info=info)
-
-
-def make_scene(name, cfg):
-    from mindseye.collect.sim.base import make_scene as make
-
-    return make(name, cfg)
 
 
 @pytest.fixture
