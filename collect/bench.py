@@ -21,13 +21,14 @@ moving work onto another thread or core is no gain: collection already keeps eve
 
 from __future__ import annotations
 
+import contextlib
 import statistics
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import mujoco
 import numpy as np
@@ -42,7 +43,18 @@ if TYPE_CHECKING:  # the Fetch's modules load only when its rows run
     from mindseye.collect.sim.fetch_sort import FetchScene
     from mindseye.config.collect import ActionConfig
 
-__all__ = ["BenchReport", "BenchRow", "format_rows", "run_bench"]
+__all__ = [
+    "CEILING_VARIANTS",
+    "ENCODINGS",
+    "BenchReport",
+    "BenchRow",
+    "bench_ceiling",
+    "bench_encoding",
+    "format_ceiling",
+    "format_encoding",
+    "format_rows",
+    "run_bench",
+]
 
 
 @dataclass(frozen=True)
@@ -173,6 +185,90 @@ def _bench_settle(
     return _side_by_side(f"settle ({statistics.median(counts):g} control steps)", "steps/s", ours, bare, repeats)
 
 
+class _Rollouts:
+    """Babbling rollouts from one posture as collect runs them (:func:`rollout`: DMP, physics,
+    renders, logging, judgement) and a bare loop of the same physics steps and renders, at a phase's
+    image rate; the writer is open until :meth:`close`."""
+
+    def __init__(self, cfg: PipelineConfig, b: BenchConfig, tmp: Path) -> None:
+        from mindseye.collect.control.dmp import integrate
+        from mindseye.collect.exploration.icub_tool import Infant, RolloutContext, babbling_theta, rollout
+        from mindseye.dataset.writer import RotatingShardWriter
+
+        c = cfg.collect
+        self.c, self.rollout = c, rollout
+        self.scene = scene = ICubToolScene(c.icub_tool)
+        rng = np.random.default_rng(0)
+        self.posture = posture = "tool_behind_toy"
+        scene.reset(posture)
+        self.y0 = scene.arm_qpos()
+        self.thetas = [babbling_theta(self.y0, scene.arm_range, c.exploration, c.dmp, rng) for _ in range(b.rollouts)]
+        self.substeps = control_substeps(c.exploration.control_dt, scene.model.opt.timestep)
+        self.renderer = make_renderer(scene.model, c.icub_tool.image_height, c.icub_tool.image_width)
+        self.data = mujoco.MjData(scene.model)
+        self.trajectories = [integrate(t, self.y0, c.exploration.control_dt, c.dmp, scene.arm_range) for t in self.thetas]
+        self.writer = RotatingShardWriter(
+            tmp, "icub_tool", 0, c.image_format, 10**6, 0, 10**6, camera=scene.camera_model(), library=c.mcap_library
+        )
+        infant = Infant(0, ("pull", "touch"), np.random.SeedSequence(0))
+        self.ctx = RolloutContext(scene, c.dmp, c.exploration, c.events, c.pc_map, self.writer.begin_episode, infant)
+        # Each rollout's control steps, its settle phase included (the toy comes to rest at a
+        # different step after each movement): the bare loops run exactly as many.
+        self.steps = []
+        for theta in self.thetas:
+            scene.reset(posture)
+            rollout(self.ctx, theta, 0.0, None, {"phase": "babbling", "posture": posture})
+            self.steps.append(round(scene.time / (self.substeps * scene.model.opt.timestep)) + 1)
+
+    def rates(self) -> tuple[tuple[str, float], ...]:
+        ex = self.c.exploration
+        return (("babbling", ex.search_image_rate), ("experience", ex.experience_image_rate))
+
+    def takes(self, rate: float) -> list[np.ndarray]:
+        from mindseye.collect.exploration.icub_tool import frame_schedule
+
+        return [frame_schedule(np.arange(n) * self.c.exploration.control_dt, rate) for n in self.steps]
+
+    def ours(self, phase: str, rate: float) -> Callable[[], int]:
+        def run() -> int:
+            for theta in self.thetas:
+                self.scene.reset(self.posture)
+                self.rollout(self.ctx, theta, rate, None, {"phase": phase, "posture": self.posture})
+            return len(self.thetas)
+
+        return run
+
+    def bare(self, rate: float) -> Callable[[], int]:
+        scene, data, renderer = self.scene, self.data, self.renderer
+        cam, option, takes = scene.model.camera("right_eye").id, scene.render_option, self.takes(rate)
+
+        def run() -> int:
+            for traj, take in zip(self.trajectories, takes):
+                mujoco.mj_resetData(scene.model, data)
+                data.qpos[scene.arm_qpos_adr] = self.y0
+                data.ctrl[:] = self.y0
+                mujoco.mj_forward(scene.model, data)
+                last = len(take) - 1
+                for k in range(last + 1):
+                    if take[k]:
+                        renderer.update_scene(data, camera=cam, scene_option=option)
+                        renderer.render()
+                    if k < last:
+                        data.ctrl[:] = traj.position[min(k + 1, len(traj.position) - 1)]  # then held
+                        mujoco.mj_step(scene.model, data, nstep=self.substeps)
+            return len(self.trajectories)
+
+        return run
+
+    def name(self, phase: str, rate: float) -> str:
+        median_frames = statistics.median(int(t.sum()) for t in self.takes(rate))
+        return f"{phase} rollouts ({median_frames:g} frames, settle included)"
+
+    def close(self) -> None:
+        self.writer.close()
+        self.renderer.close()
+
+
 def bench_rollouts(cfg: PipelineConfig, b: BenchConfig) -> tuple[list[BenchRow], dict[str, float]]:
     """Babbling and experience rollouts as collect runs them (DMP, physics, renders, logging, event
     detection) versus a bare loop of the same physics steps and renders; and the bytes per image.
@@ -180,72 +276,21 @@ def bench_rollouts(cfg: PipelineConfig, b: BenchConfig) -> tuple[list[BenchRow],
     Returns the two rows and ``{image_format: shard bytes per image / raw RGB bytes}`` for the frames
     of one experience rollout.
     """
-    from mindseye.collect.control.dmp import integrate
-    from mindseye.collect.exploration.icub_tool import Infant, RolloutContext, babbling_theta, frame_schedule, rollout
-    from mindseye.dataset.writer import RotatingShardWriter
+    from mindseye.collect.exploration.icub_tool import frame_schedule
 
     c = cfg.collect
-    scene = ICubToolScene(c.icub_tool)
-    rng = np.random.default_rng(0)
-    posture = "tool_behind_toy"
-    scene.reset(posture)
-    y0 = scene.arm_qpos()
-    thetas = [babbling_theta(y0, scene.arm_range, c.exploration, c.dmp, rng) for _ in range(b.rollouts)]
-    substeps = control_substeps(c.exploration.control_dt, scene.model.opt.timestep)
-    renderer = make_renderer(scene.model, c.icub_tool.image_height, c.icub_tool.image_width)
-    cam = scene.model.camera("right_eye").id
-    option = scene.render_option
-    data = mujoco.MjData(scene.model)
-    trajectories = [integrate(t, y0, c.exploration.control_dt, c.dmp, scene.arm_range) for t in thetas]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        writer = RotatingShardWriter(
-            Path(tmp), "icub_tool", 0, c.image_format, 10**6, 0, 10**6, camera=scene.camera_model(), library=c.mcap_library
-        )
-        infant = Infant(0, ("pull", "touch"), np.random.SeedSequence(0))
-        ctx = RolloutContext(scene, c.dmp, c.exploration, c.events, c.pc_map, writer.begin_episode, infant)
-        # Each rollout's control steps, its settle phase included (the toy comes to rest at a
-        # different step after each movement): the bare loops run exactly as many.
-        steps = []
-        for theta in thetas:
-            scene.reset(posture)
-            rollout(ctx, theta, 0.0, None, {"phase": "babbling", "posture": posture})
-            steps.append(round(scene.time / (substeps * scene.model.opt.timestep)) + 1)
-        for phase, rate in (("babbling", c.exploration.search_image_rate), ("experience", c.exploration.experience_image_rate)):
-            takes = [frame_schedule(np.arange(n) * c.exploration.control_dt, rate) for n in steps]
-
-            def ours(phase=phase, rate=rate) -> int:
-                for theta in thetas:
-                    scene.reset(posture)
-                    rollout(ctx, theta, rate, None, {"phase": phase, "posture": posture})
-                return len(thetas)
-
-            def bare(takes=takes) -> int:
-                for traj, take in zip(trajectories, takes):
-                    mujoco.mj_resetData(scene.model, data)
-                    data.qpos[scene.arm_qpos_adr] = y0
-                    data.ctrl[:] = y0
-                    mujoco.mj_forward(scene.model, data)
-                    last = len(take) - 1
-                    for k in range(last + 1):
-                        if take[k]:
-                            renderer.update_scene(data, camera=cam, scene_option=option)
-                            renderer.render()
-                        if k < last:
-                            data.ctrl[:] = traj.position[min(k + 1, len(traj.position) - 1)]  # then held
-                            mujoco.mj_step(scene.model, data, nstep=substeps)
-                return len(trajectories)
-
-            median_frames = statistics.median(int(t.sum()) for t in takes)
-            name = f"{phase} rollouts ({median_frames:g} frames, settle included)"
-            rows.append(_side_by_side(name, "rollouts/s", ours, bare, b.repeats))
-        rows.append(_bench_settle(scene, posture, trajectories, substeps, c.exploration.settle_steps, c.events, b.repeats))
-        writer.close()
-    renderer.close()
+        r = _Rollouts(cfg, b, Path(tmp))
+        for phase, rate in r.rates():
+            rows.append(_side_by_side(r.name(phase, rate), "rollouts/s", r.ours(phase, rate), r.bare(rate), b.repeats))
+        settle = c.exploration.settle_steps
+        rows.append(_bench_settle(r.scene, r.posture, r.trajectories, r.substeps, settle, c.events, b.repeats))
+        r.close()
+    scene, traj, substeps = r.scene, r.trajectories[0], r.substeps
     # Bytes per image: one experience rollout's frames, written in each format.
     frames: list[np.ndarray] = []
-    scene.reset(posture)
-    traj = trajectories[0]
+    scene.reset(r.posture)
     take = frame_schedule(traj.time, c.exploration.experience_image_rate)
     for k in range(len(traj.position)):
         if take[k]:
@@ -255,6 +300,186 @@ def bench_rollouts(cfg: PipelineConfig, b: BenchConfig) -> tuple[list[BenchRow],
             scene.step(substeps)
     scene.close()
     return rows, {fmt: _bytes_per_image(frames, fmt, c.mcap_library) for fmt in ("raw", "png")}
+
+
+# --- bench --ceiling: what our rollout costs beyond the bare loop, part by part ------------------
+CEILING_VARIANTS: tuple[tuple[str, frozenset[str]], ...] = (
+    ("everything, as collect runs it", frozenset()),
+    ("the felt distance in numpy (MINDSEYE_NATIVE=0)", frozenset({"numpy felt distance"})),
+    ("the images not written", frozenset({"images"})),
+    ("no judgement (each rollout's first judgement reused)", frozenset({"judgement"})),
+    ("no judgement and no message written", frozenset({"judgement", "messages"})),
+    ("that, and no per-step trace or tool-toy distance", frozenset({"judgement", "messages", "trace"})),
+)
+
+
+@contextlib.contextmanager
+def _switched_off(parts: frozenset[str], scene: ICubToolScene, memo: dict[int, Any]) -> Iterator[None]:
+    """Our rollout with ``parts`` switched off, for as long as the context lasts: "numpy felt
+    distance" (the compiled path off), "images" (not written), "judgement" (each rollout's first
+    judgement reused: ``memo`` maps a record's step count to it), "messages" (no per-step, evidence
+    or outcome message), "trace" (no per-step state copy or tool-toy distance)."""
+    import mindseye.collect.exploration.icub_tool as exploration
+    from mindseye.dataset.writer import EpisodeRecorder
+    from mindseye.scenes import geometry
+
+    saved: list[tuple[Any, str, Any]] = []
+
+    def patch(owner: Any, name: str, value: Any) -> None:
+        saved.append((owner, name, getattr(owner, name)))
+        setattr(owner, name, value)
+
+    if "numpy felt distance" in parts:
+        patch(geometry, "_use_native", lambda: False)
+    if "images" in parts:
+        patch(EpisodeRecorder, "image", lambda self, t, rgb: None)
+    if "judgement" in parts:
+        judge = exploration.judge_icub
+
+        def reused(rec: Any, *args: Any) -> Any:
+            key = len(rec.step_time)
+            if key not in memo:
+                memo[key] = judge(rec, *args)
+            return memo[key]
+
+        patch(exploration, "judge_icub", reused)
+    if "messages" in parts:
+        patch(EpisodeRecorder, "steps", lambda self, *args, **kwargs: None)
+        patch(EpisodeRecorder, "record", lambda self, *args, **kwargs: None)
+    if "trace" in parts:
+        patch(scene, "trace", lambda out, k, target: None)
+        patch(scene, "tool_toy_distance", lambda distmax=0.2: 0.0)
+    try:
+        yield
+    finally:
+        for owner, name, value in reversed(saved):
+            if owner is scene:
+                delattr(owner, name)  # back to the class's method
+            else:
+                setattr(owner, name, value)
+
+
+def bench_ceiling(cfg: PipelineConfig, b: BenchConfig) -> list[tuple[str, list[BenchRow]]]:
+    """The babbling and experience rows of :func:`bench_rollouts` with parts of our rollout switched
+    off (:data:`CEILING_VARIANTS`), each variant next to the bare loop in the same run: what a 0.90
+    ratio would take, and what each part of the logged, judged rollout costs."""
+    out = []
+    with tempfile.TemporaryDirectory() as tmp:
+        r = _Rollouts(cfg, b, Path(tmp))
+        memo: dict[int, Any] = {}
+        for label, parts in CEILING_VARIANTS:
+            rows = []
+            for phase, rate in r.rates():
+                run = r.ours(phase, rate)
+
+                def ours(run: Callable[[], int] = run, parts: frozenset[str] = parts) -> int:
+                    with _switched_off(parts, r.scene, memo):
+                        return run()
+
+                rows.append(_side_by_side(r.name(phase, rate), "rollouts/s", ours, r.bare(rate), b.repeats))
+            out.append((label, rows))
+        r.close()
+        r.scene.close()
+    return out
+
+
+# --- bench --encoding: the chunks' compression, measured on logged rollouts ----------------------
+ENCODINGS: tuple[tuple[str, int], ...] = (("zstd", 1), ("zstd", 2), ("zstd", 0), ("zstd", 6), ("lz4", 0), ("none", 0))
+
+
+def bench_encoding(cfg: PipelineConfig, b: BenchConfig) -> dict[str, Any]:
+    """Every chunk encoding of :data:`ENCODINGS` on the messages of ``rollouts`` experience rollouts
+    as collect logs them (their 21 frames each are most of the bytes): the CPU time to write them
+    (median over ``repeats``, alternately), over that of writing them uncompressed, the bytes over
+    the messages' own, and the CPU time to read them back; every message read back is checked to be
+    the one written. The pure-Python writer has no level: only level 0 is measured with it."""
+    from mcap.reader import make_reader
+
+    from mindseye.dataset.mcap_files import ChunkEncoding, open_mcap
+
+    library = cfg.collect.mcap_library
+    encodings = [e for e in ENCODINGS if library == "foxglove_sdk" or e[1] == 0]
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        (root / "logged").mkdir()
+        r = _Rollouts(cfg, b, root / "logged")
+        phase, rate = r.rates()[1]
+        r.ours(phase, rate)()
+        r.close()
+        r.scene.close()
+        messages = []
+        for shard in sorted((root / "logged").glob("*.mcap")):
+            with open(shard, "rb") as f:
+                for schema, channel, m in make_reader(f).iter_messages():
+                    spec = (schema.name, schema.encoding, schema.data) if schema else ("", "", b"")
+                    messages.append((channel.topic, channel.message_encoding, spec, m.log_time, m.data))
+        raw = sum(len(m[4]) for m in messages)
+
+        def write(encoding: tuple[str, int]) -> tuple[float, int]:
+            path = root / "out.mcap"
+            t = time.process_time()
+            out = open_mcap(library, path, 4 * 1024 * 1024, ChunkEncoding(*encoding))  # type: ignore[arg-type]
+            logs: dict[str, Callable[[int, bytes], None]] = {}
+            for topic, encoding_, spec, log_time, data in messages:
+                if topic not in logs:
+                    logs[topic] = out.channel(topic, encoding_, spec)
+                logs[topic](log_time, data)
+            out.finish()
+            return time.process_time() - t, path.stat().st_size
+
+        def read() -> float:
+            t = time.process_time()
+            with open(root / "out.mcap", "rb") as f:
+                back = [(c.topic, m.log_time, m.data) for _, c, m in make_reader(f).iter_messages(log_time_order=False)]
+            seconds = time.process_time() - t
+            if sorted(back) != sorted((m[0], m[3], m[4]) for m in messages):
+                raise RuntimeError("bench --encoding: a message read back differs from the one written")
+            return seconds
+
+        times: dict[tuple[str, int], list[tuple[float, int, float]]] = {e: [] for e in encodings}
+        for _ in range(b.repeats):
+            for e in encodings:
+                seconds, size = write(e)
+                times[e].append((seconds, size, read()))
+    none = statistics.median(t[0] for t in times[("none", 0)]) if ("none", 0) in times else 0.0
+    rows = []
+    for (compression, level), runs in times.items():
+        seconds = statistics.median(t[0] for t in runs)
+        rows.append(
+            {
+                "compression": compression,
+                "level": level,
+                "write_ms_per_mb": 1e3 * seconds / (raw / 1e6),
+                "compress_ms_per_mb": 1e3 * (seconds - none) / (raw / 1e6),
+                "bytes_ratio": runs[0][1] / raw,
+                "read_ms_per_mb": 1e3 * statistics.median(t[2] for t in runs) / (raw / 1e6),
+            }
+        )
+    return {"library": library, "messages": len(messages), "raw_mb": raw / 1e6, "rows": rows}
+
+
+def format_encoding(figures: dict[str, Any]) -> str:
+    out = [
+        f"chunk encoding ({figures['library']}; {figures['messages']:,} messages of experience rollouts, "
+        f"{figures['raw_mb']:.1f} MB)",
+        f"{'compression':<16} {'write ms/MB':>12} {'of it compressing':>18} {'bytes / raw':>12} {'read ms/MB':>11}",
+    ]
+    for row in figures["rows"]:
+        name = row["compression"] + (f" {row['level'] or 'default (3)'}" if row["compression"] == "zstd" else "")
+        out.append(
+            f"{name:<16} {row['write_ms_per_mb']:>12.2f} {row['compress_ms_per_mb']:>18.2f} "
+            f"{row['bytes_ratio']:>12.4f} {row['read_ms_per_mb']:>11.2f}"
+        )
+    return "\n".join(out)
+
+
+def format_ceiling(table: list[tuple[str, list[BenchRow]]]) -> str:
+    width = max(len(label) for label, _ in table)
+    names = [row.name.split(" rollouts")[0] for row in table[0][1]]
+    out = [f"{'ours, with ...':<{width}} " + " ".join(f"{n + ' ours/bare':>22}" for n in names)]
+    for label, rows in table:
+        out.append(f"{label:<{width}} " + " ".join(f"{row.ratio:>22.3f}" for row in rows))
+    return "\n".join(out)
 
 
 def _bytes_per_image(frames: list[np.ndarray], image_format: str, library: str) -> float:

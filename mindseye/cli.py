@@ -17,7 +17,7 @@ import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from mindseye.config.params import check_folder_names
 from mindseye.errors import EXIT_INTERRUPTED, ConfigError, DatasetError, MindseyeError
@@ -146,6 +146,16 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--keys", action="store_true", help="list every key instead: its type and range, and its value")
         if name == "bench":
             p.add_argument("--json", metavar="FILE", help="also write the figures to FILE as JSON")
+            p.add_argument(
+                "--ceiling",
+                action="store_true",
+                help="instead: the rollout rows with parts of our rollout switched off, part by part (what 0.90 takes)",
+            )
+            p.add_argument(
+                "--encoding",
+                action="store_true",
+                help="instead: each chunk encoding (zstd at its levels, lz4, none) on logged rollouts: CPU time and bytes",
+            )
         if name in ("learn", "evaluate", "run"):
             p.add_argument(
                 "--strict",
@@ -197,14 +207,29 @@ def _stage(name: str, loaded: LoadedConfig, strict: bool = False) -> tuple[list[
     raise ValueError(f"unknown stage {name!r}")
 
 
-def _bench(loaded, json_path: str | None) -> None:
+def _bench(loaded, json_path: str | None, *, ceiling: bool = False, encoding: bool = False) -> None:
     import dataclasses
     import tempfile
 
-    from mindseye.collect.bench import run_bench, small_collection
+    from mindseye.collect.bench import bench_ceiling, bench_encoding, format_ceiling, format_encoding, run_bench, small_collection
     from mindseye.learn.bench import bench_learn, format_learn_bench
 
     cfg = loaded.config
+    if ceiling or encoding:
+        parts: dict[str, Any] = {}
+        if ceiling:
+            table = bench_ceiling(cfg, cfg.bench)
+            print(format_ceiling(table))
+            parts["ceiling"] = [
+                {"variant": v, "rows": [dataclasses.asdict(r) | {"ratio": r.ratio} for r in rows]} for v, rows in table
+            ]
+        if encoding:
+            figures = bench_encoding(cfg, cfg.bench)
+            print(format_encoding(figures))
+            parts["encoding"] = figures
+        if json_path:
+            Path(json_path).write_text(json.dumps(parts, indent=2))
+        return
     report = run_bench(cfg)
     if cfg.bench.scaling_rollouts:
         with tempfile.TemporaryDirectory() as tmp:
@@ -292,7 +317,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.target, loaded.data_dir, episodes=args.episodes, individual=args.individual, web=args.web, port=args.port
             )
         if args.command == "bench":
-            _bench(loaded, args.json)
+            _bench(loaded, args.json, ceiling=args.ceiling, encoding=args.encoding)
             return 0
         strict = getattr(args, "strict", False)
         for name in STAGES if args.command == "run" else (args.command,):

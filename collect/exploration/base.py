@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from mindseye.config.collect import CollectConfig
+from mindseye.dataset.mcap_files import ChunkEncoding
 from mindseye.dataset.writer import RotatingShardWriter
 from mindseye.perception.camera import CameraModel
 
@@ -63,5 +64,6 @@ def shard_writer(
         camera=camera,
         validate=cfg.validate_messages,
         library=cfg.mcap_library,
+        encoding=ChunkEncoding(cfg.chunk_compression, cfg.chunk_level),
         **common,
     )

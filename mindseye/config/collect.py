@@ -348,6 +348,10 @@ class CollectConfig:
     shard_episodes: int = param(200, ge=1)  # episodes per MCAP shard
     image_format: Literal["png", "raw"] = "raw"  # raw: foxglove.RawImage rgb8 in zstd chunks (lossless)
     mcap_library: Literal["foxglove_sdk", "mcap"] = "foxglove_sdk"  # the Rust writer | the pure-Python one
+    # The chunks' compression, chosen by `mindseye bench --encoding` (docs/benchmarks.md): zstd at its
+    # default level (0: the library's, 3) is the cheapest whose paper-profile dataset stays within 20 GB.
+    chunk_compression: Literal["zstd", "lz4", "none"] = "zstd"
+    chunk_level: int = param(0, ge=0, le=22)  # zstd's level; 0 for the library's default; only foxglove_sdk takes another
     validate_messages: bool = False  # check every JSON message against its schema while writing (debugging)
     icub_tool: ICubToolSceneConfig = field(default_factory=ICubToolSceneConfig)
     infants: InfantsConfig = field(default_factory=InfantsConfig)
@@ -361,6 +365,11 @@ class CollectConfig:
     def __post_init__(self) -> None:
         if not self.scenes or len(set(self.scenes)) != len(self.scenes):
             raise ValueError(f"scenes: expected distinct scene names, got {list(self.scenes)}")
+        if self.chunk_level and (self.chunk_compression != "zstd" or self.mcap_library != "foxglove_sdk"):
+            raise ValueError(
+                f"chunk_level: {self.chunk_level} is a zstd level for the foxglove_sdk writer "
+                f"(here {self.chunk_compression} with {self.mcap_library}): leave it 0"
+            )
         # A control period is a whole number of physics steps (the rollouts step n at a time).
         for key, dt, step in (
             ("exploration.control_dt", self.exploration.control_dt, self.icub_tool.timestep),

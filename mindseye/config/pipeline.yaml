@@ -13,6 +13,8 @@ collect:
   shard_episodes: 200        # episodes per MCAP shard
   image_format: raw          # raw (foxglove.RawImage rgb8, in zstd chunks: smaller and cheaper than png, docs/benchmarks.md) | png (foxglove.CompressedImage)
   mcap_library: foxglove_sdk # the Rust foxglove-sdk MCAP writer | mcap (the pure-Python writer): the same files
+  chunk_compression: zstd    # zstd | lz4 | none: the chunks' compression (`mindseye bench --encoding` chose zstd)
+  chunk_level: 0             # zstd's level (0: the library's default, 3); another only with foxglove_sdk
   validate_messages: false   # check every JSON message against its channel's schema while writing (debugging)
   icub_tool:
     image_width: 320         # V1 is 320x240 in the paper (section 3.1)

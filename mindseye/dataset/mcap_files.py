@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
@@ -20,9 +20,21 @@ from mcap_protobuf.schema import build_file_descriptor_set
 
 from mindseye.dataset.format import CHANNELS
 
-__all__ = ["McapLibrary", "PyFile", "SdkFile", "open_mcap", "schema_of"]
+__all__ = ["DEFAULT_ENCODING", "ChunkEncoding", "McapLibrary", "PyFile", "SdkFile", "open_mcap", "schema_of"]
 
 McapLibrary = Literal["foxglove_sdk", "mcap"]
+Compression = Literal["zstd", "lz4", "none"]
+
+
+class ChunkEncoding(NamedTuple):
+    """How a shard's chunks are compressed: ``zstd`` (the default, at the library's level 3 for
+    ``level`` 0), ``lz4`` or ``none``; a reader decodes each (MCAP records it per chunk)."""
+
+    compression: Compression = "zstd"
+    level: int = 0  # zstd's level, 0 for the library's default (3); only the foxglove_sdk writer takes another
+
+
+DEFAULT_ENCODING = ChunkEncoding()
 _PROTO = {
     "foxglove.CompressedImage": CompressedImage,
     "foxglove.RawImage": RawImage,
@@ -34,14 +46,21 @@ _PROTO = {
 class SdkFile:
     """An MCAP file written by the Rust ``foxglove-sdk`` writer (about 1 µs per message)."""
 
-    def __init__(self, path: Path, chunk_size: int) -> None:
+    def __init__(self, path: Path, chunk_size: int, encoding: ChunkEncoding = DEFAULT_ENCODING) -> None:
         import foxglove
         from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
         self._foxglove = foxglove
         self._context = foxglove.Context()
+        compression = {"zstd": MCAPCompression.Zstd, "lz4": MCAPCompression.Lz4, "none": None}[encoding.compression]
         # compression_threads=0: chunks are compressed on this thread (collect keeps every core busy).
-        options = MCAPWriteOptions(compression=MCAPCompression.Zstd, chunk_size=chunk_size, profile="", compression_threads=0)
+        options = MCAPWriteOptions(
+            compression=compression,
+            compression_level=encoding.level,
+            chunk_size=chunk_size,
+            profile="",
+            compression_threads=0,
+        )
         self._writer = foxglove.open_mcap(path, allow_overwrite=True, context=self._context, writer_options=options)
         self._channels: list[Any] = []
 
@@ -66,9 +85,13 @@ class SdkFile:
 class PyFile:
     """An MCAP file written by the pure-Python ``mcap`` writer (the reference implementation)."""
 
-    def __init__(self, path: Path, chunk_size: int) -> None:
+    def __init__(self, path: Path, chunk_size: int, encoding: ChunkEncoding = DEFAULT_ENCODING) -> None:
+        if encoding.level != 0:
+            raise ValueError(f"the pure-Python mcap writer compresses at its own level only (got level {encoding.level})")
+        types = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+        compression = types[encoding.compression]
         self._file = open(path, "wb")
-        self._mcap = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._mcap = Writer(self._file, chunk_size=chunk_size, compression=compression)
         self._mcap.start(profile="", library="mindseye")
         self._schemas: dict[str, int] = {}
 
@@ -88,8 +111,8 @@ class PyFile:
         self._file.close()
 
 
-def open_mcap(library: McapLibrary, path: Path, chunk_size: int) -> SdkFile | PyFile:
-    return (SdkFile if library == "foxglove_sdk" else PyFile)(path, chunk_size)
+def open_mcap(library: McapLibrary, path: Path, chunk_size: int, encoding: ChunkEncoding = DEFAULT_ENCODING) -> SdkFile | PyFile:
+    return (SdkFile if library == "foxglove_sdk" else PyFile)(path, chunk_size, encoding)
 
 
 def schema_of(kind: str) -> tuple[str, str, bytes]:

@@ -33,7 +33,7 @@ from mindseye.dataset.format import (
     ROWS_SUFFIX,
     shard_name,
 )
-from mindseye.dataset.mcap_files import McapLibrary, open_mcap, schema_of
+from mindseye.dataset.mcap_files import DEFAULT_ENCODING, ChunkEncoding, McapLibrary, open_mcap, schema_of
 from mindseye.dataset.protobuf_wire import frame_heads, pose_fields, raw_image, tf_message
 from mindseye.dataset.tables import ImageFormat, write_index
 from mindseye.perception.camera import CameraModel, calibration
@@ -81,6 +81,7 @@ class ShardWriter:
         validate: check every JSON message against its channel's schema (debugging and tests).
         library: ``foxglove_sdk`` (the Rust writer, the default) or ``mcap`` (the pure-Python one);
             both write the same channels, schemas, log times and messages.
+        encoding: the chunks' compression (:class:`~mindseye.dataset.mcap_files.ChunkEncoding`).
     """
 
     def __init__(
@@ -93,6 +94,7 @@ class ShardWriter:
         metadata: Mapping[str, str] | None = None,
         validate: bool = False,
         library: McapLibrary = "foxglove_sdk",
+        encoding: ChunkEncoding = DEFAULT_ENCODING,
     ) -> None:
         self.path = Path(path)
         self.on_episode = on_episode
@@ -102,7 +104,7 @@ class ShardWriter:
         self._tmp = self.path.with_name(self.path.name + ".tmp")
         if library not in ("foxglove_sdk", "mcap"):
             raise ValueError(f"unknown MCAP library {library!r} (expected foxglove_sdk or mcap)")
-        self._mcap = open_mcap(library, self._tmp, chunk_size)
+        self._mcap = open_mcap(library, self._tmp, chunk_size, encoding)
         self._mcap.metadata("mindseye", {"format_version": str(FORMAT_VERSION), **(metadata or {})})
         self._log: dict[str, Callable[[int, bytes], None]] = {}  # kind -> write(log_time, payload)
         self._rows: list[dict[str, Any]] = []
@@ -335,9 +337,11 @@ class RotatingShardWriter:
         camera: CameraModel | None = None,
         validate: bool = False,
         library: McapLibrary = "foxglove_sdk",
+        encoding: ChunkEncoding = DEFAULT_ENCODING,
         **common: Any,
     ) -> None:
         self.folder, self.scene, self.individual, self.image_format = Path(folder), scene, individual, image_format
+        self.encoding = encoding
         self.producer = PRODUCERS[scene]
         self.shard_episodes, self.next_id, self.common = shard_episodes, first_id, common
         self.end_id, self.max_episodes = first_id + max_episodes, max_episodes
@@ -374,6 +378,7 @@ class RotatingShardWriter:
                 metadata={"scene": self.scene, "individual": str(self.individual)},
                 validate=self.validate,
                 library=self.library,
+                encoding=self.encoding,
             )
             self._n_shards += 1
             self._in_shard = 0

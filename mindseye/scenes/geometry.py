@@ -18,6 +18,9 @@ momentum. Both are exact to well below the 1 mm contact margin (tested against M
 
 from __future__ import annotations
 
+import logging
+import os
+from functools import cache
 from typing import NamedTuple
 
 import numpy as np
@@ -29,6 +32,8 @@ __all__ = [
     "ToolShape",
     "box_cylinder_distance",
     "closest_approach",
+    "closest_approach_reference",
+    "native_agrees",
     "project_to_cylinder",
     "segment_cylinder_distance",
 ]
@@ -203,6 +208,17 @@ def closest_approach(
         tip_quaternion: Shape (T, 4), its orientation, w, x, y, z.
     """
     p = np.atleast_2d(np.asarray(tip_position, float))
+    q = np.atleast_2d(np.asarray(tip_quaternion, float))
+    if _use_native() and np.isfinite(p).all() and np.isfinite(q).all():
+        return _closest_approach_native(p, q, tool, c, cap)
+    return closest_approach_reference(p, q, tool, c, cap)
+
+
+def closest_approach_reference(
+    tip_position: np.ndarray, tip_quaternion: np.ndarray, tool: ToolShape, c: Cylinder, cap: float = np.inf
+) -> float:
+    """:func:`closest_approach` in numpy: the reference the compiled path is checked against."""
+    p = np.atleast_2d(np.asarray(tip_position, float))
     rot = quat_to_matrix(np.atleast_2d(tip_quaternion))  # (T, 3, 3)
     palm_local, blade_local = tool.handle_segment()
     a, b = p + rot @ palm_local, p + rot @ blade_local  # (T, 3) the handle's axis
@@ -247,3 +263,97 @@ def closest_approach(
         exact = box_cylinder_distance(p[chunk], rot[chunk], half, c, start=grid_points[chunk, g[chunk]])
         result = min(result, float(exact.min()))
     return float(min(max(result, 0.0), cap))
+
+
+# --- the compiled path (mindseye.scenes.geometry_native) ------------------------------------------
+log = logging.getLogger("mindseye")
+
+
+def _samples(tool: ToolShape) -> tuple[np.ndarray, np.ndarray]:
+    """The handle's axis parameters (S,) and the blade's grid (G, 3), as the reference builds them."""
+    half = np.asarray(tool.tip_half, float)
+    axes = [np.linspace(-e, e, m) for e, m in zip(half, _BLADE_GRID)]
+    return np.linspace(0.0, 1.0, _HANDLE_SAMPLES), np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
+def _closest_approach_native(p: np.ndarray, q: np.ndarray, tool: ToolShape, c: Cylinder, cap: float) -> float:
+    from mindseye.scenes import geometry_native as native
+
+    s, grid = _samples(tool)
+    half = np.asarray(tool.tip_half, float)
+    palm, blade = tool.handle_segment()
+    shape = (float(c.center[0]), float(c.center[1]), float(c.radius), float(c.z0), float(c.z1))
+    hr = float(tool.handle_radius)
+    best, handle_lower, blade_lower, k, _, a, b, rot, start = native.bounds(p, q, palm, blade, s, grid, half, hr, *shape)
+    if best <= 0.0:  # a sample point lies inside the cylinder: the shapes overlap
+        return 0.0
+    result = min(best, cap)
+    h = 1.0 / (_HANDLE_SAMPLES - 1)
+    lo, hi = np.maximum(s[k] - h, 0.0), np.minimum(s[k] + h, 1.0)
+    # numpy orders and batches the poses, as the reference does (a batch's widest bracket decides
+    # how many rounds each of its poses is searched)
+    order = np.argsort(handle_lower)
+    for chunk in np.array_split(order, max(1, len(order) // _BATCH)):
+        chunk = chunk[handle_lower[chunk] < result]
+        if chunk.size == 0:
+            break
+        exact = native.handle_solve(a[chunk], b[chunk], lo[chunk], hi[chunk], s, 1e-9, *shape) - hr
+        result = min(result, float(exact.min()))
+    order = np.argsort(blade_lower)
+    for chunk in np.array_split(order, max(1, len(order) // _BATCH)):
+        chunk = chunk[blade_lower[chunk] < result]
+        if chunk.size == 0:
+            break
+        exact = native.blade_solve(p[chunk], rot[chunk], half, start[chunk], 1e-6, 500, *shape)
+        result = min(result, float(exact.min()))
+    return float(min(max(result, 0.0), cap))
+
+
+def check_tracks(rng: np.random.Generator, n_tracks: int = 96) -> list[tuple[np.ndarray, np.ndarray, ToolShape, Cylinder]]:
+    """Tracks of tool poses passing a toy that reach every branch of :func:`closest_approach`: the
+    handle's and the blade's exact solves (their batches), overlaps, and a blade lying flat above
+    the toy's top (the slow case, to the iteration cap)."""
+    tool = ToolShape(0.3, 0.01, (0.015, 0.06, 0.01))
+    toy = Cylinder(np.array([-0.3, 0.05]), 0.03, 0.55, 0.63)
+    out = []
+    for i in range(n_tracks):
+        n = int(rng.integers(1, 30))
+        if i % 8 == 7:  # the blade flat above the toy
+            q = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)) + rng.normal(0.0, 1e-4, (n, 4))
+            p = np.array([*toy.center, toy.z1 + tool.tip_half[2] + 1e-3]) + rng.normal(0.0, [0.01, 0.01, 1e-4], (n, 3))
+        else:  # passing by at a few millimetres to a few centimetres
+            heading = rng.uniform(0.0, 2 * np.pi)
+            gap = toy.radius + tool.tip_half[1] + rng.uniform(0.0, 0.06)
+            beside = toy.center + gap * np.array([np.cos(heading), np.sin(heading)])
+            centre = np.array([*beside, rng.uniform(toy.z0, toy.z1 + 0.05)])
+            p = centre + np.cumsum(rng.normal(0.0, 0.004, (n, 3)), axis=0)
+            q = rng.normal(size=4) + np.cumsum(rng.normal(0.0, 0.05, (n, 4)), axis=0)
+        out.append((p, q, tool, toy))
+    return out
+
+
+def native_agrees(tracks: list[tuple[np.ndarray, np.ndarray, ToolShape, Cylinder]], cap: float = np.inf) -> bool:
+    """Whether the compiled path gives the reference's distance to the bit on every track."""
+    for p, q, tool, toy in tracks:
+        ref = closest_approach_reference(p, q, tool, toy, cap)
+        got = _closest_approach_native(np.atleast_2d(p).astype(float), np.atleast_2d(q).astype(float), tool, toy, cap)
+        if np.float64(ref).tobytes() != np.float64(got).tobytes():
+            return False
+    return True
+
+
+@cache
+def _use_native() -> bool:
+    """The compiled path, unless ``MINDSEYE_NATIVE=0``, numba is missing, or it does not agree with
+    the reference to the bit on :func:`check_tracks` on this machine (checked once per process)."""
+    if os.environ.get("MINDSEYE_NATIVE", "1") == "0":
+        return False
+    try:
+        import mindseye.scenes.geometry_native  # noqa: F401
+    except ImportError as exc:  # pragma: no cover (numba is a dependency)
+        log.warning("felt distance: numba unavailable (%s); the numpy reference is used", exc)
+        return False
+    if not native_agrees(check_tracks(np.random.default_rng(0))):
+        log.warning("felt distance: the compiled path differs from the numpy reference on this machine; the reference is used")
+        return False
+    return True

@@ -241,3 +241,60 @@ def test_relabelling_is_one_call_and_needs_no_simulator(small_run):
         ):
             assert r["detected_event"] in ("touch", "none")
     assert any(r["detected_event"] != rows[r["episode_id"]]["detected_event"] for r in out["wider"])
+
+
+def test_the_compiled_felt_distance_is_the_reference_to_the_bit_on_logged_tracks(small_run):
+    """The felt distance's numba path against its numpy reference on every logged track of a real
+    collection, at the logged cap and uncapped."""
+    from mindseye.events.icub import FELT_DISTANCE_CAP, icub_record, icub_scene_info
+    from mindseye.perception.objects import locate_toy
+    from mindseye.scenes import geometry
+
+    root, loaded = small_run
+    ds = Dataset(root)
+    c = loaded.config.collect
+    scene = icub_scene_info(c.icub_tool)
+    toy = scene.toy
+    compared = near = 0
+    for ep in ds.episodes():
+        rec = icub_record(ep)
+        seen = None if rec.failed else locate_toy(rec.frames[0], rec.camera, toy, c.pc_map, c.events)
+        if seen is None or seen.visible < c.events.min_visible:
+            continue
+        belief = geometry.Cylinder(np.asarray(seen.xy, float), toy.radius, toy.table_top, toy.table_top + 2 * toy.half_height)
+        p, q = rec.tool_position.astype(float), rec.tool_quaternion.astype(float)
+        for cap in (FELT_DISTANCE_CAP, np.inf):
+            ref = geometry.closest_approach_reference(p, q, scene.tool, belief, cap)
+            got = geometry._closest_approach_native(p, q, scene.tool, belief, cap)
+            assert np.float64(got).tobytes() == np.float64(ref).tobytes(), (ep.meta["episode_id"], cap, ref, got)
+        compared += 1
+        near += ref < 0.05
+    assert compared >= 50 and near >= 10, (compared, near)  # most episodes, many near the toy (the exact solves)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("compression", ["lz4", "none"])
+def test_another_chunk_encoding_logs_the_same_decoded_content(small_run, tmp_path, compression):
+    """The same collection with another chunk compression: other bytes, the same messages (topic, log
+    time, payload) in every shard, and the same index and side tables."""
+    import pyarrow.parquet as pq
+    from mcap.reader import make_reader
+
+    root, _ = small_run
+    (other,) = run_collect(tmp_path, *SMALL, "collect.workers=1", f"collect.chunk_compression={compression}")
+    shards = sorted(p.name for p in root.glob("*.mcap"))
+    assert shards == sorted(p.name for p in other.glob("*.mcap")) and shards
+
+    def messages(path):
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            chunks = {c.compression for c in reader.get_summary().chunk_indexes}
+            return chunks, [(c.topic, m.log_time, m.data) for _, c, m in reader.iter_messages(log_time_order=False)]
+
+    for name in shards:
+        (zstd, ours), (theirs_chunks, theirs) = messages(root / name), messages(other / name)
+        assert zstd == {"zstd"} and theirs_chunks == {"" if compression == "none" else compression}
+        assert ours == theirs, name
+        assert (root / name).read_bytes() != (other / name).read_bytes()
+    for table in sorted(p.name for p in root.glob("*.parquet")):  # NaN where NaN (pandas' equality)
+        assert pq.read_table(root / table).to_pandas().equals(pq.read_table(other / table).to_pandas()), table

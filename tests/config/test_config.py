@@ -26,8 +26,9 @@ def test_repository_config_loads_both_profiles():
     [
         (
             {"collect.workerz": 2},
-            "collect.workerz: unknown key (expected one of: dmp, events, exploration, fetch_sort, icub_tool, "
-            "image_format, infants, mcap_library, pc_map, pibb, scenes, shard_episodes, validate_messages, workers)",
+            "collect.workerz: unknown key (expected one of: chunk_compression, chunk_level, dmp, events, exploration, "
+            "fetch_sort, icub_tool, image_format, infants, mcap_library, pc_map, pibb, scenes, shard_episodes, "
+            "validate_messages, workers)",
         ),
         ({"collect.workers": "two"}, "collect.workers: expected an integer >= 1 and <= 64, got 'two'"),
         ({"collect.workers": 0}, "collect.workers: expected an integer >= 1 and <= 64, got 0"),

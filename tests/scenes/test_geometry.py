@@ -79,10 +79,15 @@ def test_far_poses_are_capped_without_work(monkeypatch):
     def no_work(*args, **kwargs):
         raise AssertionError("an exact distance was computed for a pose its bounds rule out")
 
+    import mindseye.scenes.geometry_native as native
+
     monkeypatch.setattr(geometry, "box_cylinder_distance", no_work)
     monkeypatch.setattr(geometry, "segment_cylinder_distance", no_work)
+    monkeypatch.setattr(native, "blade_solve", no_work)
+    monkeypatch.setattr(native, "handle_solve", no_work)
     far = np.array([[2.0, 2.0, 2.0]])
-    assert closest_approach(far, np.array([[1.0, 0, 0, 0]]), TOOL, TOY, cap=0.2) == 0.2
+    for path in (geometry.closest_approach_reference, geometry._closest_approach_native):
+        assert path(far, np.array([[1.0, 0, 0, 0]]), TOOL, TOY, cap=0.2) == 0.2
 
 
 def test_segment_distance_against_dense_sampling():
