@@ -22,6 +22,7 @@ moving work onto another thread or core is no gain: collection already keeps eve
 from __future__ import annotations
 
 import contextlib
+import os
 import statistics
 import tempfile
 import time
@@ -305,7 +306,7 @@ def bench_rollouts(cfg: PipelineConfig, b: BenchConfig) -> tuple[list[BenchRow],
 # --- bench --ceiling: what our rollout costs beyond the bare loop, part by part ------------------
 CEILING_VARIANTS: tuple[tuple[str, frozenset[str]], ...] = (
     ("everything, as collect runs it", frozenset()),
-    ("the felt distance in numpy (MINDSEYE_NATIVE=0)", frozenset({"numpy felt distance"})),
+    ("the felt distance and the DMP in numpy (MINDSEYE_NATIVE=0)", frozenset({"numpy"})),
     ("the images not written", frozenset({"images"})),
     ("no judgement (each rollout's first judgement reused)", frozenset({"judgement"})),
     ("no judgement and no message written", frozenset({"judgement", "messages"})),
@@ -315,8 +316,8 @@ CEILING_VARIANTS: tuple[tuple[str, frozenset[str]], ...] = (
 
 @contextlib.contextmanager
 def _switched_off(parts: frozenset[str], scene: ICubToolScene, memo: dict[int, Any]) -> Iterator[None]:
-    """Our rollout with ``parts`` switched off, for as long as the context lasts: "numpy felt
-    distance" (the compiled path off), "images" (not written), "judgement" (each rollout's first
+    """Our rollout with ``parts`` switched off, for as long as the context lasts: "numpy" (the
+    compiled felt distance and DMP off: their numpy references), "images" (not written), "judgement" (each rollout's first
     judgement reused: ``memo`` maps a record's step count to it), "messages" (no per-step, evidence
     or outcome message), "trace" (no per-step state copy or tool-toy distance)."""
     import mindseye.collect.exploration.icub_tool as exploration
@@ -329,8 +330,10 @@ def _switched_off(parts: frozenset[str], scene: ICubToolScene, memo: dict[int, A
         saved.append((owner, name, getattr(owner, name)))
         setattr(owner, name, value)
 
-    if "numpy felt distance" in parts:
+    if "numpy" in parts:
         patch(geometry, "_use_native", lambda: False)
+        native = os.environ.get("MINDSEYE_NATIVE")
+        os.environ["MINDSEYE_NATIVE"] = "0"
     if "images" in parts:
         patch(EpisodeRecorder, "image", lambda self, t, rgb: None)
     if "judgement" in parts:
@@ -352,6 +355,11 @@ def _switched_off(parts: frozenset[str], scene: ICubToolScene, memo: dict[int, A
     try:
         yield
     finally:
+        if "numpy" in parts:
+            if native is None:
+                del os.environ["MINDSEYE_NATIVE"]
+            else:
+                os.environ["MINDSEYE_NATIVE"] = native
         for owner, name, value in reversed(saved):
             if owner is scene:
                 delattr(owner, name)  # back to the class's method

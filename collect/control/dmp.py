@@ -19,6 +19,7 @@ the iCub's right arm.
 
 from __future__ import annotations
 
+import os
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -131,6 +132,25 @@ def integrate(theta: np.ndarray, y0: np.ndarray, dt: float, cfg: DMPConfig, limi
 
 
 def _recurrence(
+    ad: np.ndarray, bd: np.ndarray, f: np.ndarray, y0: np.ndarray, g: np.ndarray, limits: np.ndarray | None, tau: float
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """The step-by-step recurrence of :func:`integrate`, compiled (``dmp_native``, the same numbers
+    to the bit), or :func:`_recurrence_reference` with ``MINDSEYE_NATIVE=0``."""
+    if os.environ.get("MINDSEYE_NATIVE", "1") == "0":
+        return _recurrence_reference(ad, bd, f, y0, g, limits, tau)
+    from mindseye.collect.control.dmp_native import recurrence
+
+    a00, a01, a10, a11 = (float(v) for v in ad.ravel())
+    y0 = np.ravel(np.asarray(y0, float))
+    g = np.asarray(g, float)
+    lo, hi = (g, g) if limits is None else (np.ascontiguousarray(limits[:, 0], float), np.ascontiguousarray(limits[:, 1], float))
+    f = np.ascontiguousarray(f, float)
+    pos, z, clipped = recurrence(a00, a01, a10, a11, float(bd[0]), float(bd[1]), f, y0 - g, g, lo, hi, limits is not None)
+    pos[0] = y0
+    return pos, z / tau, int(clipped)
+
+
+def _recurrence_reference(
     ad: np.ndarray, bd: np.ndarray, f: np.ndarray, y0: np.ndarray, g: np.ndarray, limits: np.ndarray | None, tau: float
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """The step-by-step recurrence of :func:`integrate`: positions (T, n), velocities (T, n) and the

@@ -131,7 +131,14 @@ def _array_recurrence(theta, y0, dt, cfg, limits):
     return np.array(pos), np.array(vel), clipped
 
 
-def test_random_dmps_stay_inside_the_icub_joint_limits_and_are_the_array_recurrence_to_the_bit(small_scene):
+@pytest.fixture(params=["compiled", "reference"])
+def recurrence(request, monkeypatch):
+    """Each test below runs with the compiled recurrence (dmp_native) and with the reference on floats."""
+    monkeypatch.setenv("MINDSEYE_NATIVE", "1" if request.param == "compiled" else "0")
+    return request.param
+
+
+def test_random_dmps_stay_inside_the_icub_joint_limits_and_are_the_array_recurrence_to_the_bit(small_scene, recurrence):
     limits = small_scene.arm_range
     rng = np.random.default_rng(3)
     clipped = 0
@@ -151,7 +158,7 @@ def test_random_dmps_stay_inside_the_icub_joint_limits_and_are_the_array_recurre
     "case",
     ["no limits", "nan goal", "nan weight", "signed zero at a limit", "both sides", "no steps", "one joint"],
 )
-def test_the_recurrence_edge_cases_are_the_array_recurrence_to_the_bit(case):
+def test_the_recurrence_edge_cases_are_the_array_recurrence_to_the_bit(case, recurrence):
     cfg, dt, n = CFG, 0.02, 3
     limits = np.tile([-1.0, 1.0], (n, 1))
     goal, weights, y0 = np.array([0.5, -0.2, 0.1]), np.zeros((n, cfg.n_basis)), np.zeros(n)
