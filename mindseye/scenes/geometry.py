@@ -202,6 +202,8 @@ def closest_approach(
     and a lower bound (the gap between the supporting planes of the part and of the cylinder normal
     to that sample's direction). Poses are then solved exactly in order of their lower bounds until
     no bound can beat the best distance found (branch and bound: typically one batch of a few poses).
+    Compiled (:mod:`mindseye.scenes.geometry_native`) where that agrees with
+    :func:`closest_approach_reference` to the bit on this machine; non-finite poses take the reference.
 
     Args:
         tip_position: Shape (T, 3), the ``tool_tip`` frame's origin [m].

@@ -298,3 +298,22 @@ def test_another_chunk_encoding_logs_the_same_decoded_content(small_run, tmp_pat
         assert (root / name).read_bytes() != (other / name).read_bytes()
     for table in sorted(p.name for p in root.glob("*.parquet")):  # NaN where NaN (pandas' equality)
         assert pq.read_table(root / table).to_pandas().equals(pq.read_table(other / table).to_pandas()), table
+
+
+@pytest.mark.slow
+def test_the_numpy_references_write_the_same_bytes(small_run, tmp_path, monkeypatch):
+    """The collection with the compiled felt distance and DMP (small_run) and with their numpy
+    references (MINDSEYE_NATIVE=0, inherited by the worker): every shard and table byte-identical."""
+    from mindseye.scenes import geometry
+
+    root, _ = small_run
+    monkeypatch.setenv("MINDSEYE_NATIVE", "0")
+    geometry._use_native.cache_clear()  # this process's answer too, should the collection run here
+    try:
+        (reference,) = run_collect(tmp_path, *SMALL, "collect.workers=1")
+    finally:
+        geometry._use_native.cache_clear()
+    names = sorted(p.name for p in root.iterdir() if p.suffix in (".mcap", ".parquet"))
+    assert names == sorted(p.name for p in reference.iterdir() if p.suffix in (".mcap", ".parquet"))
+    for name in names:
+        assert (root / name).read_bytes() == (reference / name).read_bytes(), name
