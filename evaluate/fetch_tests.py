@@ -12,6 +12,7 @@ from mindseye.collect.sim.fetch_sort import FetchScene
 from mindseye.config.learn import LearnConfig, variant_config
 from mindseye.dataset.reader import Dataset
 from mindseye.errors import DatasetError
+from mindseye.evaluate.fetch_replays import replay_actions
 from mindseye.evaluate.judge import fetch_sorted
 from mindseye.evaluate.mind import (
     CHOICES,
@@ -153,6 +154,10 @@ def run_fetch(task: EvalTask) -> dict[str, Any]:
                     row = test(q, vc, variant, "greedy", (CURVE, task.individual, v, c, t["task"]), False, t)
                     head = {"variant": variant, "choice": "greedy", "converged": False, "cycles": c}
                     out["curves"].append(row | head | {"strategy": "planning", **spent})
+        if task.replays and task.replay_tasks:  # the imagery's calibration against the simulator
+            out["replays"] = replay_actions(
+                task, lambda rng: FetchWorld(scene, collect, mind.layout, reward, rng), mind, tasks[: task.replay_tasks], reward
+            )
     finally:
         scene.close()
     return out

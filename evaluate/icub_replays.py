@@ -78,6 +78,7 @@ def replay_skills(
             repeats = logged.get((posture, neuron, -1), [])
             out.append(
                 {
+                    "experiment": "tool_use",
                     "individual": task.individual,
                     "neuron": neuron,
                     "second": -1,
@@ -101,6 +102,7 @@ def replay_skills(
         repeats = logged.get((posture, first, -1), [])  # a first skill that lost the toy had no second: a failure
         out.append(
             {
+                "experiment": "tool_use",
                 "individual": task.individual,
                 "neuron": first,
                 "second": second,

@@ -45,11 +45,12 @@ class EvalTask:
     strategies: tuple[str, ...]
     motor_noise: bool
     recorded: frozenset[int]  # infants (robots) whose tests are traced for the recording
-    replays: int = 0  # experiment 1: replays of every skill from every initial posture (0: none)
+    replays: int = 0  # replays of every skill from every initial posture (experiment 1), of every action (2; 0: none)
     curve: bool = False  # test at the learning curve's checkpoints (experiment 1: the curve_n_events infants)
     curve_n_events: int = 0  # experiment 1: the n_events group the learning curve is measured on
     reactive_converged: tuple[str, ...] = ()  # the variants whose reactive strategy trains to convergence ...
     reactive_converged_all: bool = False  # ... for every infant (else the curve's infants only)
+    replay_tasks: int = 0  # experiment 2: the first test tasks whose actions are replayed
 
 
 @dataclass

@@ -338,7 +338,7 @@ def learning_curves(points: Sequence, path: Path, checkpoints: Sequence[int]) ->
     return _save(fig, path)
 
 
-def reliability(curves: Mapping[str, Sequence[tuple[float, float, int]]], path: Path) -> Figure:
+def reliability(curves: Mapping[str, Sequence[tuple[float, float, int]]], path: Path, experiment: str = "tool use") -> Figure:
     """The reliability plot of imagined probabilities of the goal: per named imagery (``curves``:
     name -> bins of (mean imagined probability, the world's goal rate, replays)), the rate against the
     probability, each point's area by its replays; the diagonal is a perfectly calibrated imagery."""
@@ -359,7 +359,8 @@ def reliability(curves: Mapping[str, Sequence[tuple[float, float, int]]], path: 
     ax.set_ylabel("goal reached in the replays [%]")
     ax.grid(alpha=0.3)
     ax.legend(loc="upper left", fontsize="small", frameon=False)
-    _suptitle(fig, "Imagery calibration: one skill from each start posture, against its replays")
+    what = "one skill from each start posture" if experiment == "tool use" else "one action from each start"
+    _suptitle(fig, f"Imagery calibration ({experiment}): {what}, against its replays")
     return _save(fig, path)
 
 

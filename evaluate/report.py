@@ -161,7 +161,7 @@ def _robot_section(figs: list[RobotFigures], folder: Path, variant: str) -> tupl
 # The report's plots each experiment's overview shows, in this order ({v}: every variant, in the config's order).
 _OVERVIEW_FIGURES = {
     "tool_use": ("fig7_skills_{v}.png", "fig8_cycles_{v}.png", "learning_curves.png", "reliability.png", "imagery_examples.png"),
-    "sorting": ("robot_rates_{v}.png", "fig12_pmc_{v}.png", "learning_curves.png"),
+    "sorting": ("robot_rates_{v}.png", "fig12_pmc_{v}.png", "learning_curves.png", "reliability_sorting.png"),
 }
 _OVERVIEW_TITLES = {"tool_use": "Experiment 1: tool use (iCub)", "sorting": "Experiment 2: object classification (Fetch)"}
 
@@ -521,37 +521,55 @@ def _imagined_section(
     ]
 
 
+_CALIBRATION = {
+    "tool_use": (
+        "tool use",
+        "For every skill of the infant that owns all of an explored individual's skills, from each initial posture",
+        "the skill retrieves the toy",
+        "reliability.png",
+    ),
+    "sorting": (
+        "sorting",
+        "For every action of the first robots (`evaluate.replay_robots`), from each test task's start and from where "
+        "one play of each first action left the robot (the replays start from that same simulator state)",
+        "the action puts the object on its colour's side, as the robot's camera and goal judge it",
+        "reliability_sorting.png",
+    ),
+}
+
+
 def _calibration_section(replays: Sequence[Mapping[str, Any]], folder: Path, headline: list[str]) -> list[str]:
-    """The imagined probability of the goal of one skill from each start posture against the rate at
-    which its replays retrieve the toy: Brier scores and the reliability plot."""
-    ours, recall = calibration(replays, "imagined_goal"), calibration(replays, "recall_goal")
-    if ours is None:
-        return []
-    kind = "the imagery's"
-    md = [
-        "### The imagery's calibration",
-        "",
-        f"For every skill of the infant that owns all of an explored individual's skills, from each initial posture "
-        f"({ours.pairs} pairs, {ours.replays} replays): {kind} imagined probability that the skill retrieves the toy "
-        "against the rate at which its replays did. The Brier score is over every replay (0 is a sure and right "
-        "imagery; a sure guess of the majority outcome scores that outcome's minority rate). *recall*: the nearest "
-        "logged transition alone, carried to the start (the `relative` imagery's single-repeat recall, from the same "
-        "transitions), a probability of 0 or 1.",
-        "",
-        "| imagined by | pairs | replays | Brier |",
-        "| --- | --- | --- | --- |",
-        f"| imagery | {ours.pairs} | {ours.replays} | {ours.brier:.3f} |",
-    ]
-    curves = {"imagery": ours.bins}
-    if recall is not None:
-        md.append(f"| recall | {recall.pairs} | {recall.replays} | {recall.brier:.3f} |")
-        curves["recall"] = recall.bins
-    plots.reliability(curves, folder / "reliability.png")
-    md += ["", "![reliability](reliability.png)", ""]
-    headline.append(
-        f"tool use, imagined goal against replays: Brier {ours.brier:.3f}"
-        + (f" (single-repeat recall {recall.brier:.3f})" if recall is not None else "")
-    )
+    """Per experiment, the imagined probability of the goal of one skill (action) from each start
+    against the rate at which its replays reach it: Brier scores and the reliability plot."""
+    md: list[str] = []
+    for experiment, (name, pairs, goal, plot) in _CALIBRATION.items():
+        rows = [r for r in replays if r.get("experiment", "tool_use") == experiment]
+        ours, recall = calibration(rows, "imagined_goal"), calibration(rows, "recall_goal")
+        if ours is None:
+            continue
+        md += [
+            "### The imagery's calibration" + ("" if experiment == "tool_use" else f": {name}"),
+            "",
+            f"{pairs} ({ours.pairs} pairs, {ours.replays} replays): the imagery's imagined probability that {goal}, "
+            "against the rate at which its replays did. The Brier score is over every replay (0 is a sure and right "
+            "imagery; a sure guess of the majority outcome scores that outcome's minority rate). *recall*: the nearest "
+            "logged transition alone, carried to the start (the `relative` imagery's single-repeat recall, from the same "
+            "transitions), a probability of 0 or 1.",
+            "",
+            "| imagined by | pairs | replays | Brier |",
+            "| --- | --- | --- | --- |",
+            f"| imagery | {ours.pairs} | {ours.replays} | {ours.brier:.4f} |",
+        ]
+        curves = {"imagery": ours.bins}
+        if recall is not None:
+            md.append(f"| recall | {recall.pairs} | {recall.replays} | {recall.brier:.4f} |")
+            curves["recall"] = recall.bins
+        plots.reliability(curves, folder / plot, name)
+        md += ["", f"![reliability]({plot})", ""]
+        headline.append(
+            f"{name}, imagined goal against replays: Brier {ours.brier:.3f}"
+            + (f" (single-repeat recall {recall.brier:.3f})" if recall is not None else "")
+        )
     return md
 
 
@@ -583,9 +601,10 @@ def write_outputs(
     md += _converged_section(converged_figures(rows, costs, e.level), headline)
     md += _ceiling_section(ceiling_figures(rows), headline)
     md += _curves_section(curves, cfg, folder, headline)
-    agree = replay_agreement(replays)
+    skills = [r for r in replays if r.get("experiment", "tool_use") == "tool_use"]
+    agree = replay_agreement(skills)
     if agree:
-        n = int(replays[0]["replays"])
+        n = int(skills[0]["replays"])
         md += [
             "### What one skill does: the logged experience against the simulator",
             "",

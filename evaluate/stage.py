@@ -98,7 +98,8 @@ def _tasks(cfg: PipelineConfig, data_dir: Path, name: str) -> list[EvalTask]:
     e = cfg.evaluate
     strategies = e.strategies if ds.scene == "icub_tool" else ("planning",)
     models = data_dir / cfg.learn.models / name
-    replays = e.replays if ds.scene == "icub_tool" else 0
+    replay_robots = set(individuals[: e.replay_robots])
+    replays = {i: e.replays if ds.scene == "icub_tool" or i in replay_robots else 0 for i in individuals}
     if ds.scene == "icub_tool":  # the learning curve on the largest n_events group, every one of its infants
         curve_n_events = max((r["n_events"] for r in owners), default=0) if e.curves else 0
         curve = {i: e.curves for i in individuals}
@@ -116,11 +117,12 @@ def _tasks(cfg: PipelineConfig, data_dir: Path, name: str) -> list[EvalTask]:
             strategies,
             e.motor_noise,
             recorded.get(i, frozenset()),
-            replays,
+            replays[i],
             curve[i],
             curve_n_events,
             e.reactive_converged,
             e.reactive_converged_infants == "all",
+            e.replay_tasks,
         )
         for i in individuals
     ]

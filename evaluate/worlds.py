@@ -121,6 +121,15 @@ class FetchWorld:
         self.belief, self.units, self._previous = INIT, "", None
         return self.see()
 
+    def snapshot(self) -> tuple[np.ndarray, str, str, np.ndarray | None, np.ndarray | None]:
+        """Everything :meth:`step` goes on from (the physics, the belief and units, the last target,
+        the last frame), to play several actions from one situation (:meth:`restore`)."""
+        return self.scene.get_state(), self.belief, self.units, self._previous, self.frame
+
+    def restore(self, snap: tuple[np.ndarray, str, str, np.ndarray | None, np.ndarray | None]) -> None:
+        state, self.belief, self.units, self._previous, self.frame = snap
+        self.scene.set_state(state)
+
     def step(self, situation: np.ndarray, action: int) -> tuple[np.ndarray, float]:
         f = self.cfg.fetch_sort
         name = ACTIONS[action]

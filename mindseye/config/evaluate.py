@@ -29,8 +29,13 @@ class EvaluateConfig:
     record_individuals: int = param(2, ge=0)  # per n_events group (and Fetch robots): individuals whose tests go
     # to the Rerun recording with images and maps (every individual's success goes to the series)
     # experiment 1: every skill replayed this many times from every initial posture, to check that the
-    # logged experience ("possible") and the simulator agree on what one skill does (0: skip)
+    # logged experience ("possible") and the simulator agree on what one skill does (0: skip); experiment
+    # 2: every action replayed this many times from the start of each of the first `replay_tasks` test
+    # tasks of the first `replay_robots` robots and from where each first action left it (72 starts and
+    # actions, about 370 actions a test task), for the imagery's calibration
     replays: int = param(5, ge=0)
+    replay_robots: int = param(5, ge=0)
+    replay_tasks: int = param(2, ge=0)
     # The learning curves: success at every checkpoint of learn.planning.curve, greedy tests. Experiment 1
     # on the infants of the largest n_events group (planning from the learn stage's checkpoints, reactive
     # trained on to the last checkpoint); experiment 2 on the first `curve_robots` robots (each robot's

@@ -219,6 +219,8 @@ evaluate:                    # the experiments in the simulator, with the learn 
   motor_noise: true          # skills run with the exploration's motor noise (iCub experience, Fetch motor_noise)
   record_individuals: 2      # per group: individuals whose tests the Rerun recording shows step by step
   replays: 5                 # each skill replayed this often from every posture: logged vs simulated (0: skip)
+  replay_robots: 5           # experiment 2: robots whose actions are replayed from their test starts (0: none)
+  replay_tasks: 2            # ... and their first test tasks replayed, each from its start and after each first action
   curves: true               # learning curves at learn.planning.curve's checkpoints (greedy tests): experiment 1 on
                              # the largest n_events group, planning and reactive; experiment 2 on the first robots
   curve_robots: 10           # experiment 2's learning curve: this many robots (10 simulated tests per checkpoint)

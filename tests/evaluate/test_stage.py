@@ -13,25 +13,34 @@ import rerun as rr
 from support import blueprint_containers, blueprint_views, query_matches, small_pipeline
 
 from mindseye.cli import main
+from mindseye.collect.sim.fetch_sort import FetchScene
 from mindseye.collect.sim.icub_tool import ICubToolScene
 from mindseye.config.learn import ImageryConfig, LearnConfig
 from mindseye.dataset.reader import Dataset
+from mindseye.evaluate.fetch_replays import replay_actions
+from mindseye.evaluate.fetch_tests import logged_test_tasks
 from mindseye.evaluate.icub_replays import plan_ceiling, replay_skills
-from mindseye.evaluate.mind import EvalTask
+from mindseye.evaluate.mind import EvalTask, load_mind
 from mindseye.evaluate.view import rerun_command
-from mindseye.evaluate.worlds import ICubWorld
+from mindseye.evaluate.worlds import FetchWorld, ICubWorld
+from mindseye.learn.goal import fetch_goal
 from mindseye.learn.imagery import make_imagery
 from mindseye.learn.imagined_world import Layout, PlanningWorld
 from mindseye.learn.transitions import icub_transitions
 from mindseye.scenes.icub_figures import retrievals
-from mindseye.vocab import SITUATIONS
+from mindseye.vocab import ACTIONS, SITUATIONS
 
 pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
 def evaluated(tmp_path_factory):
-    extra = {"collect.fetch_sort.test_positions": 2, "learn.planning.cycles_converged": 20, "evaluate.run": "small"}
+    extra = {
+        "collect.fetch_sort.test_positions": 2,
+        "learn.planning.cycles_converged": 20,
+        "evaluate.run": "small",
+        "evaluate.replay_tasks": 1,  # the robot's first test task's actions replayed (72 starts and actions)
+    }
     return small_pipeline(tmp_path_factory.mktemp("evaluate"), ["run"], main, extra)
 
 
@@ -80,6 +89,7 @@ def test_one_row_per_test_of_every_infant_strategy_situation_and_robot_task(eval
 def test_every_skill_is_replayed_from_every_posture_beside_its_logged_repeats(evaluated):
     data, _, _ = evaluated
     replays = pq.read_table(data / "results" / "small" / "replays.parquet").to_pylist()
+    replays = [r for r in replays if r["experiment"] == "tool_use"]
     ds = Dataset(data / "icub_tool")
     skills = {(s["individual"], s["neuron"]): s["event"] for s in ds.table("skills")}
     plans, replays = [r for r in replays if r["second"] >= 0], [r for r in replays if r["second"] == -1]
@@ -159,6 +169,57 @@ def test_a_logged_two_skill_retrieval_is_replayed_as_one_plan(evaluated):
         world.reset(first["posture"])
         once = world.play(thetas[first["neuron"]]) and world.play(thetas[second["neuron"]]) and scene.toy_in_reach()
         assert plan["replays_retrieved"] == 2 * bool(once)
+    finally:
+        scene.close()
+
+
+def test_every_action_of_the_first_robots_is_replayed_from_its_test_starts(evaluated):
+    """Experiment 2's calibration rows: from the first test task's start and from where each first
+    action left the robot, every action replayed 5 times, beside the imagery's probability."""
+    data, _, _ = evaluated
+    rows = [r for r in pq.read_table(data / "results" / "small" / "replays.parquet").to_pylist() if r["experiment"] == "sorting"]
+    first_task = logged_test_tasks(Dataset(data / "fetch_sort"), 0)[0]
+    assert {(r["individual"], r["task"], r["color"]) for r in rows} == {(0, first_task["task"], first_task["color"])}
+    assert sorted((r["first"], r["action"]) for r in rows) == [(f, a) for f in range(-1, 8) for a in range(8)]
+    for r in rows:
+        assert r["replays"] == 5 and 0 <= r["replays_retrieved"] <= 5
+        assert 0.0 <= r["imagined_goal"] <= 1.0 and r["recall_goal"] in (0.0, 1.0)
+    assert any(r["replays_retrieved"] for r in rows)  # some actions do sort the object
+    report = (data / "results" / "small" / "report.md").read_text()
+    assert "### The imagery's calibration: sorting" in report and "(72 pairs, 360 replays)" in report
+    assert (data / "results" / "small" / "reliability_sorting.png").is_file()
+
+
+def test_a_fetch_action_replayed_from_a_snapshot_is_the_same_play(evaluated):
+    """Without noise, an action played again from a restored snapshot gives the same situation to the
+    bit, and :func:`replay_actions` then counts all replays or none."""
+    from mindseye.config.pipeline import load_pipeline
+
+    data, path, sets = evaluated
+    learn = load_pipeline(path, overrides=sets[1::2]).config.learn  # the models' own learn configuration
+    ds = Dataset(data / "fetch_sort")
+    collect = ds.config.collect
+    t = logged_test_tasks(ds, 0)[0]
+    task = EvalTask("fetch_sort", "fetch_sort", data / "fetch_sort", data / "models" / "fetch_sort", 0, 0, learn,
+                    ("planning",), False, frozenset(), replays=2)  # fmt: skip
+    mind = load_mind(task, "robot-000", ds)
+    scene = FetchScene(collect.fetch_sort.scene)
+    try:
+        reward = fetch_goal(collect, scene.camera_model(), mind.layout, 0.5, 0.15)
+        world = FetchWorld(scene, collect, mind.layout, reward)
+        start = world.reset(t["color"], np.array([t["x"], t["y"]]))
+        snap = world.snapshot()
+        after_first, _ = world.step(start, ACTIONS.index("AC"))
+        again = world.snapshot()
+        plays = []
+        for _ in range(2):
+            world.restore(again)
+            plays.append(world.step(after_first, ACTIONS.index("PL")))
+        assert plays[0][0].tobytes() == plays[1][0].tobytes() and plays[0][1] == plays[1][1]
+        world.restore(snap)
+        assert world.step(start, ACTIONS.index("AC"))[0].tobytes() == after_first.tobytes()
+        rows = replay_actions(task, lambda rng: FetchWorld(scene, collect, mind.layout, reward, rng), mind, [t], reward)
+        assert len(rows) == 72 and all(r["replays_retrieved"] in (0, 2) for r in rows)
     finally:
         scene.close()
 
