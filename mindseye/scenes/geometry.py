@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import os
+from collections.abc import Callable
 from functools import cache
 from typing import NamedTuple
 
@@ -250,21 +251,27 @@ def closest_approach_reference(
     result = min(best, cap)
     h = 1.0 / (_HANDLE_SAMPLES - 1)
     lo, hi = np.maximum(s[k] - h, 0.0), np.minimum(s[k] + h, 1.0)  # the convex minimum is next to the best sample
-    order = np.argsort(handle_lower)
-    for chunk in np.array_split(order, max(1, len(order) // _BATCH)):
-        chunk = chunk[handle_lower[chunk] < result]
-        if chunk.size == 0:
-            break
-        exact = segment_cylinder_distance(a[chunk], b[chunk], c, lo[chunk], hi[chunk]) - tool.handle_radius
-        result = min(result, float(exact.min()))
-    order = np.argsort(blade_lower)
-    for chunk in np.array_split(order, max(1, len(order) // _BATCH)):
-        chunk = chunk[blade_lower[chunk] < result]
-        if chunk.size == 0:
-            break
-        exact = box_cylinder_distance(p[chunk], rot[chunk], half, c, start=grid_points[chunk, g[chunk]])
-        result = min(result, float(exact.min()))
+    result = _branch_and_bound(
+        handle_lower, result, lambda i: segment_cylinder_distance(a[i], b[i], c, lo[i], hi[i]) - tool.handle_radius
+    )
+    result = _branch_and_bound(
+        blade_lower, result, lambda i: box_cylinder_distance(p[i], rot[i], half, c, start=grid_points[i, g[i]])
+    )
     return float(min(max(result, 0.0), cap))
+
+
+def _branch_and_bound(lower: np.ndarray, result: float, exact: Callable[[np.ndarray], np.ndarray]) -> float:
+    """The smallest of ``result`` and the exact distances ``exact(poses)`` of the poses whose lower
+    bound could beat it, solved in batches of :data:`_BATCH` in order of their bounds (numpy's
+    ``argsort`` and ``array_split``: the batch a pose is solved in decides how many rounds its
+    segment search runs)."""
+    order = np.argsort(lower)
+    for chunk in np.array_split(order, max(1, len(order) // _BATCH)):
+        chunk = chunk[lower[chunk] < result]
+        if chunk.size == 0:
+            break
+        result = min(result, float(exact(chunk).min()))
+    return result
 
 
 # --- the compiled path (mindseye.scenes.geometry_native) ------------------------------------------
@@ -292,22 +299,10 @@ def _closest_approach_native(p: np.ndarray, q: np.ndarray, tool: ToolShape, c: C
     result = min(best, cap)
     h = 1.0 / (_HANDLE_SAMPLES - 1)
     lo, hi = np.maximum(s[k] - h, 0.0), np.minimum(s[k] + h, 1.0)
-    # numpy orders and batches the poses, as the reference does (a batch's widest bracket decides
-    # how many rounds each of its poses is searched)
-    order = np.argsort(handle_lower)
-    for chunk in np.array_split(order, max(1, len(order) // _BATCH)):
-        chunk = chunk[handle_lower[chunk] < result]
-        if chunk.size == 0:
-            break
-        exact = native.handle_solve(a[chunk], b[chunk], lo[chunk], hi[chunk], s, 1e-9, *shape) - hr
-        result = min(result, float(exact.min()))
-    order = np.argsort(blade_lower)
-    for chunk in np.array_split(order, max(1, len(order) // _BATCH)):
-        chunk = chunk[blade_lower[chunk] < result]
-        if chunk.size == 0:
-            break
-        exact = native.blade_solve(p[chunk], rot[chunk], half, start[chunk], 1e-6, 500, *shape)
-        result = min(result, float(exact.min()))
+    result = _branch_and_bound(
+        handle_lower, result, lambda i: native.handle_solve(a[i], b[i], lo[i], hi[i], s, 1e-9, *shape) - hr
+    )
+    result = _branch_and_bound(blade_lower, result, lambda i: native.blade_solve(p[i], rot[i], half, start[i], 1e-6, 500, *shape))
     return float(min(max(result, 0.0), cap))
 
 

@@ -63,6 +63,12 @@ def _point_distance(px, py, pz, cx, cy, radius, z0, z1):
 
 
 @njit(cache=True, inline="always")
+def _axis_distance(a, b, s, cx, cy, radius, z0, z1):
+    """The distance of the point at parameter ``s`` of the segment a -> b (rows (3,)) to the cylinder."""
+    return _point_distance(a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1]), a[2] + s * (b[2] - a[2]), cx, cy, radius, z0, z1)
+
+
+@njit(cache=True, inline="always")
 def _project(px, py, pz, cx, cy, radius, z0, z1):
     dx, dy = px - cx, py - cy
     r = math.sqrt(dx * dx + dy * dy)
@@ -122,16 +128,7 @@ def bounds(p, q, palm, blade, s, grid, half, handle_radius, cx, cy, radius, z0, 
         # the handle: samples along its axis
         best_d, best_k = np.inf, 0
         for j in range(s.shape[0]):
-            d = _point_distance(
-                a[t, 0] + s[j] * (b[t, 0] - a[t, 0]),
-                a[t, 1] + s[j] * (b[t, 1] - a[t, 1]),
-                a[t, 2] + s[j] * (b[t, 2] - a[t, 2]),
-                cx,
-                cy,
-                radius,
-                z0,
-                z1,
-            )
+            d = _axis_distance(a[t], b[t], s[j], cx, cy, radius, z0, z1)
             if d < best_d or (j == 0 and not d > best_d):  # argmin: the first of the smallest
                 best_d, best_k = d, j
         k_best[t] = best_k
@@ -184,16 +181,7 @@ def handle_solve(a, b, lo, hi, u, tol, cx, cy, radius, z0, z1):
             f_best, j_best = np.inf, 0
             for j in range(m):
                 s[j] = lo[t] + width * u[j]
-                f = _point_distance(
-                    a[t, 0] + s[j] * (b[t, 0] - a[t, 0]),
-                    a[t, 1] + s[j] * (b[t, 1] - a[t, 1]),
-                    a[t, 2] + s[j] * (b[t, 2] - a[t, 2]),
-                    cx,
-                    cy,
-                    radius,
-                    z0,
-                    z1,
-                )
+                f = _axis_distance(a[t], b[t], s[j], cx, cy, radius, z0, z1)
                 if f < f_best or (j == 0 and not f > f_best):
                     f_best, j_best = f, j
             best[t] = min(best[t], f_best)
