@@ -315,51 +315,54 @@ CEILING_VARIANTS: tuple[tuple[str, frozenset[str]], ...] = (
 
 
 @contextlib.contextmanager
-def _switched_off(parts: frozenset[str], scene: ICubToolScene, memo: dict[int, Any]) -> Iterator[None]:
+def _switched_off(parts: frozenset[str], scene: ICubToolScene, memo: dict[Any, Any]) -> Iterator[None]:
     """Our rollout with ``parts`` switched off, for as long as the context lasts: "numpy" (the
-    compiled felt distance and DMP off: their numpy references), "images" (not written), "judgement" (each rollout's first
-    judgement reused: ``memo`` maps a record's step count to it), "messages" (no per-step, evidence
-    or outcome message), "trace" (no per-step state copy or tool-toy distance)."""
+    compiled felt distance and DMP off: their numpy references), "images" (not written),
+    "judgement" (each rollout's first judgement reused: ``memo`` maps a record, by its frame count
+    and its tool track, to it), "messages" (no per-step, evidence or outcome message), "trace" (no
+    per-step state copy or tool-toy distance)."""
     import mindseye.collect.exploration.icub_tool as exploration
     from mindseye.dataset.writer import EpisodeRecorder
     from mindseye.scenes import geometry
 
     saved: list[tuple[Any, str, Any]] = []
+    native = os.environ.get("MINDSEYE_NATIVE")
 
     def patch(owner: Any, name: str, value: Any) -> None:
         saved.append((owner, name, getattr(owner, name)))
         setattr(owner, name, value)
 
-    if "numpy" in parts:
-        patch(geometry, "_use_native", lambda: False)
-        native = os.environ.get("MINDSEYE_NATIVE")
-        os.environ["MINDSEYE_NATIVE"] = "0"
-    if "images" in parts:
-        patch(EpisodeRecorder, "image", lambda self, t, rgb: None)
-    if "judgement" in parts:
+    def judgement_reused() -> Callable[..., Any]:
         judge = exploration.judge_icub
 
         def reused(rec: Any, *args: Any) -> Any:
-            key = len(rec.step_time)
+            key = (len(rec.frames), rec.tool_position.tobytes())  # this rollout, in this phase
             if key not in memo:
                 memo[key] = judge(rec, *args)
             return memo[key]
 
-        patch(exploration, "judge_icub", reused)
-    if "messages" in parts:
-        patch(EpisodeRecorder, "steps", lambda self, *args, **kwargs: None)
-        patch(EpisodeRecorder, "record", lambda self, *args, **kwargs: None)
-    if "trace" in parts:
-        patch(scene, "trace", lambda out, k, target: None)
-        patch(scene, "tool_toy_distance", lambda distmax=0.2: 0.0)
-    try:
+        return reused
+
+    try:  # every part patched so far is switched back on, whatever happens
+        if "numpy" in parts:
+            patch(geometry, "_use_native", lambda: False)
+            os.environ["MINDSEYE_NATIVE"] = "0"
+        if "images" in parts:
+            patch(EpisodeRecorder, "image", lambda self, t, rgb: None)
+        if "judgement" in parts:
+            patch(exploration, "judge_icub", judgement_reused())
+        if "messages" in parts:
+            patch(EpisodeRecorder, "steps", lambda self, *args, **kwargs: None)
+            patch(EpisodeRecorder, "record", lambda self, *args, **kwargs: None)
+        if "trace" in parts:
+            patch(scene, "trace", lambda out, k, target: None)
+            patch(scene, "tool_toy_distance", lambda distmax=0.2: 0.0)
         yield
     finally:
-        if "numpy" in parts:
-            if native is None:
-                del os.environ["MINDSEYE_NATIVE"]
-            else:
-                os.environ["MINDSEYE_NATIVE"] = native
+        if native is None:
+            os.environ.pop("MINDSEYE_NATIVE", None)
+        else:
+            os.environ["MINDSEYE_NATIVE"] = native
         for owner, name, value in reversed(saved):
             if owner is scene:
                 delattr(owner, name)  # back to the class's method
@@ -374,20 +377,22 @@ def bench_ceiling(cfg: PipelineConfig, b: BenchConfig) -> list[tuple[str, list[B
     out = []
     with tempfile.TemporaryDirectory() as tmp:
         r = _Rollouts(cfg, b, Path(tmp))
-        memo: dict[int, Any] = {}
-        for label, parts in CEILING_VARIANTS:
-            rows = []
-            for phase, rate in r.rates():
-                run = r.ours(phase, rate)
+        try:
+            memo: dict[Any, Any] = {}
+            for label, parts in CEILING_VARIANTS:
+                rows = []
+                for phase, rate in r.rates():
+                    run = r.ours(phase, rate)
 
-                def ours(run: Callable[[], int] = run, parts: frozenset[str] = parts) -> int:
-                    with _switched_off(parts, r.scene, memo):
-                        return run()
+                    def ours(run: Callable[[], int] = run, parts: frozenset[str] = parts) -> int:
+                        with _switched_off(parts, r.scene, memo):
+                            return run()
 
-                rows.append(_side_by_side(r.name(phase, rate), "rollouts/s", ours, r.bare(rate), b.repeats))
-            out.append((label, rows))
-        r.close()
-        r.scene.close()
+                    rows.append(_side_by_side(r.name(phase, rate), "rollouts/s", ours, r.bare(rate), b.repeats))
+                out.append((label, rows))
+        finally:
+            r.close()
+            r.scene.close()
     return out
 
 

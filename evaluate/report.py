@@ -530,8 +530,9 @@ _CALIBRATION = {
     ),
     "sorting": (
         "sorting",
-        "For every action of the first robots (`evaluate.replay_robots`), from each test task's start and from where "
-        "one play of each first action left the robot (the replays start from that same simulator state)",
+        "For every action of the first robots (`evaluate.replay_robots`), from the start of each of their first "
+        "`evaluate.replay_tasks` test tasks and from where one play of each first action left the robot (the replays "
+        "start from that same simulator state)",
         "the action puts the object on its colour's side, as the robot's camera and goal judge it",
         "reliability_sorting.png",
     ),

@@ -204,7 +204,8 @@ def closest_approach(
     to that sample's direction). Poses are then solved exactly in order of their lower bounds until
     no bound can beat the best distance found (branch and bound: typically one batch of a few poses).
     Compiled (:mod:`mindseye.scenes.geometry_native`) where that agrees with
-    :func:`closest_approach_reference` to the bit on this machine; non-finite poses take the reference.
+    :func:`closest_approach_reference` to the bit on this machine; non-finite poses, a zero quaternion
+    and an empty track take the reference.
 
     Args:
         tip_position: Shape (T, 3), the ``tool_tip`` frame's origin [m].
@@ -212,7 +213,8 @@ def closest_approach(
     """
     p = np.atleast_2d(np.asarray(tip_position, float))
     q = np.atleast_2d(np.asarray(tip_quaternion, float))
-    if _use_native() and np.isfinite(p).all() and np.isfinite(q).all():
+    # The compiled path takes tracks the reference computes without a warning: finite poses, no zero quaternion.
+    if len(p) and _use_native() and np.isfinite(p).all() and np.isfinite(q).all() and (q != 0.0).any(axis=1).all():
         return _closest_approach_native(p, q, tool, c, cap)
     return closest_approach_reference(p, q, tool, c, cap)
 

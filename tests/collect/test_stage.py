@@ -306,6 +306,8 @@ def test_the_numpy_references_write_the_same_bytes(small_run, tmp_path, monkeypa
     references (MINDSEYE_NATIVE=0, inherited by the worker): every shard and table byte-identical."""
     from mindseye.scenes import geometry
 
+    if not geometry._use_native():
+        pytest.skip("the compiled felt distance is not used on this machine: both collections would run numpy's")
     root, _ = small_run
     monkeypatch.setenv("MINDSEYE_NATIVE", "0")
     geometry._use_native.cache_clear()  # this process's answer too, should the collection run here

@@ -91,10 +91,25 @@ def test_mindseye_native_0_keeps_the_reference(monkeypatch):
         geometry._use_native.cache_clear()
 
 
-def test_non_finite_poses_take_the_reference(monkeypatch):
-    geometry._use_native()  # the once-per-process check runs the compiled path
+@pytest.mark.parametrize("case", ["nan position", "infinite quaternion", "zero quaternion", "empty track"])
+def test_poses_the_kernels_do_not_take_go_to_the_reference(monkeypatch, case):
+    if not geometry._use_native():  # (the once-per-process check runs the compiled path)
+        pytest.skip("the compiled path is not used on this machine: every track takes the reference")
     monkeypatch.setattr(geometry, "_closest_approach_native", lambda *a: pytest.fail("the compiled path was used"))
     p, q, tool, toy = geometry.check_tracks(np.random.default_rng(5))[0]
-    p = np.array(p, float)
-    p[0, 0] = np.nan
-    geometry.closest_approach(p, q, tool, toy)
+    p, q = np.array(p, float), np.array(q, float)
+    if case == "nan position":
+        p[0, 0] = np.nan
+    elif case == "infinite quaternion":
+        q[0, 1] = np.inf
+    elif case == "zero quaternion":
+        q[0] = 0.0
+    else:
+        p, q = p[:0], q[:0]
+    with np.errstate(all="ignore"):
+        if case == "empty track":
+            with pytest.raises(ValueError):  # numpy's min of nothing, as before the compiled path
+                geometry.closest_approach(p, q, tool, toy)
+        else:
+            d = geometry.closest_approach(p, q, tool, toy)
+            assert np.isnan(d) or d >= 0.0
