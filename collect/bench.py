@@ -323,7 +323,6 @@ def _switched_off(parts: frozenset[str], scene: ICubToolScene, memo: dict[Any, A
     per-step state copy or tool-toy distance)."""
     import mindseye.collect.exploration.icub_tool as exploration
     from mindseye.dataset.writer import EpisodeRecorder
-    from mindseye.scenes import geometry
 
     saved: list[tuple[Any, str, Any]] = []
     native = os.environ.get("MINDSEYE_NATIVE")
@@ -345,8 +344,7 @@ def _switched_off(parts: frozenset[str], scene: ICubToolScene, memo: dict[Any, A
 
     try:  # every part patched so far is switched back on, whatever happens
         if "numpy" in parts:
-            patch(geometry, "_use_native", lambda: False)
-            os.environ["MINDSEYE_NATIVE"] = "0"
+            os.environ["MINDSEYE_NATIVE"] = "0"  # read at each call by the felt distance and the DMP
         if "images" in parts:
             patch(EpisodeRecorder, "image", lambda self, t, rgb: None)
         if "judgement" in parts:

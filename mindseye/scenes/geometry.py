@@ -341,12 +341,16 @@ def native_agrees(tracks: list[tuple[np.ndarray, np.ndarray, ToolShape, Cylinder
     return True
 
 
-@cache
 def _use_native() -> bool:
-    """The compiled path, unless ``MINDSEYE_NATIVE=0``, numba is missing, or it does not agree with
-    the reference to the bit on :func:`check_tracks` on this machine (checked once per process)."""
-    if os.environ.get("MINDSEYE_NATIVE", "1") == "0":
-        return False
+    """The compiled path, unless ``MINDSEYE_NATIVE=0`` (read at each call, as the DMP reads it) or
+    :func:`_native_here` says no."""
+    return os.environ.get("MINDSEYE_NATIVE", "1") != "0" and _native_here()
+
+
+@cache
+def _native_here() -> bool:
+    """Whether numba is there and the compiled path agrees with the reference to the bit on
+    :func:`check_tracks` on this machine (checked once per process)."""
     try:
         import mindseye.scenes.geometry_native  # noqa: F401
     except ImportError as exc:  # pragma: no cover (numba is a dependency)

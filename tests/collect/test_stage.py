@@ -309,12 +309,8 @@ def test_the_numpy_references_write_the_same_bytes(small_run, tmp_path, monkeypa
     if not geometry._use_native():
         pytest.skip("the compiled felt distance is not used on this machine: both collections would run numpy's")
     root, _ = small_run
-    monkeypatch.setenv("MINDSEYE_NATIVE", "0")
-    geometry._use_native.cache_clear()  # this process's answer too, should the collection run here
-    try:
-        (reference,) = run_collect(tmp_path, *SMALL, "collect.workers=1")
-    finally:
-        geometry._use_native.cache_clear()
+    monkeypatch.setenv("MINDSEYE_NATIVE", "0")  # read at each call, here and in a worker alike
+    (reference,) = run_collect(tmp_path, *SMALL, "collect.workers=1")
     names = sorted(p.name for p in root.iterdir() if p.suffix in (".mcap", ".parquet"))
     assert names == sorted(p.name for p in reference.iterdir() if p.suffix in (".mcap", ".parquet"))
     for name in names:

@@ -64,7 +64,7 @@ def test_the_self_check_notices_a_one_ulp_difference(monkeypatch, part):
 
 def test_a_disagreeing_machine_keeps_the_reference(monkeypatch, caplog):
     monkeypatch.setattr(geometry, "native_agrees", lambda tracks: False)
-    geometry._use_native.cache_clear()
+    geometry._native_here.cache_clear()
     try:
         with caplog.at_level(logging.WARNING, logger="mindseye"):
             assert geometry._use_native() is False
@@ -73,22 +73,22 @@ def test_a_disagreeing_machine_keeps_the_reference(monkeypatch, caplog):
         p, q, tool, toy = geometry.check_tracks(np.random.default_rng(4))[0]
         assert geometry.closest_approach(p, q, tool, toy) == geometry.closest_approach_reference(p, q, tool, toy)
     finally:
-        geometry._use_native.cache_clear()
+        geometry._native_here.cache_clear()
 
 
 def test_mindseye_native_0_keeps_the_reference(monkeypatch):
     monkeypatch.setenv("MINDSEYE_NATIVE", "0")
-    geometry._use_native.cache_clear()
+    geometry._native_here.cache_clear()
     try:
         assert geometry._use_native() is False
     finally:
-        geometry._use_native.cache_clear()
+        geometry._native_here.cache_clear()
     monkeypatch.delenv("MINDSEYE_NATIVE")
     monkeypatch.setattr(geometry, "native_agrees", lambda tracks: True)
     try:
         assert geometry._use_native() is True  # otherwise the self-check decides
     finally:
-        geometry._use_native.cache_clear()
+        geometry._native_here.cache_clear()
 
 
 @pytest.mark.parametrize("case", ["nan position", "infinite quaternion", "zero quaternion", "empty track"])
