@@ -102,8 +102,10 @@ def relative_distance(prototypes: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 def map_moments(planes: np.ndarray) -> np.ndarray:
-    """Per channel of a (..., C, h, w) map: (present, column, row, column std, row std) in cells,
-    activation-weighted; an empty channel is all zeros. Shape (..., C, 5)."""
+    """Per channel of a (..., C, h, w) map: (present, column, row, column std, row std, tilt) in
+    cells, activation-weighted, where the tilt is the column-row covariance's signed square root (0
+    for a blob symmetric about either axis; + and - for a bar turned one way or the other); an
+    empty channel is all zeros. Shape (..., C, 6)."""
     planes = np.asarray(planes, float)
     h, w = planes.shape[-2:]
     rows, cols = np.indices((h, w), dtype=float)
@@ -113,8 +115,10 @@ def map_moments(planes: np.ndarray) -> np.ndarray:
     cy = (planes * rows).sum(axis=(-2, -1)) / safe
     vx = (planes * cols**2).sum(axis=(-2, -1)) / safe - cx**2
     vy = (planes * rows**2).sum(axis=(-2, -1)) / safe - cy**2
+    cxy = (planes * (cols * rows)).sum(axis=(-2, -1)) / safe - cx * cy
     present = mass > 1e-9
-    out = np.stack([present, cx, cy, np.sqrt(np.maximum(vx, 0)), np.sqrt(np.maximum(vy, 0))], axis=-1)
+    spread = [np.sqrt(np.maximum(vx, 0)), np.sqrt(np.maximum(vy, 0)), np.sign(cxy) * np.sqrt(np.abs(cxy))]
+    out = np.stack([present, cx, cy, *spread], axis=-1)
     return np.where(present[..., None], out, 0.0)
 
 
@@ -268,7 +272,7 @@ class RelativeImagery:
     before: np.ndarray = field(init=False)  # (N, D)
     action: np.ndarray = field(init=False)  # (N,)
     after: np.ndarray = field(init=False)  # (N, D)
-    _moments: np.ndarray = field(init=False, repr=False)  # (N, C, 5) of ``before``
+    _moments: np.ndarray = field(init=False, repr=False)  # (N, C, 6) of ``before``
     _shift: np.ndarray = field(init=False, repr=False)  # (N, C, 2): each channel's centroid displacement (cells)
     _rigid: np.ndarray = field(init=False, repr=False)  # (N, C): the next map is the map moved by ``_shift``
 
@@ -305,13 +309,16 @@ class RelativeImagery:
         """Distance of ``situation`` to the kept transitions ``rows``: per channel, the centroid's and
         the spread's Euclidean distances (cells) where both have the channel, ``absent_cost`` where one
         has it; plus ``absent_cost`` per unit of the extra units' L1 distance over 2 (a different
-        belief or colour counts as an absent channel). ``moments``: the situation's map_moments, if known."""
+        belief or colour counts as an absent channel). The spread is the two standard deviations
+        (``spread: axes``), or those and the tilt (``spread: tilt``: a bar turned one way is then
+        not a bar turned the other). ``moments``: the situation's map_moments, if known."""
         lay = self.layout
-        q = map_moments(lay.map(situation)) if moments is None else moments  # (C, 5)
-        m = self._moments[rows]  # (n, C, 5)
+        q = map_moments(lay.map(situation)) if moments is None else moments  # (C, 6)
+        m = self._moments[rows]  # (n, C, 6)
         both = (m[..., 0] > 0) & (q[:, 0] > 0)
         one = (m[..., 0] > 0) != (q[:, 0] > 0)
-        geometric = np.linalg.norm(m[..., 1:3] - q[:, 1:3], axis=-1) + np.linalg.norm(m[..., 3:5] - q[:, 3:5], axis=-1)
+        end = 6 if self.cfg.spread == "tilt" else 5
+        geometric = np.linalg.norm(m[..., 1:3] - q[:, 1:3], axis=-1) + np.linalg.norm(m[..., 3:end] - q[:, 3:end], axis=-1)
         d = np.where(both, geometric, 0.0).sum(axis=1) + self.absent_cost * one.sum(axis=1)
         if lay.n_extra:
             d = d + self.absent_cost * np.abs(self.before[rows, lay.map_size :] - lay.extra(situation)).sum(axis=1) / 2

@@ -16,10 +16,10 @@ from typing import Any
 import numpy as np
 
 from mindseye.config.learn import LearnConfig
-from mindseye.config.params import to_mapping
+from mindseye.config.params import from_mapping, to_mapping
 from mindseye.dataset.format import FORMAT_VERSION, INDEX_PATH, PRODUCERS
 from mindseye.dataset.reader import Dataset
-from mindseye.errors import DatasetError
+from mindseye.errors import ConfigError, DatasetError
 from mindseye.learn.imagery import Imagery, imagery_from_arrays
 from mindseye.learn.imagined_world import Layout
 from mindseye.learn.train import Model
@@ -41,12 +41,22 @@ _RUN_ONLY = ("datasets", "workers", "models")
 
 def same_training(card_config: dict[str, Any] | None, cfg: LearnConfig) -> bool:
     """Whether a model card's learn configuration trains the same model as ``cfg`` (every setting
-    but which datasets a run learns and its worker count)."""
+    but which datasets a run learns and its worker count). The card's settings are read as a
+    configuration file would be, so that a key added after the model was learned counts at its
+    default: a new key's default is the model as it was before the key existed (the rule every
+    added learn setting keeps). A card whose settings do not read (a key this version does not
+    know) is another configuration's."""
 
-    def settings(m: dict[str, Any] | None) -> str:
-        return json.dumps({k: v for k, v in (m or {}).items() if k not in _RUN_ONLY}, sort_keys=True)
+    def settings(m: dict[str, Any]) -> str:
+        return json.dumps({k: v for k, v in m.items() if k not in _RUN_ONLY}, sort_keys=True)
 
-    return card_config is not None and settings(card_config) == settings(to_mapping(cfg))
+    if card_config is None:
+        return False
+    try:
+        read = to_mapping(from_mapping(LearnConfig, card_config))
+    except ConfigError:
+        return False
+    return settings(read) == settings(to_mapping(cfg))
 
 
 def index_hash(root: Path) -> str:

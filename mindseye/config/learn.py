@@ -63,6 +63,10 @@ class ImageryConfig:
     # 1: at most a map cell apart, the same situation as the map resolves it (the repeats of one
     # skill from one posture start 0 apart).
     same_situation: float = param(1.0, ge=0.0)
+    # relative, kernel: the spread in the neighbour distance. axes: each channel's column and row
+    # standard deviations; tilt: those and the signed square root of their covariance, so that the
+    # tool turned one way is not the tool turned the other (measured on the paper iCub: results.md)
+    spread: Literal["axes", "tilt"] = "axes"
     # kernel: its leave-one-out validation chooses the bandwidth (a ratio to the nearest transition's
     # distance) and the reach (cells of neighbour distance) from these; its imagined distribution
     # holds at most ``outcomes`` of the action's nearest transitions

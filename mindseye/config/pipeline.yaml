@@ -180,6 +180,7 @@ learn:                       # offline, from the datasets only (no simulator)
     carry: rigid             # relative: a channel the neighbour only moved shifts the situation's own map | after: its next map carried
     rigid_iou: 0.8           # relative, rigid: "only moved" = its next map is its map shifted to this IoU (occupied cells)
     same_situation: 1.0      # relative, sampled planning: a situation's repeats lie within this many cells of the nearest
+    spread: axes             # relative, kernel: the neighbour distance's spread, column and row std | tilt: and their covariance
     eta: 2.0                 # the paper's value (action, situated) ...
     winner_activation: 0.25  # ... with a_win 0.25: eta * a_win = 0.5 <= 1, a running average (1: the last seen)
     new_situation: 0.3       # situated: relative L1 distance beyond which a situation gets its own prototype

@@ -24,10 +24,24 @@ LAY = BLOCK_LAYOUT
 
 def test_moments_and_translation_of_a_block():
     m = map_moments(LAY.map(block(4)))[0]
-    np.testing.assert_allclose(m, [1.0, 4.5, 3.5, 0.5, 0.5])
+    np.testing.assert_allclose(m, [1.0, 4.5, 3.5, 0.5, 0.5, 0.0])  # a square has no tilt
     np.testing.assert_array_equal(translate(LAY.map(block(4))[0], 3, 0), LAY.map(block(7))[0])  # whole cells: exact
     assert translate(LAY.map(block(22))[0], 3, 0).sum() == 0  # carried off the map: lost
     assert not map_moments(np.zeros((1, 8, 24))).any()
+
+
+def test_a_bar_s_tilt_is_its_signed_covariance_and_only_the_tilt_spread_tells_the_two_turns_apart():
+    diagonal, anti = np.zeros((1, 8, 24)), np.zeros((1, 8, 24))
+    for i in range(4):
+        diagonal[0, i, i] = anti[0, 3 - i, i] = 1.0
+    # cells (i, i): centroid 1.5, variance (0 + 1 + 4 + 9) / 4 - 1.5^2 = 1.25 along each axis, covariance too
+    np.testing.assert_allclose(map_moments(diagonal)[0], [1.0, 1.5, 1.5, 1.25**0.5, 1.25**0.5, 1.25**0.5])
+    np.testing.assert_allclose(map_moments(anti)[0], [1.0, 1.5, 1.5, 1.25**0.5, 1.25**0.5, -(1.25**0.5)])
+    lay = Layout(1, 8, 24)
+    before = np.stack([diagonal.ravel(), anti.ravel()])
+    for spread, expected in (("axes", [0.0, 0.0]), ("tilt", [0.0, 2 * 1.25**0.5])):
+        im = RelativeImagery(1, lay, ImageryConfig(spread=spread)).fit(before, np.zeros(2, int), before)
+        np.testing.assert_allclose(im.distances(diagonal.ravel(), np.arange(2)), expected)
 
 
 def test_the_relative_imagery_carries_a_push_to_a_position_it_never_saw():

@@ -17,3 +17,14 @@ def test_a_run_s_datasets_and_workers_do_not_change_the_model_and_every_other_se
     assert not same_training(card, replace(cfg, variants=("ours",)))
     assert not same_training(card, replace(cfg, map_width=16))
     assert not same_training(None, cfg)
+
+
+def test_a_key_added_after_the_model_was_learned_counts_at_its_default():
+    cfg = LearnConfig()
+    card = to_mapping(cfg)
+    del card["imagery"]["spread"]  # a model learned before the setting existed
+    assert same_training(card, cfg)
+    assert not same_training(card, replace(cfg, imagery=replace(cfg.imagery, spread="tilt")))
+    newer = to_mapping(cfg)
+    newer["imagery"]["from_a_later_version"] = 1  # a setting this version does not know
+    assert not same_training(newer, cfg)
