@@ -10,16 +10,17 @@ import hashlib
 import json
 import os
 import shutil
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from mindseye.config.learn import LearnConfig
-from mindseye.config.params import from_mapping, to_mapping
+from mindseye.config.params import to_mapping
 from mindseye.dataset.format import FORMAT_VERSION, INDEX_PATH, PRODUCERS
 from mindseye.dataset.reader import Dataset
-from mindseye.errors import ConfigError, DatasetError
+from mindseye.errors import DatasetError
 from mindseye.learn.imagery import Imagery, imagery_from_arrays
 from mindseye.learn.imagined_world import Layout
 from mindseye.learn.train import Model
@@ -38,25 +39,28 @@ __all__ = [
 # model is: a model learned with other values of these is the same model.
 _RUN_ONLY = ("datasets", "workers", "models")
 
+# Learn settings added after models were learned without them: (section, key) -> the value that
+# does what the code did before the key existed, so that those models are still this configuration's.
+_ADDED: dict[tuple[str, str], Any] = {("imagery", "spread"): "axes"}
+
 
 def same_training(card_config: dict[str, Any] | None, cfg: LearnConfig) -> bool:
     """Whether a model card's learn configuration trains the same model as ``cfg`` (every setting
-    but which datasets a run learns and its worker count). The card's settings are read as a
-    configuration file would be, so that a key added after the model was learned counts at its
-    default: a new key's default is the model as it was before the key existed (the rule every
-    added learn setting keeps). A card whose settings do not read (a key this version does not
-    know) is another configuration's."""
+    but which datasets a run learns and its worker count). A key of :data:`_ADDED` that the card
+    lacks counts at the value that is what the code did before the key existed; any other key the
+    card lacks, or holds at another value, makes it another configuration's (a setting whose default
+    has changed since it was added is not the model it was)."""
 
-    def settings(m: dict[str, Any]) -> str:
+    def settings(m: Mapping[str, Any]) -> str:
         return json.dumps({k: v for k, v in m.items() if k not in _RUN_ONLY}, sort_keys=True)
 
-    if card_config is None:
+    if not isinstance(card_config, Mapping):
         return False
-    try:
-        read = to_mapping(from_mapping(LearnConfig, card_config))
-    except ConfigError:
-        return False
-    return settings(read) == settings(to_mapping(cfg))
+    card = {k: dict(v) if isinstance(v, Mapping) else v for k, v in card_config.items()}
+    for (section, key), before in _ADDED.items():
+        if isinstance(card.get(section), dict) and key not in card[section]:
+            card[section][key] = before
+    return settings(card) == settings(to_mapping(cfg))
 
 
 def index_hash(root: Path) -> str:
