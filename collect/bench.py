@@ -39,6 +39,7 @@ from mindseye.collect.sim.icub_tool import POSTURES, ICubToolScene
 from mindseye.config.collect import control_substeps
 from mindseye.config.pipeline import BenchConfig, PipelineConfig
 from mindseye.dataset.writer import ShardWriter
+from mindseye.runtime.native import SWITCH
 
 if TYPE_CHECKING:  # the Fetch's modules load only when its rows run
     from mindseye.collect.sim.fetch_sort import FetchScene
@@ -325,7 +326,7 @@ def _switched_off(parts: frozenset[str], scene: ICubToolScene, memo: dict[Any, A
     from mindseye.dataset.writer import EpisodeRecorder
 
     saved: list[tuple[Any, str, Any]] = []
-    native = os.environ.get("MINDSEYE_NATIVE")
+    native = os.environ.get(SWITCH)
 
     def patch(owner: Any, name: str, value: Any) -> None:
         saved.append((owner, name, getattr(owner, name)))
@@ -344,7 +345,7 @@ def _switched_off(parts: frozenset[str], scene: ICubToolScene, memo: dict[Any, A
 
     try:  # every part patched so far is switched back on, whatever happens
         if "numpy" in parts:
-            os.environ["MINDSEYE_NATIVE"] = "0"  # read at each call by the felt distance and the DMP
+            os.environ[SWITCH] = "0"  # read at each call by the felt distance and the DMP
         if "images" in parts:
             patch(EpisodeRecorder, "image", lambda self, t, rgb: None)
         if "judgement" in parts:
@@ -358,9 +359,9 @@ def _switched_off(parts: frozenset[str], scene: ICubToolScene, memo: dict[Any, A
         yield
     finally:
         if native is None:
-            os.environ.pop("MINDSEYE_NATIVE", None)
+            os.environ.pop(SWITCH, None)
         else:
-            os.environ["MINDSEYE_NATIVE"] = native
+            os.environ[SWITCH] = native
         for owner, name, value in reversed(saved):
             if owner is scene:
                 delattr(owner, name)  # back to the class's method

@@ -54,7 +54,7 @@ def replay_actions(
                 for _ in range(task.replays):
                     player.restore(snap)
                     try:
-                        reached += reward_of(player, seen, action) >= 1.0
+                        reached += player.step(seen, action)[1] >= 1.0  # the reward: the goal as seen after it
                     except SimulationError:
                         pass
                 row = {
@@ -69,8 +69,3 @@ def replay_actions(
                 }
                 out.append(row | imagined_skill_goal(mind, recall, seen, action, reward))
     return out
-
-
-def reward_of(player: FetchWorld, situation: np.ndarray, action: int) -> float:
-    """The reward of one play of ``action`` (the goal as the robot sees it after it)."""
-    return player.step(situation, action)[1]

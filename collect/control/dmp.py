@@ -19,12 +19,12 @@ the iCub's right arm.
 
 from __future__ import annotations
 
-import os
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from mindseye.config.collect import DMPConfig
+from mindseye.runtime.native import native_allowed
 
 __all__ = [
     "DMPConfig",
@@ -136,7 +136,7 @@ def _recurrence(
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """The step-by-step recurrence of :func:`integrate`, compiled (``dmp_native``, the same numbers
     to the bit), or :func:`_recurrence_reference` with ``MINDSEYE_NATIVE=0``."""
-    if os.environ.get("MINDSEYE_NATIVE", "1") == "0":
+    if not native_allowed():
         return _recurrence_reference(ad, bd, f, y0, g, limits, tau)
     from mindseye.collect.control.dmp_native import recurrence
 

@@ -1,3 +1,4 @@
 """How the stages run: the worker pool (:mod:`.executor`), progress bars (:mod:`.progress`), peak
 memory (:mod:`.peak_memory`), the random streams (:mod:`.seeds`), workers that end with their parent
-(:mod:`.parent_death`) and the lock on a folder a stage writes (:mod:`.folder_lock`)."""
+(:mod:`.parent_death`), the lock on a folder a stage writes (:mod:`.folder_lock`) and the switch of
+the compiled parts (:mod:`.native`)."""

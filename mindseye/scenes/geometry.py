@@ -19,7 +19,6 @@ momentum. Both are exact to well below the 1 mm contact margin (tested against M
 from __future__ import annotations
 
 import logging
-import os
 from collections.abc import Callable
 from functools import cache
 from typing import NamedTuple
@@ -27,6 +26,7 @@ from typing import NamedTuple
 import numpy as np
 
 from mindseye.perception.camera import quat_to_matrix
+from mindseye.runtime.native import native_allowed
 
 __all__ = [
     "Cylinder",
@@ -228,8 +228,8 @@ def closest_approach_reference(
     palm_local, blade_local = tool.handle_segment()
     a, b = p + rot @ palm_local, p + rot @ blade_local  # (T, 3) the handle's axis
     rows = np.arange(len(p))
+    s, grid = _samples(tool)  # (S,) along the handle's axis, (G, 3) over the blade
     # Handle (a capsule): samples along its axis.
-    s = np.linspace(0.0, 1.0, _HANDLE_SAMPLES)
     axis_points = a[:, None, :] + s[None, :, None] * (b - a)[:, None, :]  # (T, S, 3)
     d_axis = _point_distance(axis_points, c)
     k = d_axis.argmin(axis=1)
@@ -240,8 +240,6 @@ def closest_approach_reference(
     )
     # Blade (a box): a grid of points over it.
     half = np.asarray(tool.tip_half, float)
-    axes = [np.linspace(-e, e, m) for e, m in zip(half, _BLADE_GRID)]
-    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)  # (G, 3)
     grid_points = p[:, None, :] + grid @ rot.transpose(0, 2, 1)  # (T, G, 3)
     d_grid = _point_distance(grid_points, c)
     g = d_grid.argmin(axis=1)
@@ -281,7 +279,7 @@ log = logging.getLogger("mindseye")
 
 
 def _samples(tool: ToolShape) -> tuple[np.ndarray, np.ndarray]:
-    """The handle's axis parameters (S,) and the blade's grid (G, 3), as the reference builds them."""
+    """The handle's axis parameters (S,) and the blade's grid of points (G, 3), in the tool's frame."""
     half = np.asarray(tool.tip_half, float)
     axes = [np.linspace(-e, e, m) for e, m in zip(half, _BLADE_GRID)]
     return np.linspace(0.0, 1.0, _HANDLE_SAMPLES), np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
@@ -344,7 +342,7 @@ def native_agrees(tracks: list[tuple[np.ndarray, np.ndarray, ToolShape, Cylinder
 def _use_native() -> bool:
     """The compiled path, unless ``MINDSEYE_NATIVE=0`` (read at each call, as the DMP reads it) or
     :func:`_native_here` says no."""
-    return os.environ.get("MINDSEYE_NATIVE", "1") != "0" and _native_here()
+    return native_allowed() and _native_here()
 
 
 @cache
